@@ -1,0 +1,65 @@
+# The hand-designed half-cheetah: structure fixed (6 hinges + a fixed head), only parameters evolve.
+name: cheetah
+kind: locomotion
+morphology:
+  extent_max: [0.75, 0.0, 0.75]
+  extent_sign: symmetric          # symmetric: [-max, max]; positive: [min_length, max] (arms)
+  min_length: 0.05
+  radius: [0.025, 0.06]
+  limit: [30.0, 100.0]
+  gear: [50.0, 110.0]
+  root: planar
+  hinge_axes: [hinge_y]
+  allow_fixed: true
+  max_children: 2
+  child_tries: 3
+  child_prob: 0.3
+  min_nodes: 8
+  max_nodes: 8
+  min_joints: 6
+  chain: false
+  fixed_attachment: null
+  sample_by_mutation: false
+  fixed_structure: true
+  sample_retries: 200
+mutation:
+  node_prob: 0.35
+  geometry_prob: 0.4
+  extent_std: 0.125
+  radius_std_frac: 0.2
+  attachment_std: 0.2
+  joint_prob: 0.2
+  limit_std: 20.0
+  gear_std: 12.0
+  axis_change_prob: 0.0
+  leaf_remove_prob: 0.0
+  grow_prob: 0.0
+  node_retries: 100
+  grow_retries: 250
+physics:
+  timestep: 0.01
+  integrator: euler
+  condim: 3
+  friction: 0.4
+  damping: 3.75
+  armature: 0.2
+  stiffness: 160.0
+  start_clearance: 0.16
+  total_mass: 14.0
+rollout:
+  steps: 350
+  primitive: cosine
+  reset_noise: 0.001
+  state: bodies
+  state_noise: 0.05
+  state_noise_mode: per_value
+terrain:
+  kind: gauss1d
+  count: 8
+  mean_range: [-4.0, 4.0]
+  std_range: [0.2, 0.8]
+  max_height: 0.2
+  half_size: [10.0, 0.5]
+  resolution: [200, 2]
+fitness:
+  lam: 0.25

@@ -1,0 +1,218 @@
+"""The body tree: capsule limbs joined by hinges, and its JSON contract (docs/morphology.md).
+
+Pure numpy. A body is a list of nodes in topological order (a parent before its children).
+Geometry is in the body frame at rest: the root starts at the origin, a child starts at
+``parent.start + attachment * parent.extent`` and ends at ``start + extent``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..scenarios import JOINT_TYPES, SCENARIOS
+
+
+class MorphologyError(ValueError):
+    """A malformed or out-of-range body; the message names the node and the field."""
+
+
+@dataclass
+class Joint:
+    type: str  # fixed | hinge_y | hinge_z (axes of the parent's limb basis, see `limb_basis`)
+    limit: float  # symmetric range, degrees
+    gear: float
+
+    @property
+    def actuated(self) -> bool:
+        return self.type != "fixed"
+
+
+@dataclass
+class Node:
+    parent: int
+    extent: np.ndarray  # (3,) world-frame vector from the limb's start to its end at rest
+    radius: float
+    attachment: float  # in [0, 1]: where along the parent's extent this limb starts
+    joint: Joint | None  # joint to the parent (or to the world for an arm's root)
+
+    def copy(self) -> "Node":
+        j = None if self.joint is None else Joint(self.joint.type, self.joint.limit, self.joint.gear)
+        return Node(self.parent, np.array(self.extent, dtype=np.float64), float(self.radius), float(self.attachment), j)
+
+
+@dataclass
+class Morphology:
+    scenario: str
+    nodes: list[Node] = field(default_factory=list)
+
+    # ---- structure -------------------------------------------------------------------------
+    @property
+    def num_nodes(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def num_joints(self) -> int:
+        """Actuated joints: the ones that execute primitives and carry classifier labels."""
+        return sum(1 for n in self.nodes if n.joint is not None and n.joint.actuated)
+
+    def joint_nodes(self) -> list[int]:
+        """Indices of the nodes whose joint (to their parent) is actuated, in node order."""
+        return [i for i, n in enumerate(self.nodes) if n.joint is not None and n.joint.actuated]
+
+    def children(self, i: int) -> list[int]:
+        return [j for j, n in enumerate(self.nodes) if n.parent == i]
+
+    def leaves(self) -> list[int]:
+        parents = {n.parent for n in self.nodes}
+        return [i for i in range(len(self.nodes)) if i not in parents and i != 0]
+
+    def depth(self) -> int:
+        d = [0] * len(self.nodes)
+        for i, n in enumerate(self.nodes):
+            d[i] = 1 if n.parent < 0 else d[n.parent] + 1
+        return max(d) if d else 0
+
+    def copy(self) -> "Morphology":
+        return Morphology(self.scenario, [n.copy() for n in self.nodes])
+
+    # ---- geometry --------------------------------------------------------------------------
+    def starts(self) -> np.ndarray:
+        """(n, 3) limb start points in the body frame."""
+        out = np.zeros((len(self.nodes), 3))
+        for i, n in enumerate(self.nodes):
+            if n.parent >= 0:
+                p = self.nodes[n.parent]
+                out[i] = out[n.parent] + n.attachment * p.extent
+        return out
+
+    def ends(self) -> np.ndarray:
+        return self.starts() + np.array([n.extent for n in self.nodes]).reshape(-1, 3)
+
+    def joint_axis(self, i: int) -> np.ndarray:
+        """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint)."""
+        n = self.nodes[i]
+        if n.joint is None or not n.joint.actuated:
+            return np.zeros(3)
+        ref = self.nodes[n.parent].extent if n.parent >= 0 else np.array([1.0, 0.0, 0.0])
+        _, y, z = limb_basis(ref)
+        return y if n.joint.type == "hinge_y" else z
+
+    # ---- JSON contract ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario,
+            "nodes": [
+                {
+                    "parent": int(n.parent),
+                    "extent": [float(v) for v in n.extent],
+                    "radius": float(n.radius),
+                    "attachment": float(n.attachment),
+                    "joint": None
+                    if n.joint is None
+                    else {"type": n.joint.type, "limit": float(n.joint.limit), "gear": float(n.joint.gear)},
+                }
+                for n in self.nodes
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "Morphology":
+        """Parse the JSON contract; structural and type errors name the node and field.
+
+        Range checks against a scenario are in `tame_warp.morphology.check_ranges`.
+        """
+        if not isinstance(data, dict):
+            raise MorphologyError(f"body: expected an object, got {type(data).__name__}")
+        extra = sorted(set(data) - {"scenario", "nodes"})
+        if extra:
+            raise MorphologyError(f"body.{extra[0]}: unknown field; allowed: scenario, nodes")
+        scenario = data.get("scenario")
+        if scenario not in SCENARIOS:
+            raise MorphologyError(f"body.scenario: {scenario!r} is not one of {', '.join(SCENARIOS)}")
+        raw_nodes = data.get("nodes")
+        if not isinstance(raw_nodes, list) or not raw_nodes:
+            raise MorphologyError("body.nodes: expected a non-empty list")
+        if len(raw_nodes) > 64:
+            raise MorphologyError(f"body.nodes: {len(raw_nodes)} nodes, at most 64 allowed")
+        nodes = [_parse_node(i, raw, len(raw_nodes)) for i, raw in enumerate(raw_nodes)]
+        if nodes[0].parent != -1:
+            raise MorphologyError(f"node 0.parent: the root must have parent -1, got {nodes[0].parent}")
+        return cls(scenario, nodes)
+
+
+_NODE_FIELDS = ("parent", "extent", "radius", "attachment", "joint")
+
+
+def _number(where: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise MorphologyError(f"{where}: expected a number, got {v!r}")
+    if not math.isfinite(float(v)):
+        raise MorphologyError(f"{where}: must be finite, got {v!r}")
+    return float(v)
+
+
+def _parse_node(i: int, raw: Any, count: int) -> Node:
+    where = f"node {i}"
+    if not isinstance(raw, dict):
+        raise MorphologyError(f"{where}: expected an object, got {type(raw).__name__}")
+    extra = sorted(set(raw) - set(_NODE_FIELDS))
+    if extra:
+        raise MorphologyError(f"{where}.{extra[0]}: unknown field; allowed: {', '.join(_NODE_FIELDS)}")
+    missing = [f for f in _NODE_FIELDS if f not in raw]
+    if missing:
+        raise MorphologyError(f"{where}.{missing[0]}: missing field")
+    parent = raw["parent"]
+    if isinstance(parent, bool) or not isinstance(parent, int):
+        raise MorphologyError(f"{where}.parent: expected an integer, got {parent!r}")
+    if i == 0 and parent != -1:
+        raise MorphologyError(f"{where}.parent: the root must have parent -1, got {parent}")
+    if i > 0 and not 0 <= parent < i:
+        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {parent}")
+    ext = raw["extent"]
+    if not isinstance(ext, (list, tuple)) or len(ext) != 3:
+        raise MorphologyError(f"{where}.extent: expected 3 numbers, got {ext!r}")
+    extent = np.array([_number(f"{where}.extent[{k}]", v) for k, v in enumerate(ext)])
+    radius = _number(f"{where}.radius", raw["radius"])
+    if radius <= 0:
+        raise MorphologyError(f"{where}.radius: must be > 0, got {radius}")
+    attachment = _number(f"{where}.attachment", raw["attachment"])
+    if not 0.0 <= attachment <= 1.0:
+        raise MorphologyError(f"{where}.attachment: must be in [0, 1], got {attachment}")
+    j = raw["joint"]
+    joint = None
+    if j is not None:
+        if not isinstance(j, dict):
+            raise MorphologyError(f"{where}.joint: expected an object or null, got {type(j).__name__}")
+        jextra = sorted(set(j) - {"type", "limit", "gear"})
+        if jextra:
+            raise MorphologyError(f"{where}.joint.{jextra[0]}: unknown field; allowed: type, limit, gear")
+        for f in ("type", "limit", "gear"):
+            if f not in j:
+                raise MorphologyError(f"{where}.joint.{f}: missing field")
+        if j["type"] not in JOINT_TYPES:
+            raise MorphologyError(f"{where}.joint.type: {j['type']!r} is not one of {', '.join(JOINT_TYPES)}")
+        joint = Joint(j["type"], _number(f"{where}.joint.limit", j["limit"]), _number(f"{where}.joint.gear", j["gear"]))
+    elif i > 0:
+        raise MorphologyError(f"{where}.joint: a non-root node needs a joint (use type fixed for a rigid link)")
+    return Node(parent, extent, radius, attachment, joint)
+
+
+def limb_basis(extent: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orthonormal (x, y, z) with x along the limb; y is world-y made perpendicular to x.
+
+    In 2D (limbs in the x-z plane) y is exactly world-y, and for arms (limbs along x) z is
+    world-z, so `hinge_y` / `hinge_z` are the 2D and arm hinge axes. If the limb is (nearly)
+    along world-y, world-z is the reference instead.
+    """
+    e = np.asarray(extent, dtype=np.float64)
+    length = float(np.linalg.norm(e))
+    x = e / length if length > 1e-12 else np.array([1.0, 0.0, 0.0])
+    ref = np.array([0.0, 1.0, 0.0]) if abs(x[1]) < 0.95 else np.array([0.0, 0.0, 1.0])
+    y = ref - np.dot(ref, x) * x
+    y /= np.linalg.norm(y)
+    z = np.cross(x, y)
+    return x, y, z

@@ -1,0 +1,328 @@
+"""Scenario configs: the YAML files in `scenarios/` loaded into typed, validated dataclasses.
+
+A scenario holds every constant of SPEC sections 2-3 (body ranges, mutation rates, physics,
+episode, primitives, noise, terrain). Overrides are Hydra/OmegaConf dotlist strings such as
+``"rollout.steps=100"``. Unknown keys and out-of-range values raise `ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any, Sequence
+
+import yaml
+
+SCENARIOS = ("2d", "3d", "reach", "push", "cheetah")
+JOINT_TYPES = ("fixed", "hinge_y", "hinge_z")
+
+
+class ConfigError(ValueError):
+    """A bad config value or key; the message is one line naming the key and the allowed range."""
+
+
+@dataclass(frozen=True)
+class MorphologyConfig:
+    extent_max: tuple[float, float, float]
+    extent_sign: str  # symmetric | positive
+    min_length: float
+    radius: tuple[float, float]
+    limit: tuple[float, float]
+    gear: tuple[float, float]
+    root: str  # planar | free | fixed_base
+    hinge_axes: tuple[str, ...]
+    allow_fixed: bool
+    max_children: int
+    child_tries: int
+    child_prob: float
+    min_nodes: int
+    max_nodes: int
+    min_joints: int
+    chain: bool
+    fixed_attachment: float | None
+    sample_by_mutation: bool
+    fixed_structure: bool
+    sample_retries: int
+
+
+@dataclass(frozen=True)
+class MutationConfig:
+    node_prob: float
+    geometry_prob: float
+    extent_std: float
+    radius_std_frac: float
+    attachment_std: float
+    joint_prob: float
+    limit_std: float
+    gear_std: float
+    axis_change_prob: float
+    leaf_remove_prob: float
+    grow_prob: float
+    node_retries: int
+    grow_retries: int
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    timestep: float
+    integrator: str  # euler | rk4
+    condim: int
+    friction: float
+    damping: float
+    armature: float
+    stiffness: float
+    start_clearance: float
+    total_mass: float | None
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    steps: int
+    primitive: str  # cosine | constant
+    reset_noise: float
+    state: str  # bodies | boxes
+    state_noise: float
+    state_noise_mode: str  # per_value | shared_offset
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    kind: str  # gauss1d | gauss2d | none
+    count: int
+    mean_range: tuple[float, float]
+    std_range: tuple[float, float]
+    max_height: float
+    half_size: tuple[float, float]
+    resolution: tuple[int, int]  # columns (x), rows (y)
+
+
+@dataclass(frozen=True)
+class FitnessConfig:
+    lam: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    kind: str  # locomotion | arm
+    morphology: MorphologyConfig
+    mutation: MutationConfig
+    physics: PhysicsConfig
+    rollout: RolloutConfig
+    terrain: TerrainConfig
+    fitness: FitnessConfig
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(dataclasses.asdict(self))
+
+
+# (key, low, high) inclusive numeric ranges, and the allowed values of string keys.
+_RANGES: dict[str, tuple[float, float]] = {
+    "morphology.min_length": (1e-3, 1.0),
+    "morphology.child_prob": (0.0, 1.0),
+    "morphology.max_children": (1, 8),
+    "morphology.child_tries": (1, 16),
+    "morphology.min_nodes": (1, 64),
+    "morphology.max_nodes": (1, 64),
+    "morphology.min_joints": (0, 64),
+    "morphology.sample_retries": (1, 100000),
+    "mutation.node_prob": (0.0, 1.0),
+    "mutation.geometry_prob": (0.0, 1.0),
+    "mutation.extent_std": (0.0, 10.0),
+    "mutation.radius_std_frac": (0.0, 10.0),
+    "mutation.attachment_std": (0.0, 10.0),
+    "mutation.joint_prob": (0.0, 1.0),
+    "mutation.limit_std": (0.0, 180.0),
+    "mutation.gear_std": (0.0, 1000.0),
+    "mutation.axis_change_prob": (0.0, 1.0),
+    "mutation.leaf_remove_prob": (0.0, 1.0),
+    "mutation.grow_prob": (0.0, 1.0),
+    "mutation.node_retries": (1, 100000),
+    "mutation.grow_retries": (1, 100000),
+    "physics.timestep": (1e-5, 0.1),
+    "physics.condim": (1, 6),
+    "physics.friction": (0.0, 10.0),
+    "physics.damping": (0.0, 1e4),
+    "physics.armature": (0.0, 1e4),
+    "physics.stiffness": (0.0, 1e5),
+    "physics.start_clearance": (0.0, 10.0),
+    "rollout.steps": (1, 100000),
+    "rollout.reset_noise": (0.0, 1.0),
+    "rollout.state_noise": (0.0, 10.0),
+    "terrain.count": (0, 1000),
+    "terrain.max_height": (0.0, 5.0),
+    "fitness.lam": (0.0, 1.0),
+}
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "kind": ("locomotion", "arm"),
+    "morphology.extent_sign": ("symmetric", "positive"),
+    "morphology.root": ("planar", "free", "fixed_base"),
+    "physics.integrator": ("euler", "rk4"),
+    "rollout.primitive": ("cosine", "constant"),
+    "rollout.state": ("bodies", "boxes"),
+    "rollout.state_noise_mode": ("per_value", "shared_offset"),
+    "terrain.kind": ("gauss1d", "gauss2d", "none"),
+}
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+def _read_yaml(name: str) -> dict[str, Any]:
+    if name not in SCENARIOS:
+        raise ConfigError(f"scenario: unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}")
+    text = resources.files("tame_warp.scenarios_data").joinpath(f"{name}.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.create(raw)
+    OmegaConf.set_struct(cfg, True)  # unknown keys are errors, not silent additions
+    for item in overrides:
+        key, sep, _ = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"override {item!r}: expected key=value")
+        try:
+            cfg.merge_with_dotlist([item])
+        except Exception as exc:  # omegaconf raises several types; report one line
+            if "Key" in type(exc).__name__ or "not in struct" in str(exc):
+                raise ConfigError(f"{key}: unknown key") from None
+            raise ConfigError(f"{key}: {str(exc).splitlines()[0]}") from None
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def _build(cls: type, data: Any, prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix or 'scenario'}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{prefix}{unknown[0]}: unknown key; allowed: {', '.join(fields)}")
+    missing = sorted(set(fields) - set(data))
+    if missing:
+        raise ConfigError(f"{prefix}{missing[0]}: missing key")
+    kwargs = {}
+    for name, f in fields.items():
+        key = f"{prefix}{name}"
+        sub = _SECTIONS.get(name) if not prefix else None
+        kwargs[name] = _build(sub, data[name], f"{name}.") if sub else _coerce(key, f.type, data[name])
+    return cls(**kwargs)
+
+
+def _coerce(key: str, typ: str, value: Any) -> Any:
+    """Check a leaf value against its annotation (annotations are strings under `from __future__`)."""
+    optional = typ.endswith("| None")
+    base = typ.replace("| None", "").strip()
+    if value is None:
+        if optional:
+            return None
+        raise ConfigError(f"{key}: must be set ({base})")
+    if base.startswith("tuple["):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list, got {value!r}")
+        inner = base[len("tuple[") : -1]
+        parts = [p.strip() for p in inner.split(",")]
+        if parts[-1] == "...":
+            return tuple(_coerce(key, parts[0], v) for v in value)
+        if len(value) != len(parts):
+            raise ConfigError(f"{key}: expected {len(parts)} values, got {len(value)}")
+        return tuple(_coerce(key, p, v) for p, v in zip(parts, value))
+    if base == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if base == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        return value
+    if base == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        if not math.isfinite(float(value)):
+            raise ConfigError(f"{key}: must be finite, got {value!r}")
+        return float(value)
+    if base == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unhandled annotation {typ} for {key}")
+
+
+_SECTIONS: dict[str, type] = {
+    "morphology": MorphologyConfig,
+    "mutation": MutationConfig,
+    "physics": PhysicsConfig,
+    "rollout": RolloutConfig,
+    "terrain": TerrainConfig,
+    "fitness": FitnessConfig,
+}
+
+
+def _get(sc: Scenario, key: str) -> Any:
+    obj: Any = sc
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def validate(sc: Scenario) -> Scenario:
+    """Range and consistency checks; raises ConfigError naming the first bad key."""
+    for key, (lo, hi) in _RANGES.items():
+        v = _get(sc, key)
+        if not lo <= v <= hi:
+            raise ConfigError(f"{key}: {v} is out of range [{lo}, {hi}]")
+    for key, allowed in _CHOICES.items():
+        v = _get(sc, key)
+        if v not in allowed:
+            raise ConfigError(f"{key}: {v!r} is not one of {', '.join(allowed)}")
+    m = sc.morphology
+    if any(not 0.0 <= e <= 5.0 for e in m.extent_max) or max(m.extent_max) <= 0:
+        raise ConfigError(f"morphology.extent_max: each value must be in [0, 5] and one > 0, got {list(m.extent_max)}")
+    for key in ("radius", "limit", "gear"):
+        lo, hi = getattr(m, key)
+        bound = {"radius": (1e-3, 1.0), "limit": (0.0, 180.0), "gear": (0.0, 1e4)}[key]
+        if not bound[0] <= lo <= hi <= bound[1]:
+            raise ConfigError(f"morphology.{key}: need {bound[0]} <= low <= high <= {bound[1]}, got [{lo}, {hi}]")
+    if not m.hinge_axes or any(a not in ("hinge_y", "hinge_z") for a in m.hinge_axes):
+        raise ConfigError(f"morphology.hinge_axes: a non-empty list of hinge_y, hinge_z, got {list(m.hinge_axes)}")
+    if m.min_nodes > m.max_nodes:
+        raise ConfigError(f"morphology.min_nodes: {m.min_nodes} must be <= morphology.max_nodes ({m.max_nodes})")
+    if m.fixed_attachment is not None and not 0.0 <= m.fixed_attachment <= 1.0:
+        raise ConfigError(f"morphology.fixed_attachment: must be in [0, 1] or null, got {m.fixed_attachment}")
+    if m.chain and m.max_children != 1:
+        raise ConfigError("morphology.max_children: a chain (morphology.chain=true) needs exactly 1")
+    if (m.root == "fixed_base") != (sc.kind == "arm"):
+        raise ConfigError("morphology.root: fixed_base goes with kind=arm and only with it")
+    if sc.rollout.state == "boxes" and sc.kind != "arm":
+        raise ConfigError("rollout.state: boxes is only for arm scenarios (push)")
+    t = sc.terrain
+    if t.kind != "none":
+        lo, hi = t.std_range
+        if not 0.0 < lo <= hi:
+            raise ConfigError(f"terrain.std_range: need 0 < low <= high, got [{lo}, {hi}]")
+        if t.mean_range[0] > t.mean_range[1]:
+            raise ConfigError(f"terrain.mean_range: need low <= high, got {list(t.mean_range)}")
+        if any(not 0.1 <= h <= 100.0 for h in t.half_size):
+            raise ConfigError(f"terrain.half_size: each in [0.1, 100] m, got {list(t.half_size)}")
+        if any(not 2 <= r <= 1024 for r in t.resolution):
+            raise ConfigError(f"terrain.resolution: each in [2, 1024], got {list(t.resolution)}")
+    return sc
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    return validate(_build(Scenario, data, ""))
+
+
+def load_scenario(name: str, overrides: Sequence[str] = ()) -> Scenario:
+    """Load `scenarios/<name>.yaml`, apply ``key=value`` overrides, validate, return a Scenario."""
+    raw = _apply_overrides(_read_yaml(name), overrides)
+    return scenario_from_dict(raw)
