@@ -1,0 +1,417 @@
+"""Batched primitive rollouts: every episode of every body of a generation at once.
+
+One entry point, `collect`, over two backends that take the same padded population model:
+
+- ``mjwarp``: mujoco_warp on ``nworld = episodes`` worlds (any Warp device). Labels are drawn on
+  the device, each step's controls are written by a Warp kernel, and the whole episode is one
+  captured Warp graph (a CUDA graph on GPU, Warp's CPU graph on CPU): no host round trip per step.
+- ``native``: MuJoCo's multithreaded C ``mujoco.rollout`` with the open-loop controls precomputed.
+- ``auto``: mjwarp on CUDA, native on CPU (the C rollout is ~14x faster than Warp-on-CPU).
+
+Final states are read after forward kinematics on the last state: the centre of mass (MuJoCo
+``xipos``) of every limb, relative to its slot's origin, or the two boxes' centres (push).
+Episodes whose state is non-finite or explodes are marked invalid per (episode, body); contact or
+constraint buffer overflow grows the buffers and re-runs the batch, and never passes silently.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from .morphology import Morphology
+from .scenarios import Scenario
+from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain
+
+UNSTABLE_THRESHOLD = 1e4  # |qpos| or |qvel| beyond this (m, rad, m/s) is an exploded body
+BACKENDS = ("auto", "mjwarp", "native")
+
+
+class PhysicsOverflowError(RuntimeError):
+    """Contact/constraint buffers overflowed and could not be grown enough."""
+
+
+@dataclass
+class Rollouts:
+    """Per body: primitive labels, final states and validity; plus timings of the whole call."""
+
+    labels: list[np.ndarray]  # per body (episodes, num_joints) int64, joints in body.joint_nodes() order
+    states: list[np.ndarray]  # per body (episodes, K, 3) float32: K = num_nodes (node order) or 2 boxes
+    valid: list[np.ndarray]  # per body (episodes,) bool
+    backend: str
+    device: str
+    sim_seconds: float = 0.0  # stepping only
+    setup_seconds: float = 0.0  # model build, upload, graph capture
+    body_steps: int = 0  # bodies x episodes x steps actually simulated (padding excluded)
+    overflow_retries: int = 0
+    solver_warnings: int = 0  # worlds where the solver hit its iteration limit (not an error)
+    batches: int = 0
+    graph_captured: bool = False
+
+    @property
+    def n_invalid(self) -> int:
+        return int(sum((~v).sum() for v in self.valid))
+
+
+def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
+    """-> (backend, device). device is a Warp device string for mjwarp, 'cpu' for native."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+    if backend == "native":
+        if device not in (None, "cpu"):
+            raise ValueError(f"device: the native backend runs on the CPU only, got {device!r}")
+        return "native", "cpu"
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.init()
+    cuda = wp.is_cuda_available()
+    if backend == "auto":
+        if device is not None and device != "cpu" and not cuda:
+            raise ValueError(f"device: {device!r} requested but no CUDA device is available")
+        if device == "cpu" or not cuda:
+            return "native", "cpu"
+        return "mjwarp", device or "cuda:0"
+    dev = device or ("cuda:0" if cuda else "cpu")
+    if dev.startswith("cuda") and not cuda:
+        raise ValueError(f"device: {dev!r} requested but no CUDA device is available")
+    return "mjwarp", dev
+
+
+def collect(
+    bodies: list[Morphology],
+    sc: Scenario,
+    episodes: int,
+    rng: np.random.Generator,
+    *,
+    backend: str = "auto",
+    device: str | None = None,
+    slots: int | None = None,
+    terrains: list[np.ndarray | None] | None = None,
+    labels: list[np.ndarray] | None = None,
+    reset_noise: bool = True,
+    same_primitive: bool = False,
+    flat: bool = False,
+    nthread: int | None = None,
+    buffers: "BufferSizes | None" = None,
+    max_overflow_retries: int = 5,
+) -> Rollouts:
+    """Run `episodes` primitive episodes for every body; return per-body labels and final states.
+
+    slots: bodies per population model (default min(len(bodies), 30)); bodies are run in batches
+    of that many, each batch in a model of the same padded sizes. terrains: per-body height maps
+    (default: one sampled per body from `rng`). labels: per-body (episodes, num_joints) labels to
+    use instead of random ones (tests, parity). same_primitive: one label per episode for every
+    joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
+    contact/constraint capacities (default sized from the model); on overflow they double and the
+    batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes: {episodes} is out of range [1, 1000000]")
+    if not bodies:
+        raise ValueError("bodies: need at least one body")
+    backend, dev = resolve_backend(backend, device)
+    slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
+    if terrains is None:
+        terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]
+    runner = _run_native if backend == "native" else _run_mjwarp
+    out = Rollouts([], [], [], backend=backend, device=dev)
+    for lo in range(0, len(bodies), slots):
+        batch = bodies[lo : lo + slots]
+        t0 = time.perf_counter()
+        pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat)
+        out.setup_seconds += time.perf_counter() - t0
+        given = labels[lo : lo + slots] if labels is not None else None
+        # mjwarp draws its labels on the device; the host draws them for native (and when given)
+        on_device = backend == "mjwarp" and given is None
+        lab = None if on_device else _labels_for_batch(pm, episodes, rng, given, same_primitive)
+        seed = int(rng.integers(0, 2**31 - 1))
+        init_qpos, init_qvel = _initial_state(pm, episodes, rng if reset_noise else None)
+        states, valid, lab = runner(
+            pm, lab, init_qpos, init_qvel, out, device=dev, nthread=nthread, seed=seed, same_primitive=same_primitive,
+            buffers=buffers, max_retries=max_overflow_retries,
+        )
+        for s, body in enumerate(batch):
+            ja = pm.joint_actuator[s, : body.num_joints]
+            out.labels.append(lab[:, ja].astype(np.int64))
+            k = body.num_nodes if sc.rollout.state == "bodies" else states.shape[2]
+            out.states.append(states[:, s, :k])
+            out.valid.append(valid[:, s])
+            out.body_steps += episodes * sc.rollout.steps
+        out.batches += 1
+    return out
+
+
+# ---- shared pieces -------------------------------------------------------------------------
+def _labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive) -> np.ndarray:
+    """(episodes, nu) int32 labels; padded actuators get -1."""
+    from .kernels import PAD_LABEL
+
+    nu = pm.model.nu
+    lab = np.full((episodes, nu), PAD_LABEL, dtype=np.int32)
+    for s, body in enumerate(pm.bodies):
+        if body is None:
+            continue
+        ja = pm.joint_actuator[s, : body.num_joints]
+        if given is not None:
+            g = np.asarray(given[s])
+            if g.shape != (episodes, body.num_joints):
+                raise ValueError(f"labels[{s}]: expected shape {(episodes, body.num_joints)}, got {g.shape}")
+            lab[:, ja] = g
+        elif same_primitive:
+            lab[:, ja] = rng.integers(0, 4, size=(episodes, 1))
+        else:
+            lab[:, ja] = rng.integers(0, 4, size=(episodes, body.num_joints))
+    return lab
+
+
+def _initial_state(pm: PopulationModel, episodes: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    m = pm.model
+    qpos = np.tile(m.qpos0, (episodes, 1))
+    qvel = np.zeros((episodes, m.nv))
+    std = pm.scenario.rollout.reset_noise
+    if rng is not None and std > 0:
+        qpos[:, pm.noise_qpos_adr] += rng.normal(0.0, std, size=(episodes, len(pm.noise_qpos_adr)))
+        qvel[:, pm.noise_dof_adr] += rng.normal(0.0, std, size=(episodes, len(pm.noise_dof_adr)))
+    return qpos, qvel
+
+
+def _gather_ids(pm: PopulationModel) -> np.ndarray:
+    """(slots, K) body ids whose positions form the final state."""
+    return pm.box_body if pm.scenario.rollout.state == "boxes" else pm.limb_body
+
+
+def _slot_flags(pm: PopulationModel, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """(episodes, slots) True where the slot's state is finite and bounded."""
+    bad_q = ~np.isfinite(qpos) | (np.abs(qpos) > UNSTABLE_THRESHOLD)
+    bad_v = ~np.isfinite(qvel) | (np.abs(qvel) > UNSTABLE_THRESHOLD)
+    ok = np.ones((qpos.shape[0], pm.slots), dtype=bool)
+    for s in range(pm.slots):
+        ok[:, s] = ~(bad_q[:, pm.qpos_slot == s].any(1) | bad_v[:, pm.dof_slot == s].any(1))
+    return ok
+
+
+def _mask_states(pm: PopulationModel, states: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Relative to slot origins; invalid entries zeroed so nothing non-finite leaves this module."""
+    states = states - pm.slot_origin[None, :, None, :]
+    states[~valid] = 0.0
+    return states.astype(np.float32)
+
+
+# ---- native backend ------------------------------------------------------------------------
+_CHUNK = 64  # episodes per C rollout call: bounds the (chunk, steps, nstate) trajectory buffer
+
+
+def _run_native(
+    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, nthread, seed, same_primitive, buffers, max_retries
+):
+    from mujoco import rollout as mj_rollout
+
+    from .kernels import primitive_controls_np
+
+    m = pm.model
+    sc = pm.scenario
+    steps = sc.rollout.steps
+    nthread = nthread or os.cpu_count() or 1
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    nstate = mujoco.mj_stateSize(m, spec)
+    ids = _gather_ids(pm)
+    E = labels.shape[0]
+    states = np.zeros((E, pm.slots, ids.shape[1], 3))
+    valid = np.zeros((E, pm.slots), dtype=bool)
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    scratch = mujoco.MjData(m)
+    t0 = time.perf_counter()
+    with mj_rollout.Rollout(nthread=nthread) as runner:
+        for lo in range(0, E, _CHUNK):
+            hi = min(E, lo + _CHUNK)
+            init = np.zeros((hi - lo, nstate))
+            for k, e in enumerate(range(lo, hi)):
+                mujoco.mj_resetData(m, scratch)
+                scratch.qpos[:] = qpos0[e]
+                scratch.qvel[:] = qvel0[e]
+                mujoco.mj_getState(m, scratch, init[k], spec)
+            ctrl = primitive_controls_np(labels[lo:hi], steps, sc.rollout.primitive, pm.actuator_active)
+            traj, _ = runner.rollout([m] * (hi - lo), datas, init, ctrl)
+            final = traj[:, -1]
+            for k, e in enumerate(range(lo, hi)):
+                mujoco.mj_setState(m, scratch, final[k], spec)
+                mujoco.mj_kinematics(m, scratch)
+                states[e] = scratch.xipos[ids]
+            qpos = final[:, 1 : 1 + m.nq]
+            qvel = final[:, 1 + m.nq : 1 + m.nq + m.nv]
+            ok = _slot_flags(pm, qpos, qvel)
+            # MuJoCo resets a world whose accelerations blow up (time jumps back to 0): such an
+            # episode is corrupt for every body in it, so all of its slots are marked invalid.
+            reset = ~np.isclose(final[:, 0], steps * m.opt.timestep)
+            ok[reset] = False
+            valid[lo:hi] = ok
+            for k in np.flatnonzero(reset):
+                # re-run each body of that episode alone, so only the one that blew up is lost
+                _rerun_isolated(pm, lo + k, labels, qpos0, qvel0, states, valid, runner, spec)
+    rec.sim_seconds += time.perf_counter() - t0
+    for d in datas:
+        full = d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number + d.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number
+        if full:
+            raise PhysicsOverflowError(
+                "native backend: MuJoCo's contact/constraint arena overflowed; raise the model's memory (spec.memory)"
+            )
+    return _mask_states(pm, states, valid), valid, labels
+
+
+def _rerun_isolated(pm: PopulationModel, e, labels, qpos0, qvel0, states, valid, runner, spec):
+    from .kernels import primitive_controls_np
+
+    sc = pm.scenario
+    m = pm.model
+    steps = sc.rollout.steps
+    for s, body in enumerate(pm.bodies):
+        if body is None:
+            continue
+        solo = build_population([body], sc, slots=1, terrains=[pm.terrains[s]], flat=pm.terrains[s] is None)
+        sm = solo.model
+        # the slot's coordinates keep their order in a one-slot model; carry over the reset noise
+        q = sm.qpos0 + (qpos0[e][pm.qpos_slot == s] - m.qpos0[pm.qpos_slot == s])
+        v = qvel0[e][pm.dof_slot == s]
+        d = mujoco.MjData(sm)
+        d.qpos[:] = q
+        d.qvel[:] = v
+        init = np.zeros(mujoco.mj_stateSize(sm, spec))
+        mujoco.mj_getState(sm, d, init, spec)
+        lab = np.full((1, sm.nu), -1, dtype=np.int32)
+        lab[0, solo.joint_actuator[0, : body.num_joints]] = labels[e, pm.joint_actuator[s, : body.num_joints]]
+        ctrl = primitive_controls_np(lab, steps, sc.rollout.primitive, solo.actuator_active)
+        traj, _ = runner.rollout([sm], [mujoco.MjData(sm) for _ in range(max(1, runner.nthread))], init[None], ctrl)
+        mujoco.mj_setState(sm, d, traj[0, -1], spec)
+        mujoco.mj_kinematics(sm, d)
+        ok = _slot_flags(solo, d.qpos[None], d.qvel[None])[0, 0] and np.isclose(d.time, steps * sm.opt.timestep)
+        valid[e, s] = ok
+        states[e, s] = d.xipos[_gather_ids(solo)[0]] + pm.slot_origin[s]
+
+
+# ---- mjwarp backend ------------------------------------------------------------------------
+def _hard_overflow_bits() -> int:
+    """Overflow bits that make results wrong (the solver's iteration limits only cost accuracy)."""
+    import mujoco_warp as mjw
+
+    O = mjw.OverflowType
+    bits = O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CCD | O.HFIELD | O.EPA_HORIZON
+    return int(bits)
+
+
+@dataclass
+class BufferSizes:
+    """mujoco_warp per-world contact and constraint capacities (grown on overflow)."""
+
+    nconmax: int
+    njmax: int
+
+    @classmethod
+    def for_model(cls, pm: PopulationModel) -> "BufferSizes":
+        # Each active limb touches the ground at both ends and may touch two other limbs:
+        # ~4 contacts per limb, condim 3 -> 3 rows (pyramidal: 4) each, plus joint limits.
+        nlimb = int(pm.node_active.sum()) + pm.box_body.size
+        ncon = max(64, 4 * nlimb + 8 * pm.box_body.size)
+        njmax = max(128, 4 * ncon + int(pm.joint_active.sum()))
+        return cls(_round_up(ncon), _round_up(njmax))
+
+
+def _round_up(n: int, q: int = 32) -> int:
+    return int((n + q - 1) // q * q)
+
+
+def _run_mjwarp(
+    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, nthread, seed, same_primitive, buffers, max_retries
+):
+    import mujoco_warp as mjw
+    import warp as wp
+
+    from . import kernels as K
+
+    sc = pm.scenario
+    m = pm.model
+    steps = sc.rollout.steps
+    E = qpos0.shape[0]
+    sizes = buffers or BufferSizes.for_model(pm)
+    ids = _gather_ids(pm)
+    for attempt in range(max_retries + 1):
+        t0 = time.perf_counter()
+        with wp.ScopedDevice(device):
+            mw = mjw.put_model(m)
+            mw.opt.warn_overflow = 0  # we read Data.overflow ourselves; no prints from kernels
+            dw = mjw.make_data(m, nworld=E, nconmax=sizes.nconmax, njmax=sizes.njmax)
+            active = wp.array(pm.actuator_active, dtype=wp.float32)
+            if labels is None:
+                lab = wp.empty((E, m.nu), dtype=wp.int32)
+                K.draw_labels(lab, active, seed, same_for_all_joints=same_primitive)
+            else:
+                lab = wp.array(labels, dtype=wp.int32)
+            qslot = wp.array(pm.qpos_slot, dtype=wp.int32)
+            dslot = wp.array(pm.dof_slot, dtype=wp.int32)
+            flags = wp.zeros((E, pm.slots), dtype=wp.int32)
+            t = wp.zeros(1, dtype=wp.int32)
+            body_ids = wp.array(ids.reshape(-1).astype(np.int32), dtype=wp.int32)
+
+            def episode_step(n):
+                for _ in range(n):
+                    K.primitive_ctrl(lab, active, t, sc.rollout.primitive, dw.ctrl)
+                    mjw.step(mw, dw)
+                    K.advance_step(t)
+                    K.flag_unstable(dw.qpos, dw.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
+
+            def episode():
+                episode_step(steps)
+
+            # one uncaptured step compiles/loads every kernel the episode needs (capture cannot),
+            # then the data is reset to the episode's start
+            episode_step(1)
+            mjw.reset_data(mw, dw)
+            wp.copy(dw.qpos, wp.array(qpos0.astype(np.float32)))
+            wp.copy(dw.qvel, wp.array(qvel0.astype(np.float32)))
+            t.zero_()
+            flags.zero_()
+            graph = _capture(episode, device)
+            rec.graph_captured = graph is not None
+            rec.setup_seconds += time.perf_counter() - t0
+            t1 = time.perf_counter()
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                episode()
+            mjw.kinematics(mw, dw)
+            out = K.gather_body_xyz(dw.xipos, body_ids)
+            wp.synchronize_device(device)
+            rec.sim_seconds += time.perf_counter() - t1
+            overflow = dw.overflow.numpy()
+        hard = overflow & _hard_overflow_bits()
+        rec.solver_warnings += int(np.count_nonzero(overflow & ~_hard_overflow_bits()))
+        if not hard.any():
+            states = out.numpy().reshape(E, pm.slots, ids.shape[1], 3).astype(np.float64)
+            valid = flags.numpy() == 0
+            valid &= np.isfinite(states).all(axis=(2, 3))
+            return _mask_states(pm, states, valid), valid, lab.numpy()
+        labels = lab.numpy()  # a re-run keeps the episode's labels
+        if attempt == max_retries:
+            break
+        rec.overflow_retries += 1
+        sizes = BufferSizes(sizes.nconmax * 2, sizes.njmax * 2)
+    raise PhysicsOverflowError(
+        f"mjwarp backend: contact/constraint buffers overflow at nconmax={sizes.nconmax}, njmax={sizes.njmax} "
+        f"per world after {max_retries} re-runs (overflow bits {int(np.bitwise_or.reduce(hard))})"
+    )
+
+
+def _capture(fn, device):
+    """Record fn into a Warp graph on `device`; None where the device cannot capture."""
+    import warp as wp
+
+    try:
+        with wp.ScopedCapture(device=device, force_module_load=False) as cap:
+            fn()
+        return cap.graph
+    except Exception:
+        return None

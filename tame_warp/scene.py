@@ -1,0 +1,407 @@
+"""Bodies -> `mujoco.MjSpec` -> one `MjModel` for a whole population.
+
+Every body of a population lives in one world, each in its own *slot* placed side by side
+along y. Collisions: a slot's geoms (limbs, its own terrain, its boxes) share one
+contype/conaffinity bit, so limbs collide with each other (MuJoCo drops parent-child pairs)
+and with their own terrain, never with another slot. Hence at most 30 slots per model.
+
+Padding: every slot has exactly `max_nodes` limb bodies and the same number of hinge joints
+and actuators, whatever its body. Unused limbs are *parked*: children of the slot root with a
+hinge whose axis passes through their (negligible, 1e-9 kg) mass, no contacts, gear 0. Each
+slot stays one kinematic tree of constant size, so two populations of a run compile to models
+of identical sizes and Warp never recompiles between generations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from .morphology import Morphology
+from .scenarios import Scenario
+
+MAX_SLOTS = 30
+ALL_BITS = (1 << 31) - 1
+PARKED_MASS = 1e-9
+BOX_HALF = 0.1  # push: 0.2 m boxes
+BOX_MASS = 1.0  # not in the SPEC; MuJoCo's default density would make them 8 kg
+BOX_XY = ((0.9, 0.65), (0.9, -0.65))
+ARM_BASE_Z = 0.1
+
+
+@dataclass
+class PopulationModel:
+    """One compiled model holding a population, with the index maps the rollout code needs."""
+
+    model: mujoco.MjModel
+    spec: mujoco.MjSpec
+    scenario: Scenario
+    bodies: list[Morphology | None]  # per slot; None = empty (fully parked) slot
+    limb_body: np.ndarray  # (slots, max_nodes) MuJoCo body id of node k of slot s
+    node_active: np.ndarray  # (slots, max_nodes) bool
+    joint_actuator: np.ndarray  # (slots, max_joints) actuator id of actuated joint j of slot s
+    joint_active: np.ndarray  # (slots, max_joints) bool
+    actuator_active: np.ndarray  # (nu,) float 0/1
+    box_body: np.ndarray  # (slots, 2) box body ids (push) or empty (slots, 0)
+    qpos_slot: np.ndarray  # (nq,) slot of each qpos coordinate
+    dof_slot: np.ndarray  # (nv,) slot of each dof
+    noise_qpos_adr: np.ndarray  # qpos addresses of active hinge/slide joints (reset noise)
+    noise_dof_adr: np.ndarray  # dof addresses of active bodies (reset noise on qvel)
+    slot_origin: np.ndarray  # (slots, 3) world position of each slot's body frame origin
+    terrains: list[np.ndarray | None] = field(default_factory=list)
+
+    @property
+    def slots(self) -> int:
+        return len(self.bodies)
+
+    def sizes(self) -> dict[str, int]:
+        """The sizes that decide Warp's compiled kernels; equal across a run's generations."""
+        m = self.model
+        return {k: int(getattr(m, k)) for k in SIZE_KEYS}
+
+
+SIZE_KEYS = ("nbody", "ngeom", "njnt", "nq", "nv", "nu", "nhfield", "nhfielddata", "npair", "nexclude", "nmocap", "nsensor")
+
+
+def max_joints(sc: Scenario) -> int:
+    """Actuated joints per slot: one per non-root node, plus the arm's root hinge to the world."""
+    m = sc.morphology
+    return m.max_nodes - 1 + (1 if m.root == "fixed_base" else 0)
+
+
+def slot_spacing(sc: Scenario) -> float:
+    if sc.kind == "arm":
+        return 2.0 * sc.morphology.max_nodes * max(sc.morphology.extent_max) + 1.0
+    if sc.terrain.kind != "none":
+        return 2.0 * sc.terrain.half_size[1] + (0.5 if sc.terrain.kind == "gauss1d" else 1.0)
+    return 1.5 if sc.morphology.root == "planar" else 12.0
+
+
+def start_height(body: Morphology, sc: Scenario) -> float:
+    """SPEC: max(0.1, 0.1 - min_z) + clearance, min_z the lowest capsule surface point at rest."""
+    if sc.morphology.root == "fixed_base":
+        return ARM_BASE_Z
+    pts = np.concatenate([body.starts(), body.ends()])
+    radii = np.array([n.radius for n in body.nodes] * 2)
+    min_z = float(np.min(pts[:, 2] - radii))
+    return max(0.1, 0.1 - min_z) + sc.physics.start_clearance
+
+
+# ---- terrain ------------------------------------------------------------------------------
+def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
+    """Gaussian-mixture height map (nrow=y, ncol=x), heights in [0, max_height]."""
+    t = sc.terrain
+    if t.kind == "none":
+        return None
+    ncol, nrow = t.resolution
+    xs = np.linspace(-t.half_size[0], t.half_size[0], ncol)
+    ys = np.linspace(-t.half_size[1], t.half_size[1], nrow)
+    h = np.zeros((nrow, ncol))
+    if t.kind == "gauss1d":
+        for _ in range(t.count):
+            mu, sd = rng.uniform(*t.mean_range), rng.uniform(*t.std_range)
+            h += np.exp(-0.5 * ((xs - mu) / sd) ** 2)[None, :]
+    else:
+        gx, gy = np.meshgrid(xs, ys)
+        pts = np.stack([gx, gy], -1)
+        for _ in range(t.count):
+            mu = rng.uniform(*t.mean_range, size=2)
+            var = rng.uniform(*t.std_range, size=2)
+            a = rng.uniform(0, math.pi)
+            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+            cov = rot @ np.diag(var) @ rot.T
+            d = pts - mu
+            h += np.exp(-0.5 * np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov), d))
+    # MuJoCo normalises height-field data to [0, 1] (min to max), so the stored terrain is the
+    # mixture shifted to a zero minimum and scaled to max_height; keep ours identical to it.
+    h -= h.min()
+    peak = h.max()
+    return (h / peak if peak > 0 else h) * t.max_height
+
+
+# ---- building ----------------------------------------------------------------------------
+def _bit(slot: int) -> int:
+    return 1 << slot
+
+
+def _add_limb_geom(body_spec, node, sc: Scenario, bit: int, density: float | None):
+    g = body_spec.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0.0, 0.0, 0.0, *[float(v) for v in node.extent]],
+        size=[float(node.radius), 0.0, 0.0],
+        contype=bit,
+        conaffinity=bit,
+        condim=sc.physics.condim,
+        friction=[sc.physics.friction, 0.005, 0.0001],
+    )
+    if density is not None:
+        g.density = density
+    return g
+
+
+def _hinge(body_spec, name, axis, limit_deg, sc: Scenario, root: bool = False):
+    p = sc.physics
+    lim = math.radians(limit_deg)
+    return body_spec.add_joint(
+        name=name,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[float(v) for v in axis],
+        range=[-lim, lim],
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        damping=p.damping,
+        armature=p.armature,
+        stiffness=0.0 if root else p.stiffness,
+    )
+
+
+def _cheetah_density(body: Morphology, total_mass: float) -> float:
+    vol = 0.0
+    for n in body.nodes:
+        length = float(np.linalg.norm(n.extent))
+        vol += math.pi * n.radius**2 * length + 4.0 / 3.0 * math.pi * n.radius**3
+    return total_mass / vol
+
+
+def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool):
+    """Add one slot's body (or a fully parked placeholder). Returns index records for the slot."""
+    mcfg = sc.morphology
+    bit = _bit(slot)
+    p = f"s{slot}_"
+    nmax = mcfg.max_nodes if pad else (body.num_nodes if body is not None else 1)
+    jmax = max_joints(sc) if pad else (body.num_joints if body is not None else 0)
+    density = _cheetah_density(body, sc.physics.total_mass) if body is not None and sc.physics.total_mass else None
+    nodes = body.nodes if body is not None else []
+
+    root_pos = origin.copy()
+    if body is not None:
+        root_pos[2] = start_height(body, sc) if mcfg.root != "fixed_base" else ARM_BASE_Z
+    root = spec.worldbody.add_body(name=f"{p}n0", pos=[float(v) for v in root_pos])
+    if mcfg.root == "planar":
+        for name, typ, axis in (("rootx", "slide", (1, 0, 0)), ("rootz", "slide", (0, 0, 1)), ("rooty", "hinge", (0, 1, 0))):
+            root.add_joint(
+                name=p + name,
+                type=mujoco.mjtJoint.mjJNT_SLIDE if typ == "slide" else mujoco.mjtJoint.mjJNT_HINGE,
+                axis=list(axis),
+                limited=mujoco.mjtLimited.mjLIMITED_FALSE,
+            )
+    elif mcfg.root == "free":
+        root.add_freejoint(name=p + "root")
+
+    limb_names = [f"{p}n0"]
+    joint_names: list[str] = []  # actuated joints in node order
+    active_joint = []
+    if nodes:
+        _add_limb_geom(root, nodes[0], sc, bit, density)
+        if nodes[0].joint is not None and nodes[0].joint.actuated:  # arm root: hinge to the world
+            _hinge(root, f"{p}j0", body.joint_axis(0), nodes[0].joint.limit, sc)
+            joint_names.append(f"{p}j0")
+            active_joint.append(True)
+        specs = [root]
+        for i in range(1, len(nodes)):
+            n = nodes[i]
+            par = body.nodes[n.parent]
+            b = specs[n.parent].add_body(name=f"{p}n{i}", pos=[float(v) for v in n.attachment * par.extent])
+            if n.joint.actuated:
+                _hinge(b, f"{p}j{i}", body.joint_axis(i), n.joint.limit, sc)
+                joint_names.append(f"{p}j{i}")
+                active_joint.append(True)
+            _add_limb_geom(b, n, sc, bit, density)
+            specs.append(b)
+            limb_names.append(f"{p}n{i}")
+    else:
+        # an empty slot: the root is parked too (massless ball, no contacts)
+        root.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0, mass=PARKED_MASS)
+        if mcfg.root == "fixed_base":
+            root.add_joint(name=f"{p}j0", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], armature=1.0)
+            joint_names.append(f"{p}j0")
+            active_joint.append(False)
+
+    # parked limbs and joints, so every slot has the same bodies, joints and actuators
+    parked_axis = [0, 1, 0] if mcfg.root == "planar" else [0, 0, 1]
+    k = len(limb_names)
+    while len(limb_names) < nmax or len(joint_names) < jmax:
+        name = f"{p}n{k}"
+        b = root.add_body(name=name, pos=[0.0, 0.0, 0.0])
+        b.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0, mass=PARKED_MASS)
+        if len(joint_names) < jmax:
+            b.add_joint(name=f"{p}j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=parked_axis, armature=1.0)
+            joint_names.append(f"{p}j{k}")
+            active_joint.append(False)
+        if len(limb_names) < nmax:
+            limb_names.append(name)
+        k += 1
+
+    gears = []
+    for j, jn in enumerate(joint_names):
+        node_idx = int(jn.rsplit("j", 1)[1])
+        gear = body.nodes[node_idx].joint.gear if active_joint[j] else 0.0
+        spec.add_actuator(
+            name=f"{p}a{node_idx}",
+            target=jn,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gear=[float(gear), 0, 0, 0, 0, 0],
+            ctrlrange=[-1.0, 1.0],
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        )
+        gears.append(gear)
+
+    box_names = []
+    if sc.rollout.state == "boxes":
+        for bi, (bx, by) in enumerate(BOX_XY):
+            bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, BOX_HALF])
+            bb.add_freejoint(name=f"{p}box{bi}_free")
+            bb.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[BOX_HALF] * 3,
+                mass=BOX_MASS,
+                contype=bit,
+                conaffinity=bit,
+                condim=sc.physics.condim,
+                friction=[sc.physics.friction, 0.005, 0.0001],
+            )
+            box_names.append(f"{p}box{bi}")
+    return limb_names, joint_names, active_joint, box_names
+
+
+def build_population(
+    bodies: list[Morphology | None],
+    sc: Scenario,
+    *,
+    slots: int | None = None,
+    terrains: list[np.ndarray | None] | None = None,
+    flat: bool = False,
+    pad: bool = True,
+) -> PopulationModel:
+    """Build one model holding `bodies` side by side.
+
+    slots: number of slots (>= len(bodies)); missing ones are empty placeholders, so a run
+    keeps one model size even for a last, smaller batch. terrains: per-slot height maps from
+    `sample_terrain` (None entries or flat=True give a shared ground plane). pad=False builds
+    an unpadded model (for exporting a single body as MJCF).
+    """
+    slots = len(bodies) if slots is None else slots
+    if not 1 <= slots <= MAX_SLOTS:
+        raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}] (one collision bit per body)")
+    if len(bodies) > slots:
+        raise ValueError(f"bodies: {len(bodies)} bodies do not fit in {slots} slots")
+    bodies = list(bodies) + [None] * (slots - len(bodies))
+    use_terrain = not flat and sc.terrain.kind != "none"
+    if use_terrain:
+        terrains = list(terrains) if terrains is not None else [None] * slots
+        if len(terrains) < slots:
+            terrains += [None] * (slots - len(terrains))
+        # an empty slot still gets a (flat) height field so nhfield/nhfielddata stay constant
+        ncol, nrow = sc.terrain.resolution
+        terrains = [t if t is not None else np.zeros((nrow, ncol)) for t in terrains[:slots]]
+    else:
+        terrains = [None] * slots
+
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    spec.option.timestep = sc.physics.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4 if sc.physics.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    spacing = slot_spacing(sc)
+    origins = np.array([[0.0, s * spacing, 0.0] for s in range(slots)])
+
+    if not use_terrain:
+        spec.worldbody.add_geom(
+            name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
+            condim=sc.physics.condim,
+        )
+    else:
+        t = sc.terrain
+        for s in range(slots):
+            ncol, nrow = t.resolution
+            h = terrains[s]
+            if h.shape != (nrow, ncol):
+                raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
+            peak = float(h.max())
+            # MuJoCo normalises the data to [0, 1]; a flat field (peak 0) stays at 0.
+            spec.add_hfield(
+                name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], max(peak, 1e-6), 0.1], nrow=nrow, ncol=ncol,
+                userdata=[float(v) for v in h.ravel()],
+            )
+            spec.worldbody.add_geom(
+                name=f"s{s}_ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=f"s{s}_terrain",
+                pos=[float(v) for v in origins[s]], contype=_bit(s), conaffinity=_bit(s), condim=sc.physics.condim,
+            )
+
+    records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad) for s in range(slots)]
+    model = spec.compile()
+
+    def bid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    nmax = max(len(r[0]) for r in records)
+    jmax = max(len(r[1]) for r in records)
+    limb_body = np.full((slots, nmax), -1, dtype=np.int32)
+    node_active = np.zeros((slots, nmax), dtype=bool)
+    joint_actuator = np.full((slots, jmax), -1, dtype=np.int32)
+    joint_active = np.zeros((slots, jmax), dtype=bool)
+    box_body = np.zeros((slots, 2 if sc.rollout.state == "boxes" else 0), dtype=np.int32)
+    for s, (limbs, joints, active, boxes) in enumerate(records):
+        n_real = bodies[s].num_nodes if bodies[s] is not None else 0
+        for k, name in enumerate(limbs):
+            limb_body[s, k] = bid(name)
+            node_active[s, k] = k < n_real
+        for j, jn in enumerate(joints):
+            node_idx = jn.rsplit("j", 1)[1]
+            joint_actuator[s, j] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"s{s}_a{node_idx}")
+            joint_active[s, j] = active[j]
+        for b, name in enumerate(boxes):
+            box_body[s, b] = bid(name)
+    actuator_active = np.zeros(model.nu, dtype=np.float32)
+    actuator_active[joint_actuator[joint_active]] = 1.0
+
+    # slot of every coordinate, and which coordinates get reset noise (active bodies only)
+    body_slot = np.full(model.nbody, -1, dtype=np.int32)
+    for s in range(slots):
+        body_slot[limb_body[s][limb_body[s] >= 0]] = s
+        body_slot[box_body[s]] = s
+    qpos_slot = np.full(model.nq, -1, dtype=np.int32)
+    dof_slot = np.full(model.nv, -1, dtype=np.int32)
+    noise_q, noise_d = [], []
+    active_bodies = set(limb_body[node_active].tolist())
+    for j in range(model.njnt):
+        b = model.jnt_bodyid[j]
+        s = body_slot[b]
+        qa, da = model.jnt_qposadr[j], model.jnt_dofadr[j]
+        nq = {0: 7, 1: 4, 2: 1, 3: 1}[int(model.jnt_type[j])]
+        ndof = {0: 6, 1: 3, 2: 1, 3: 1}[int(model.jnt_type[j])]
+        qpos_slot[qa : qa + nq] = s
+        dof_slot[da : da + ndof] = s
+        if b in active_bodies and model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            noise_q.append(qa)
+        if b in active_bodies:
+            noise_d.extend(range(da, da + ndof))
+    return PopulationModel(
+        model=model,
+        spec=spec,
+        scenario=sc,
+        bodies=bodies,
+        limb_body=limb_body,
+        node_active=node_active,
+        joint_actuator=joint_actuator,
+        joint_active=joint_active,
+        actuator_active=actuator_active,
+        box_body=box_body,
+        qpos_slot=qpos_slot,
+        dof_slot=dof_slot,
+        noise_qpos_adr=np.array(noise_q, dtype=np.int32),
+        noise_dof_adr=np.array(noise_d, dtype=np.int32),
+        slot_origin=origins,
+        terrains=terrains,
+    )
+
+
+def body_model(body: Morphology, sc: Scenario, *, terrain: np.ndarray | None = None, flat: bool = True) -> PopulationModel:
+    """A single body, unpadded, on flat ground (or its own terrain with flat=False)."""
+    return build_population([body], sc, terrains=[terrain], flat=flat, pad=False)
+
+
+def body_mjcf(body: Morphology, sc: Scenario, *, terrain: np.ndarray | None = None, flat: bool = True) -> str:
+    """MJCF text of one body alone; loadable by `mujoco.MjModel.from_xml_string`."""
+    return body_model(body, sc, terrain=terrain, flat=flat).spec.to_xml()

@@ -1,0 +1,30 @@
+"""Hand-made bodies shared by tests (independent of the sampler)."""
+
+import numpy as np
+
+from tame_warp.morphology import Joint, Morphology, Node
+
+
+def walker(scenario: str = "2d") -> Morphology:
+    """A 4-limb 2d body: a torso with two legs, one with a foot."""
+    return Morphology(
+        scenario,
+        [
+            Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
+            Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 1.0, Joint("hinge_y", 50.0, 70.0)),
+            Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.0, Joint("hinge_y", 50.0, 70.0)),
+            Node(1, np.array([0.3, 0.0, 0.0]), 0.04, 1.0, Joint("hinge_y", 40.0, 60.0)),
+        ],
+    )
+
+
+def arm(scenario: str = "reach") -> Morphology:
+    """A 3-link planar arm, every joint a z hinge (the root's to the world base)."""
+    return Morphology(
+        scenario,
+        [
+            Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, Joint("hinge_z", 150.0, 75.0)),
+            Node(0, np.array([0.5, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
+            Node(1, np.array([0.4, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
+        ],
+    )

@@ -1,0 +1,150 @@
+"""The rollout entry point: both backends, parity, overflow detection, invalid episodes."""
+
+import numpy as np
+import pytest
+
+from bodies import arm, walker
+from tame_warp import rollout
+from tame_warp.scenarios import load_scenario
+
+E = 4
+
+
+def _labels(bodies, seed=1):
+    rng = np.random.default_rng(seed)
+    return [rng.integers(0, 4, size=(E, b.num_joints)) for b in bodies]
+
+
+def test_native_shapes_and_determinism():
+    sc = load_scenario("2d")
+    bodies = [walker(), walker()]
+    r1 = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native")
+    r2 = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native")
+    assert r1.backend == "native" and r1.batches == 1
+    for i, b in enumerate(bodies):
+        assert r1.labels[i].shape == (E, b.num_joints)
+        assert r1.states[i].shape == (E, b.num_nodes, 3)
+        assert r1.valid[i].all()
+        assert np.array_equal(r1.states[i], r2.states[i])
+        assert np.array_equal(r1.labels[i], r2.labels[i])
+    assert r1.body_steps == 2 * E * sc.rollout.steps
+    # the body moved: final states differ from the start and between episodes
+    assert np.abs(r1.states[0] - r1.states[0].mean(0)).max() > 1e-3
+
+
+def test_batches_keep_model_size():
+    sc = load_scenario("reach")
+    bodies = [arm() for _ in range(5)]
+    r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native", slots=2)
+    assert r.batches == 3 and len(r.states) == 5
+
+
+def test_push_state_is_two_boxes():
+    sc = load_scenario("push")
+    r = rollout.collect([arm("push")], sc, E, np.random.default_rng(0), backend="native")
+    assert r.states[0].shape == (E, 2, 3)
+    z = r.states[0][:, :, 2]
+    assert ((z > 0.08) & (z < 0.2)).all()  # boxes stay on the floor (pushed, maybe tipped)
+
+
+# Parity: float32 mujoco_warp vs float64 MuJoCo C on the same model, labels and noise-free start.
+# Tolerance: median |difference| of final body positions relative to the motion scale (median
+# |deviation| of the positions across episodes). Planar bodies on flat ground and arms agree to
+# <1% after a full episode; a free-floating 3d body tumbles chaotically, so float32 vs float64
+# rounding grows to ~10% over 350 steps. Height-field contacts are computed by different
+# algorithms in the two engines (docs/rollouts.md), so terrain parity is checked on the first
+# steps only, before the contact sequences diverge.
+PARITY = [
+    ("2d", ["terrain.kind=none"], walker, 0.01),
+    ("3d", ["terrain.kind=none"], walker, 0.25),
+    ("cheetah", ["terrain.kind=none"], None, 0.01),
+    ("reach", [], arm, 0.01),
+    ("push", [], arm, 0.01),
+]
+
+
+def _parity(name, overrides, make, tol):
+    sc = load_scenario(name, overrides)
+    if make is None:
+        from tame_warp.morphology import cheetah
+
+        body = cheetah()
+    else:
+        body = make(name)
+    bodies = [body, body.copy()]
+    labels = _labels(bodies)
+    if name == "push":  # full torque both ways, so the straight arm sweeps into the boxes
+        for lab in labels:
+            lab[:] = np.array([3, 0, 3, 0])[:, None]
+    res = {}
+    for be in ("native", "mjwarp"):
+        res[be] = rollout.collect(
+            bodies, sc, E, np.random.default_rng(0), backend=be, device="cpu", labels=labels, reset_noise=False
+        )
+    for i in range(2):
+        a, b = res["native"].states[i], res["mjwarp"].states[i]
+        assert res["native"].valid[i].all() and res["mjwarp"].valid[i].all()
+        assert np.array_equal(res["native"].labels[i], res["mjwarp"].labels[i])
+        # push: most box coordinates never move (z; the box not hit), so compare means there
+        stat = np.mean if name == "push" else np.median
+        motion = stat(np.abs(a - a.mean(0)))
+        diff = stat(np.abs(a - b))
+        assert motion > 1e-3, (name, motion)  # the bodies moved, so the comparison means something
+        assert diff < tol * motion, (name, diff, motion)
+    return res
+
+
+@pytest.mark.parametrize("name,overrides,make,tol", PARITY, ids=[p[0] for p in PARITY])
+def test_parity_native_vs_mjwarp(name, overrides, make, tol):
+    _parity(name, overrides, make, tol)
+
+
+def test_parity_on_terrain_before_contact_chaos():
+    # first ground contact happens at ~step 23: a 10% tolerance covers how the two height-field
+    # contact algorithms differ on first touch
+    _parity("2d", ["rollout.steps=30"], walker, 0.1)
+
+
+def test_mjwarp_device_labels_and_graph():
+    sc = load_scenario("2d", ["terrain.kind=none"])
+    r = rollout.collect([walker(), walker()], sc, E, np.random.default_rng(0), backend="mjwarp", device="cpu")
+    assert r.graph_captured
+    lab = np.concatenate(r.labels)
+    assert lab.min() >= 0 and lab.max() <= 3 and len(np.unique(lab)) > 1
+
+
+def test_overflow_is_detected_and_grown():
+    sc = load_scenario("2d", ["terrain.kind=none"])
+    bodies = [walker()]
+    labels = _labels(bodies)
+    kw = dict(backend="mjwarp", device="cpu", labels=labels, reset_noise=False)
+    ref = rollout.collect(bodies, sc, E, np.random.default_rng(0), **kw)
+    tiny = rollout.BufferSizes(nconmax=1, njmax=4)
+    r = rollout.collect(bodies, sc, E, np.random.default_rng(0), buffers=tiny, **kw)
+    assert r.overflow_retries >= 1
+    assert np.allclose(r.states[0], ref.states[0], atol=1e-5)
+    with pytest.raises(rollout.PhysicsOverflowError, match="overflow"):
+        rollout.collect(bodies, sc, E, np.random.default_rng(0), buffers=tiny, max_overflow_retries=0, **kw)
+
+
+@pytest.mark.parametrize("backend", ["native", "mjwarp"])
+def test_exploding_body_is_flagged_alone(backend):
+    sc = load_scenario("2d", ["terrain.kind=none"])
+    bad = walker()
+    bad.nodes[1].joint.gear = 1e6
+    bad.nodes[1].radius = 0.005
+    r = rollout.collect([bad, walker()], sc, E, np.random.default_rng(0), backend=backend, device="cpu")
+    assert not r.valid[0].any()
+    assert r.valid[1].all()
+    assert np.isfinite(r.states[0]).all() and np.isfinite(r.states[1]).all()
+    assert r.n_invalid == E
+
+
+def test_bad_arguments():
+    sc = load_scenario("2d")
+    with pytest.raises(ValueError, match="backend"):
+        rollout.collect([walker()], sc, E, np.random.default_rng(0), backend="gpu")
+    with pytest.raises(ValueError, match="episodes"):
+        rollout.collect([walker()], sc, 0, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="device"):
+        rollout.collect([walker()], sc, E, np.random.default_rng(0), backend="native", device="cuda:0")
