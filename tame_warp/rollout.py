@@ -116,10 +116,32 @@ def collect(
         raise ValueError("bodies: need at least one body")
     backend, dev = resolve_backend(backend, device)
     slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
+    if not 1 <= slots <= MAX_SLOTS:
+        raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}]")
+    if backend == "native":
+        # MuJoCo C solves each world's contacts as one problem whose cost grows faster than
+        # linearly with its size: one body per (padded, equal-size) model measured ~25% less CPU
+        # per body-step than 24 bodies per world. The physics is the same (bodies never interact).
+        slots = 1
     if terrains is None:
         terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]
-    runner = _run_native if backend == "native" else _run_mjwarp
     out = Rollouts([], [], [], backend=backend, device=dev)
+    if backend == "native":
+        from mujoco import rollout as mj_rollout
+
+        pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
+        try:
+            return _collect(bodies, sc, episodes, rng, out, _run_native, pool, dev, slots, terrains, labels,
+                            reset_noise, same_primitive, flat, buffers, max_overflow_retries)
+        finally:
+            pool.close()
+    return _collect(bodies, sc, episodes, rng, out, _run_mjwarp, None, dev, slots, terrains, labels,
+                    reset_noise, same_primitive, flat, buffers, max_overflow_retries)
+
+
+def _collect(bodies, sc, episodes, rng, out, runner, pool, dev, slots, terrains, labels, reset_noise, same_primitive,
+             flat, buffers, max_overflow_retries) -> Rollouts:
+    backend = out.backend
     for lo in range(0, len(bodies), slots):
         batch = bodies[lo : lo + slots]
         t0 = time.perf_counter()
@@ -132,7 +154,7 @@ def collect(
         seed = int(rng.integers(0, 2**31 - 1))
         init_qpos, init_qvel = _initial_state(pm, episodes, rng if reset_noise else None)
         states, valid, lab = runner(
-            pm, lab, init_qpos, init_qvel, out, device=dev, nthread=nthread, seed=seed, same_primitive=same_primitive,
+            pm, lab, init_qpos, init_qvel, out, device=dev, pool=pool, seed=seed, same_primitive=same_primitive,
             buffers=buffers, max_retries=max_overflow_retries,
         )
         for s, body in enumerate(batch):
@@ -207,16 +229,14 @@ _CHUNK = 64  # episodes per C rollout call: bounds the (chunk, steps, nstate) tr
 
 
 def _run_native(
-    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, nthread, seed, same_primitive, buffers, max_retries
+    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, pool, seed, same_primitive, buffers, max_retries
 ):
-    from mujoco import rollout as mj_rollout
-
     from .kernels import primitive_controls_np
 
     m = pm.model
     sc = pm.scenario
     steps = sc.rollout.steps
-    nthread = nthread or os.cpu_count() or 1
+    nthread = max(1, pool.nthread)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     nstate = mujoco.mj_stateSize(m, spec)
     ids = _gather_ids(pm)
@@ -226,33 +246,33 @@ def _run_native(
     datas = [mujoco.MjData(m) for _ in range(nthread)]
     scratch = mujoco.MjData(m)
     t0 = time.perf_counter()
-    with mj_rollout.Rollout(nthread=nthread) as runner:
-        for lo in range(0, E, _CHUNK):
-            hi = min(E, lo + _CHUNK)
-            init = np.zeros((hi - lo, nstate))
-            for k, e in enumerate(range(lo, hi)):
-                mujoco.mj_resetData(m, scratch)
-                scratch.qpos[:] = qpos0[e]
-                scratch.qvel[:] = qvel0[e]
-                mujoco.mj_getState(m, scratch, init[k], spec)
-            ctrl = primitive_controls_np(labels[lo:hi], steps, sc.rollout.primitive, pm.actuator_active)
-            traj, _ = runner.rollout([m] * (hi - lo), datas, init, ctrl)
-            final = traj[:, -1]
-            for k, e in enumerate(range(lo, hi)):
-                mujoco.mj_setState(m, scratch, final[k], spec)
-                mujoco.mj_kinematics(m, scratch)
-                states[e] = scratch.xipos[ids]
-            qpos = final[:, 1 : 1 + m.nq]
-            qvel = final[:, 1 + m.nq : 1 + m.nq + m.nv]
-            ok = _slot_flags(pm, qpos, qvel)
-            # MuJoCo resets a world whose accelerations blow up (time jumps back to 0): such an
-            # episode is corrupt for every body in it, so all of its slots are marked invalid.
-            reset = ~np.isclose(final[:, 0], steps * m.opt.timestep)
-            ok[reset] = False
-            valid[lo:hi] = ok
-            for k in np.flatnonzero(reset):
-                # re-run each body of that episode alone, so only the one that blew up is lost
-                _rerun_isolated(pm, lo + k, labels, qpos0, qvel0, states, valid, runner, spec)
+    runner = pool
+    for lo in range(0, E, _CHUNK):
+        hi = min(E, lo + _CHUNK)
+        init = np.zeros((hi - lo, nstate))
+        for k, e in enumerate(range(lo, hi)):
+            mujoco.mj_resetData(m, scratch)
+            scratch.qpos[:] = qpos0[e]
+            scratch.qvel[:] = qvel0[e]
+            mujoco.mj_getState(m, scratch, init[k], spec)
+        ctrl = primitive_controls_np(labels[lo:hi], steps, sc.rollout.primitive, pm.actuator_active)
+        traj, _ = runner.rollout([m] * (hi - lo), datas, init, ctrl)
+        final = traj[:, -1]
+        for k, e in enumerate(range(lo, hi)):
+            mujoco.mj_setState(m, scratch, final[k], spec)
+            mujoco.mj_kinematics(m, scratch)
+            states[e] = scratch.xipos[ids]
+        qpos = final[:, 1 : 1 + m.nq]
+        qvel = final[:, 1 + m.nq : 1 + m.nq + m.nv]
+        ok = _slot_flags(pm, qpos, qvel)
+        # MuJoCo resets a world whose accelerations blow up (time jumps back to 0): such an
+        # episode is corrupt for every body in it, so all of its slots are marked invalid.
+        reset = ~np.isclose(final[:, 0], steps * m.opt.timestep)
+        ok[reset] = False
+        valid[lo:hi] = ok
+        for k in np.flatnonzero(reset) if pm.slots > 1 else ():
+            # re-run each body of that episode alone, so only the one that blew up is lost
+            _rerun_isolated(pm, lo + k, labels, qpos0, qvel0, states, valid, runner, spec)
     rec.sim_seconds += time.perf_counter() - t0
     for d in datas:
         full = d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number + d.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number
@@ -325,7 +345,7 @@ def _round_up(n: int, q: int = 32) -> int:
 
 
 def _run_mjwarp(
-    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, nthread, seed, same_primitive, buffers, max_retries
+    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, pool, seed, same_primitive, buffers, max_retries
 ):
     import mujoco_warp as mjw
     import warp as wp

@@ -20,7 +20,7 @@ def test_native_shapes_and_determinism():
     bodies = [walker(), walker()]
     r1 = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native")
     r2 = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native")
-    assert r1.backend == "native" and r1.batches == 1
+    assert r1.backend == "native" and r1.batches == 2
     for i, b in enumerate(bodies):
         assert r1.labels[i].shape == (E, b.num_joints)
         assert r1.states[i].shape == (E, b.num_nodes, 3)
@@ -32,11 +32,13 @@ def test_native_shapes_and_determinism():
     assert np.abs(r1.states[0] - r1.states[0].mean(0)).max() > 1e-3
 
 
-def test_batches_keep_model_size():
+def test_batches():
     sc = load_scenario("reach")
     bodies = [arm() for _ in range(5)]
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native", slots=2)
-    assert r.batches == 3 and len(r.states) == 5
+    assert r.batches == 5 and len(r.states) == 5  # native: one body per world
+    r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="mjwarp", device="cpu", slots=2)
+    assert r.batches == 3 and len(r.states) == 5 and all(v.all() for v in r.valid)
 
 
 def test_push_state_is_two_boxes():
