@@ -2,7 +2,7 @@
 name: cheetah
 kind: locomotion
 morphology:
-  extent_max: [0.75, 0.0, 0.75]
+  extent_max: [1.0, 0.0, 1.0]     # the cheetah's torso is 1.0 long (DM Control); 2d uses 0.75
   extent_sign: symmetric          # symmetric: [-max, max]; positive: [min_length, max] (arms)
   min_length: 0.05
   radius: [0.025, 0.06]
@@ -11,7 +11,7 @@ morphology:
   root: planar
   hinge_axes: [hinge_y]
   allow_fixed: true
-  max_children: 2
+  max_children: 3                 # the torso carries head, back and front thigh (structure is fixed anyway)
   child_tries: 3
   child_prob: 0.3
   min_nodes: 8
