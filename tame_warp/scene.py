@@ -222,17 +222,32 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
     # parked limbs and joints, so every slot has the same bodies, joints and actuators
     parked_axis = [0, 1, 0] if mcfg.root == "planar" else [0, 0, 1]
     k = len(limb_names)
-    while len(limb_names) < nmax or len(joint_names) < jmax:
-        name = f"{p}n{k}"
+
+    def parked_body(name):
         b = root.add_body(name=name, pos=[0.0, 0.0, 0.0])
         b.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0, mass=PARKED_MASS)
+        return b
+
+    def parked_hinge(b, k):
+        b.add_joint(name=f"{p}j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=parked_axis, armature=1.0)
+        joint_names.append(f"{p}j{k}")
+        active_joint.append(False)
+
+    while len(limb_names) < nmax:
+        b = parked_body(f"{p}n{k}")
         if len(joint_names) < jmax:
-            b.add_joint(name=f"{p}j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=parked_axis, armature=1.0)
-            joint_names.append(f"{p}j{k}")
-            active_joint.append(False)
-        if len(limb_names) < nmax:
-            limb_names.append(name)
+            parked_hinge(b, k)
+        limb_names.append(f"{p}n{k}")
         k += 1
+    if pad and mcfg.allow_fixed:
+        # fixed joints leave hinges unused: one extra parked body per slot carries them, so a
+        # slot's body and joint counts do not depend on how many of its joints are fixed
+        carrier = parked_body(f"{p}carrier")
+        while len(joint_names) < jmax:
+            parked_hinge(carrier, k)
+            k += 1
+    if len(joint_names) != jmax:
+        raise ValueError(f"slot {slot}: {len(joint_names)} joints, expected {jmax}")
 
     gears = []
     for j, jn in enumerate(joint_names):
