@@ -334,9 +334,13 @@ class BufferSizes:
     def for_model(cls, pm: PopulationModel) -> "BufferSizes":
         # Each active limb touches the ground at both ends and may touch two other limbs:
         # ~4 contacts per limb, condim 3 -> 3 rows (pyramidal: 4) each, plus joint limits.
+        # MuJoCo C measured ~0.55 contacts per limb per world on 2d terrain (97 for 24 bodies);
+        # 2 per limb leaves headroom. Pyramidal condim-3 contacts take 4 rows each, plus one
+        # row per joint limit. mujoco_warp's solver cost grows with these capacities, so they
+        # start near real use and grow on overflow instead of starting at its large defaults.
         nlimb = int(pm.node_active.sum()) + pm.box_body.size
-        ncon = max(64, 4 * nlimb + 8 * pm.box_body.size)
-        njmax = max(128, 4 * ncon + int(pm.joint_active.sum()))
+        ncon = max(32, 2 * nlimb + 8 * pm.box_body.size)
+        njmax = max(64, 4 * ncon + int(pm.joint_active.sum()))
         return cls(_round_up(ncon), _round_up(njmax))
 
 
@@ -383,8 +387,10 @@ def _run_mjwarp(
                     K.advance_step(t)
                     K.flag_unstable(dw.qpos, dw.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
 
+            chunk = _graph_chunk(steps)
+
             def episode():
-                episode_step(steps)
+                episode_step(chunk)
 
             # one uncaptured step compiles/loads every kernel the episode needs (capture cannot),
             # then the data is reset to the episode's start
@@ -398,10 +404,11 @@ def _run_mjwarp(
             rec.graph_captured = graph is not None
             rec.setup_seconds += time.perf_counter() - t0
             t1 = time.perf_counter()
-            if graph is not None:
-                wp.capture_launch(graph)
-            else:
-                episode()
+            for _ in range(steps // chunk):
+                if graph is not None:
+                    wp.capture_launch(graph)
+                else:
+                    episode()
             mjw.kinematics(mw, dw)
             out = K.gather_body_xyz(dw.xipos, body_ids)
             wp.synchronize_device(device)
@@ -423,6 +430,13 @@ def _run_mjwarp(
         f"mjwarp backend: contact/constraint buffers overflow at nconmax={sizes.nconmax}, njmax={sizes.njmax} "
         f"per world after {max_retries} re-runs (overflow bits {int(np.bitwise_or.reduce(hard))})"
     )
+
+
+def _graph_chunk(steps: int, most: int = 25) -> int:
+    """Steps per captured graph: the largest divisor of `steps` up to `most`. Capturing a whole
+    350-step episode cost ~6 s per generation on an H200 (Python issues every kernel of every
+    step once per capture); 25 steps cost 1/14 of that and the replays are as fast."""
+    return max(d for d in range(1, min(steps, most) + 1) if steps % d == 0)
 
 
 def _capture(fn, device):
