@@ -1,0 +1,438 @@
+"""q_phi, its buffer, training and fitness (tame_warp.classifier, tame_warp.fitness).
+
+Fast (CPU, a few seconds each). Data is synthetic on real sampled bodies: the state of every
+limb is a function of the label of the joint it hangs on, so the separability is controlled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from tame_warp.classifier import (
+    IGNORE_INDEX,
+    ClassifierBuffer,
+    ClassifierConfig,
+    GraphClassifier,
+    bf16_supported,
+    make_model,
+    max_joints,
+    predict,
+    reset,
+    state_slots,
+    train,
+)
+from tame_warp.fitness import LOG_CLASSES, fitness, tame_fitness_formula, variance_fitness
+from tame_warp.morphology import joint_bodies, line_graph, sample
+from tame_warp.scenarios import load_scenario
+
+SC2D = load_scenario("2d")
+
+
+def _bodies(sc, n, seed=0):
+    rng = np.random.default_rng(seed)
+    return [sample(sc, rng) for _ in range(n)]
+
+
+def _signal_states(body, labels, rng, gain=1.0, base_noise=0.0):
+    """(E, num_nodes, 3): a limb's x/z = gain * (sign pattern of its joint's label) + noise."""
+    E = labels.shape[0]
+    st = rng.normal(0.0, base_noise, size=(E, body.num_nodes, 3)).astype(np.float32) if base_noise else \
+        np.zeros((E, body.num_nodes, 3), np.float32)
+    for j, node in enumerate(body.joint_nodes()):
+        lab = labels[:, j]
+        st[:, node, 0] += gain * np.where(lab % 2 == 0, 1.0, -1.0)
+        st[:, node, 2] += gain * np.where(lab // 2 == 0, 1.0, -1.0)
+    return st
+
+
+def _buffer(sc, bodies, episodes=16, seed=0, gains=None, invalid=None, model="auto"):
+    rng = np.random.default_rng(seed)
+    buf = ClassifierBuffer(sc, model)
+    for i, b in enumerate(bodies):
+        lab = rng.integers(0, 4, size=(episodes, b.num_joints))
+        g = 1.0 if gains is None else gains[i]
+        if sc.rollout.state == "boxes":
+            st = rng.normal(0, 1, size=(episodes, 2, 3)).astype(np.float32)
+        else:
+            st = _signal_states(b, lab, rng, g, base_noise=0.3)
+        valid = np.ones(episodes, bool) if invalid is None else invalid[i]
+        buf.add_body(100 + i, b, sc, lab, st, valid)
+    return buf
+
+
+# ---- dense GraphConv == PyG GraphConv ------------------------------------------------------
+@pytest.mark.parametrize("aggr", ["mean", "add"])
+@pytest.mark.parametrize("scenario", ["2d", "push"])
+def test_dense_graphconv_matches_pyg(aggr, scenario):
+    sc = load_scenario(scenario)
+    bodies = _bodies(sc, 12, seed=3)
+    buf = _buffer(sc, bodies, episodes=2)
+    torch.manual_seed(0)
+    model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
+    pyg = model.to_pyg()
+    idx = torch.arange(buf.n_samples)
+    x, adj, labels, body = buf.batch(idx, torch.Generator().manual_seed(0))
+    dense = model(x, adj)
+    has_edges = False
+    for s in range(buf.n_samples):
+        b = bodies[int(body[s])]
+        J = b.num_joints
+        _, ei = line_graph(b, sc)
+        has_edges |= ei.shape[1] > 0
+        ref = pyg(x[s, :J], torch.from_numpy(ei))
+        torch.testing.assert_close(dense[s, :J], ref, rtol=1e-5, atol=1e-5)
+    assert has_edges
+    # the aggregations really differ (so the test would catch a wrong `aggr`)
+    other = GraphClassifier(buf.input_dim(), aggr="add" if aggr == "mean" else "mean", precision="fp32")
+    other.load_state_dict(model.state_dict())
+    assert not torch.allclose(other(x, adj), dense, atol=1e-3)
+
+
+def test_fused_equals_unfused():
+    buf = _buffer(SC2D, _bodies(SC2D, 6), episodes=4)
+    torch.manual_seed(1)
+    a = GraphClassifier(buf.input_dim(), precision="fp32", fused=True)
+    b = GraphClassifier(buf.input_dim(), precision="fp32", fused=False)
+    b.load_state_dict(a.state_dict())
+    x, adj, _, _ = buf.batch(torch.arange(buf.n_samples), torch.Generator().manual_seed(0))
+    torch.testing.assert_close(a(x, adj), b(x, adj), rtol=1e-5, atol=1e-5)
+
+
+# ---- buffer layout -------------------------------------------------------------------------
+def test_buffer_layout_and_joint_inputs():
+    sc = SC2D.__class__(**{**SC2D.__dict__})  # same scenario
+    sc = load_scenario("2d", ["rollout.state_noise=0"])
+    bodies = _bodies(sc, 5, seed=1)
+    buf = _buffer(sc, bodies, episodes=3)
+    assert max_joints(sc) == 9 and state_slots(sc) == 10
+    assert buf.node_feats.shape == (5, 9, buf.feat_dim) and buf.adj.shape == (5, 9, 9)
+    assert buf.labels.shape == (15, 9)
+    x, adj, labels, body = buf.batch(torch.arange(buf.n_samples), None)
+    for s in range(buf.n_samples):
+        b = bodies[int(body[s])]
+        J = b.num_joints
+        feats, _ = line_graph(b, sc)
+        st = buf.states[s]
+        jb = joint_bodies(b)
+        np.testing.assert_allclose(x[s, :J, : buf.feat_dim].numpy(), feats)
+        np.testing.assert_allclose(x[s, :J, buf.feat_dim : buf.feat_dim + 3].numpy(), st[jb[:, 0]].numpy())
+        np.testing.assert_allclose(x[s, :J, buf.feat_dim + 3 :].numpy(), st[jb[:, 1]].numpy())
+        assert (x[s, J:] == 0).all() and (labels[s, J:] == IGNORE_INDEX).all() and (labels[s, :J] >= 0).all()
+        assert (adj[s, J:] == 0).all() and (adj[s, :, J:] == 0).all()
+
+
+def test_arm_root_joint_reads_world_zero_and_boxes_for_push():
+    for name in ("reach", "push"):
+        sc = load_scenario(name, ["rollout.state_noise=0"])
+        bodies = _bodies(sc, 4, seed=2)
+        buf = _buffer(sc, bodies, episodes=2)
+        x, _, _, body = buf.batch(torch.arange(buf.n_samples), None)
+        F_ = buf.feat_dim
+        for s in range(buf.n_samples):
+            b = bodies[int(body[s])]
+            st = buf.states[s]
+            if name == "reach":
+                assert b.nodes[0].joint is not None and b.joint_nodes()[0] == 0
+                assert (x[s, 0, F_ : F_ + 3] == 0).all()  # world parent of the root joint
+                torch.testing.assert_close(x[s, 0, F_ + 3 :], st[0])
+            else:
+                for j in range(b.num_joints):
+                    torch.testing.assert_close(x[s, j, F_:], st[:2].reshape(6))
+
+
+def test_add_body_rejects_bad_shapes():
+    buf = ClassifierBuffer(SC2D)
+    b = _bodies(SC2D, 1)[0]
+    J, N = b.num_joints, b.num_nodes
+    with pytest.raises(ValueError, match="labels shape"):
+        buf.add_body(0, b, SC2D, np.zeros((4, J + 1), int), np.zeros((4, N, 3)), np.ones(4, bool))
+    with pytest.raises(ValueError, match="states shape"):
+        buf.add_body(0, b, SC2D, np.zeros((4, J), int), np.zeros((4, N + 1, 3)), np.ones(4, bool))
+    with pytest.raises(ValueError, match="labels must be"):
+        buf.add_body(0, b, SC2D, np.full((4, J), 4), np.zeros((4, N, 3)), np.ones(4, bool))
+    buf.add_body(0, b, SC2D, np.zeros((4, J), int), np.zeros((4, N, 3)), np.ones(4, bool))
+    with pytest.raises(ValueError, match="already"):
+        buf.add_body(0, b, SC2D, np.zeros((4, J), int), np.zeros((4, N, 3)), np.ones(4, bool))
+
+
+# ---- noise ---------------------------------------------------------------------------------
+def test_noise_per_value_statistics():
+    sc = load_scenario("2d")  # per_value, std 0.05
+    bodies = _bodies(sc, 4)
+    buf = _buffer(sc, bodies, episodes=256)
+    idx = torch.arange(buf.n_samples)
+    clean = torch.cat([buf.states, torch.zeros(buf.n_samples, 1, 3)], 1)
+    noisy = buf.noisy_states(idx, torch.Generator().manual_seed(0))
+    d = (noisy - clean)[:, : buf.kmax]
+    assert noisy.shape == (buf.n_samples, buf.kmax + 1, 3)
+    assert (noisy[:, -1] == 0).all()  # world row: no noise
+    assert abs(d.std().item() - 0.05) < 0.002 and abs(d.mean().item()) < 0.001
+    # independent per value: different rows and coordinates are uncorrelated
+    corr = np.corrcoef(d[:, 0, 0].numpy(), d[:, 1, 0].numpy())[0, 1]
+    assert abs(corr) < 0.08 and (d[:, 0, 0] != d[:, 1, 0]).any()
+    # the same noisy body xyz is seen by both joints that read it (noise is on s_T)
+    x, _, _, body = buf.batch(idx, torch.Generator().manual_seed(0))
+    noisy = buf.noisy_states(idx, torch.Generator().manual_seed(0))
+    F_ = buf.feat_dim
+    for s in range(0, buf.n_samples, 97):
+        jb = joint_bodies(bodies[int(body[s])])
+        J = jb.shape[0]
+        torch.testing.assert_close(x[s, :J, F_ + 3 :], noisy[s, jb[:, 1]])
+    # fresh per batch: another draw differs
+    assert not torch.equal(buf.noisy_states(idx, torch.Generator().manual_seed(1)), noisy)
+
+
+@pytest.mark.parametrize("name", ["reach", "push"])
+def test_noise_shared_offset_statistics(name):
+    sc = load_scenario(name)  # shared_offset, std 0.2
+    assert sc.rollout.state_noise_mode == "shared_offset"
+    buf = _buffer(sc, _bodies(sc, 4), episodes=512)
+    idx = torch.arange(buf.n_samples)
+    noisy = buf.noisy_states(idx, torch.Generator().manual_seed(0))[:, : buf.kmax]
+    d = noisy - buf.states
+    K = 2 if name == "push" else int(buf.num_nodes.min())
+    # one xyz offset per sample, the same for every body (or both boxes)
+    torch.testing.assert_close(d[:, :K], d[:, :1].expand(-1, K, -1), rtol=0, atol=1e-6)
+    off = d[:, 0]
+    assert abs(off.std().item() - 0.2) < 0.01
+    c = np.corrcoef(off.numpy().T)
+    assert np.abs(c - np.eye(3)).max() < 0.08  # x, y, z offsets independent
+
+
+# ---- training ------------------------------------------------------------------------------
+def test_learns_separable_toy_problem():
+    buf = _buffer(SC2D, _bodies(SC2D, 16, seed=5), episodes=32)
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    before = fitness(model, buf, noise_seed=0)
+    stats = train(model, buf, epochs=12, generator=0)
+    after = fitness(model, buf, noise_seed=1)
+    assert stats.batches == 12 * math.ceil(buf.n_valid / 128) and stats.samples == buf.n_valid
+    assert stats.seconds > 0 and stats.samples_per_s > 0
+    assert stats.last_epoch_accuracy > 0.9, stats
+    assert np.nanmean(after.accuracy) > 0.9
+    assert np.nanmean(before.accuracy) < 0.5
+    assert (after.fitness > before.fitness).all()
+
+
+def test_training_is_seeded_and_shuffles():
+    """Same generator -> same weights; another seed (noise off: only the shuffle differs) -> other."""
+    sc = load_scenario("2d", ["rollout.state_noise=0"])
+    buf = _buffer(sc, _bodies(sc, 12, seed=4), episodes=32)
+
+    def weights(seed):
+        m = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+        train(m, buf, epochs=1, generator=seed)
+        return torch.cat([p.detach().reshape(-1) for p in m.parameters()])
+
+    assert torch.equal(weights(0), weights(0))
+    assert not torch.allclose(weights(0), weights(1), atol=1e-6)
+
+
+def test_unlearnable_labels_stay_at_chance():
+    sc = load_scenario("2d")
+    bodies = _bodies(sc, 16, seed=6)
+    buf = _buffer(sc, bodies, episodes=32, gains=[0.0] * 16)  # states carry no label information
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    train(model, buf, epochs=4, generator=0)
+    res = fitness(model, buf, noise_seed=3)
+    assert np.nanmean(res.accuracy) < 0.35
+    assert np.all(res.ce > LOG_CLASSES - 0.1)
+
+
+def test_mlp_variant_cheetah():
+    sc = load_scenario("cheetah")
+    from tame_warp.morphology import cheetah
+
+    bodies = [cheetah() for _ in range(24)]
+    buf = _buffer(sc, bodies, episodes=32)
+    assert buf.kind == "mlp"
+    b = bodies[0]
+    slots = np.array(b.joint_nodes()) - 1
+    lab = buf.labels[: buf.n_samples]
+    assert (lab[:, slots] >= 0).all()
+    other = np.setdiff1d(np.arange(buf.jmax), slots)
+    assert (lab[:, other] == IGNORE_INDEX).all()
+    x, adj, _, _ = buf.batch(torch.arange(4), None)
+    assert adj is None and x.shape == (4, buf.input_dim())
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    assert model.kind == "mlp"
+    train(model, buf, epochs=20, generator=0)
+    res = fitness(model, buf, noise_seed=0)
+    assert np.nanmean(res.accuracy) > 0.9
+
+
+# ---- fitness -------------------------------------------------------------------------------
+def test_fitness_formula_by_hand():
+    """fitness() against logits of the PyG model on hand-built inputs, CE and means by hand."""
+    sc = load_scenario("2d", ["rollout.state_noise=0"])
+    bodies = _bodies(sc, 3, seed=7)
+    invalid = [np.array([True, False, True, True]), np.ones(4, bool), np.array([False, True, True, False])]
+    buf = _buffer(sc, bodies, episodes=4, invalid=invalid, gains=[0.5, 0.2, 1.0])
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    train(model, buf, epochs=2, generator=0)
+    pyg = model.to_pyg()
+    res = fitness(model, buf, sc, lam=0.25, noise_seed=0)
+    for i, b in enumerate(bodies):
+        feats, ei = line_graph(b, sc)
+        jb = joint_bodies(b)
+        s0 = int(buf.sample_start[i])
+        ces, hits = [], []
+        for e in range(4):
+            if not invalid[i][e]:
+                continue
+            st = buf.states[s0 + e].numpy().astype(np.float64)
+            par = np.where(jb[:, :1] >= 0, st[np.maximum(jb[:, 0], 0)], 0.0)
+            x = np.concatenate([feats, par, st[jb[:, 1]]], axis=1)
+            logits = pyg(torch.tensor(x, dtype=torch.float32), torch.from_numpy(ei)).double().detach().numpy()
+            lab = buf.labels[s0 + e, : b.num_joints].numpy()
+            logp = logits - np.log(np.exp(logits - logits.max(1, keepdims=True)).sum(1, keepdims=True)) - logits.max(1, keepdims=True)
+            ces += list(-logp[np.arange(len(lab)), lab])
+            hits += list(logits.argmax(1) == lab)
+        ce_m = np.mean(ces)
+        k = b.num_joints
+        expect = math.log(k) ** 0.25 * (math.log(4) - ce_m)
+        assert res.body_ids[i] == 100 + i
+        assert res.fitness[i] == pytest.approx(expect, rel=1e-4, abs=1e-5)
+        assert res.ce[i] == pytest.approx(ce_m, rel=1e-4)
+        assert res.accuracy[i] == pytest.approx(np.mean(hits))
+        assert res.valid_episodes[i] == invalid[i].sum()
+    assert tame_fitness_formula(np.array([0.5]), np.array([1]), 0.25)[0] == 0.0
+    assert tame_fitness_formula(np.array([0.5]), np.array([1]), 0.0)[0] == pytest.approx(LOG_CLASSES - 0.5)
+
+
+def test_fitness_uses_noise():
+    sc = load_scenario("2d")  # noise 0.05
+    buf = _buffer(sc, _bodies(sc, 4), episodes=8, gains=[0.05] * 4)
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    a = fitness(model, buf, noise_seed=0).fitness
+    b = fitness(model, buf, noise_seed=0).fitness
+    c = fitness(model, buf, noise_seed=1).fitness
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_invalid_episodes_excluded_and_no_valid_body_is_lowest():
+    sc = load_scenario("2d")
+    bodies = _bodies(sc, 4, seed=8)
+    E = 16
+    invalid = [np.ones(E, bool), np.r_[np.zeros(8, bool), np.ones(8, bool)], np.zeros(E, bool), np.ones(E, bool)]
+    buf = _buffer(sc, bodies, episodes=E, invalid=invalid)
+    assert buf.n_samples == 4 * E and buf.n_valid == 40
+    v = buf.valid_indices()
+    assert v.shape == (40,) and buf.valid[v].all()
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    stats = train(model, buf, epochs=1, generator=0)
+    assert stats.samples == 40
+    res = fitness(model, buf, noise_seed=0)
+    assert res.fitness[2] == -np.inf and np.isnan(res.accuracy[2]) and res.valid_episodes[2] == 0
+    assert np.isfinite(res.fitness[[0, 1, 3]]).all()
+    assert res.ranking()[-1] == 102
+    # garbage in the invalid episodes' storage changes nothing
+    before = fitness(model, buf, noise_seed=0).fitness
+    s0 = int(buf.sample_start[1])
+    buf._t["states"][s0 : s0 + 8] = 1e6
+    buf._t["labels"][s0 : s0 + 8, : bodies[1].num_joints] = 3
+    np.testing.assert_array_equal(fitness(model, buf, noise_seed=0).fitness, before)
+    var = variance_fitness(buf)
+    assert var.fitness[2] == -np.inf and np.isfinite(var.fitness[[0, 1, 3]]).all()
+
+
+def test_variance_fitness_by_hand():
+    sc = load_scenario("2d")
+    bodies = _bodies(sc, 3, seed=9)
+    invalid = [np.ones(6, bool), np.array([True, True, False, True, False, True]), np.ones(6, bool)]
+    buf = _buffer(sc, bodies, episodes=6, invalid=invalid, gains=[0.1, 1.0, 3.0])
+    res = variance_fitness(buf)
+    for i, b in enumerate(bodies):
+        s0 = int(buf.sample_start[i])
+        st = buf.states[s0 : s0 + 6][torch.from_numpy(invalid[i])][:, : b.num_nodes].numpy().astype(np.float64)
+        assert res.fitness[i] == pytest.approx(st.var(axis=0).mean(), rel=1e-9)
+    assert res.fitness[0] < res.fitness[1] < res.fitness[2]
+
+
+# ---- persistence ---------------------------------------------------------------------------
+def test_buffer_save_load_round_trip(tmp_path):
+    sc = load_scenario("2d")
+    bodies = _bodies(sc, 6, seed=10)
+    inv = [np.r_[np.zeros(2, bool), np.ones(6, bool)]] + [np.ones(8, bool)] * 5
+    buf = _buffer(sc, bodies[:5], episodes=8, invalid=inv[:5])
+    path = tmp_path / "buf.pt"
+    buf.save(path)
+    back = ClassifierBuffer.load(path, sc)
+    assert back.n_bodies == 5 and back.n_samples == 40 and back.kind == buf.kind
+    for name in buf._t:
+        assert torch.equal(getattr(back, name), getattr(buf, name)), name
+    assert back.index_of(103) == 3
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    np.testing.assert_array_equal(fitness(model, back, noise_seed=0).fitness, fitness(model, buf, noise_seed=0).fitness)
+    # it keeps growing after a load
+    lab = np.zeros((8, bodies[5].num_joints), int)
+    back.add_body(999, bodies[5], sc, lab, np.zeros((8, bodies[5].num_nodes, 3)), np.ones(8, bool))
+    assert back.n_bodies == 6 and back.index_of(999) == 5
+    with pytest.raises(ValueError, match="scenario"):
+        ClassifierBuffer.load(path, load_scenario("3d"))
+
+
+def test_reset_reinitialises_and_drops_optimizer():
+    buf = _buffer(SC2D, _bodies(SC2D, 4), episodes=8)
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    train(model, buf, epochs=1, generator=0)
+    assert "_tame_opt" in model.__dict__
+    w = model.convs[0].lin_rel.weight.detach().clone()
+    reset(model, seed=1)
+    assert "_tame_opt" not in model.__dict__
+    assert not torch.equal(w, model.convs[0].lin_rel.weight)
+
+
+def test_padded_last_batch_changes_nothing():
+    """The fixed-shape last batch (repeats with labels -100) gives the loss and gradients of the
+    short batch."""
+    sc = load_scenario("2d", ["rollout.state_noise=0"])
+    buf = _buffer(sc, _bodies(sc, 3), episodes=10)
+    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    idx = torch.arange(buf.n_samples)
+    pad = torch.cat([idx, idx[:1].expand(128 - len(idx))])
+    grads = []
+    for sel, n_lab in ((idx, len(idx)), (pad, len(idx))):
+        x, adj, y, _ = buf.batch(sel, None)
+        y[n_lab:] = IGNORE_INDEX
+        loss = F.cross_entropy(model(x, adj).reshape(-1, 4), y.reshape(-1), ignore_index=IGNORE_INDEX)
+        model.zero_grad()
+        loss.backward()
+        grads.append((loss.detach(), [p.grad.clone() for p in model.parameters()]))
+    torch.testing.assert_close(grads[0][0], grads[1][0], rtol=1e-5, atol=1e-6)
+    for a, b in zip(grads[0][1], grads[1][1]):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)  # GEMM blocking differs with n
+
+
+# ---- bf16 ----------------------------------------------------------------------------------
+def _spearman(a, b):
+    ra = np.argsort(np.argsort(a)).astype(float)
+    rb = np.argsort(np.argsort(b)).astype(float)
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+@pytest.mark.skipif(not bf16_supported(), reason="no native bf16 on this CPU")
+def test_bf16_keeps_fitness_ranking():
+    """fp32 and bf16 from the same init, same data and noise: same fitness ranking."""
+    sc = load_scenario("2d")
+    n = 40
+    rng = np.random.default_rng(11)
+    gains = rng.uniform(0.0, 0.3, n)  # graded difficulty -> spread of fitness
+    buf = _buffer(sc, _bodies(sc, n, seed=11), episodes=16, gains=gains)
+    res = {}
+    for p in ("fp32", "bf16"):
+        model = make_model(buf, ClassifierConfig(precision=p), seed=0)
+        train(model, buf, epochs=6, generator=0)
+        res[p] = fitness(model, buf, noise_seed=0).fitness
+    rho = _spearman(res["fp32"], res["bf16"])
+    top = len(set(np.argsort(-res["fp32"])[:8]) & set(np.argsort(-res["bf16"])[:8]))
+    assert rho >= 0.95, rho
+    assert top >= 6, top
+    # and the ranking is not trivial: it follows the per-body signal strength
+    assert _spearman(res["fp32"], gains) > 0.5
