@@ -1,0 +1,149 @@
+"""The evolution loop and the `evolve` command: selection, run directory, resume, errors."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from tame_warp import evolve
+from tame_warp.morphology import Morphology
+
+SMOKE = ["preset=smoke", "backend=native", "progress=false"]
+
+
+def _cli(*words, timeout=600):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "tame_warp.evolve", *words], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def test_selection_rule_picks_the_spec_parents():
+    rng = np.random.default_rng(0)
+    ranking = list(range(100, 0, -1))  # body ids, best first
+    # 48 bodies: top 6% = 2 members (not > 5): child i mutates rank i
+    p = evolve.select_parents(ranking[:48], 24, 3, 0.06, rng)
+    assert p == ranking[:24]
+    # 120 bodies: top 6% = 7 members: children 0-2 take ranks 0-2, the rest come from the top 7
+    p = evolve.select_parents(ranking[:120] + list(range(200, 220)), 24, 3, 0.06, rng)
+    assert p[:3] == ranking[:3]
+    assert set(p[3:]) <= set(ranking[:8]) and len(set(p[3:])) > 2
+
+
+def _check_run_dir(out: Path, scenario: str, algo: str = "tame"):
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["run"]["scenario"] == scenario and cfg["run"]["algo"] == algo
+    gens = [json.loads(l) for l in (out / "generations.jsonl").read_text().splitlines()]
+    for key in ("generation", "best_fitness", "mean_fitness", "n_bodies", "seconds", "sim_seconds", "train_seconds",
+                "classifier_accuracy"):
+        assert key in gens[-1], key
+    bodies = [json.loads(l) for l in (out / "bodies.jsonl").read_text().splitlines()]
+    assert [b["id"] for b in bodies] == list(range(len(bodies)))
+    for b in bodies:
+        Morphology.from_dict(b["morphology"])
+        assert b["parent_id"] is None or 0 <= b["parent_id"] < b["id"]
+    assert gens[-1]["n_bodies"] == len(bodies)
+    best = json.loads((out / "best.json").read_text())
+    body = Morphology.from_dict(best["morphology"])
+    m = mujoco.MjModel.from_xml_path(str(out / "best.xml"))
+    assert m.nu == body.num_joints
+    assert (out / "fitness.png").read_bytes()[:4] == b"\x89PNG"
+    assert any(f.name.startswith("events.out.tfevents") for f in (out / "tb").iterdir())
+    assert (out / "checkpoint.pt").stat().st_size > 0
+    return gens, bodies, best
+
+
+@pytest.mark.parametrize("scenario", ["2d", "3d", "reach", "push", "cheetah"])
+def test_smoke_run_directory_for_each_scenario(tmp_path, scenario):
+    out = tmp_path / scenario
+    p = _cli(f"scenario={scenario}", f"out={out}", *SMOKE)
+    assert p.returncode == 0, p.stderr[-2000:]
+    gens, bodies, best = _check_run_dir(out, scenario)
+    assert len(gens) == 3 and len(bodies) == 16 + 2 * 8
+    assert math.isfinite(best["fitness"])
+    if scenario == "cheetah":  # structure fixed: every body has the cheetah's topology
+        parents = {tuple(n["parent"] for n in b["morphology"]["nodes"]) for b in bodies}
+        assert len(parents) == 1
+
+
+@pytest.mark.parametrize("algo", ["tamr", "random", "varea"])
+def test_baseline_algos(tmp_path, algo):
+    out = tmp_path / algo
+    p = _cli("scenario=reach", f"algo={algo}", f"out={out}", *SMOKE)
+    assert p.returncode == 0, p.stderr[-2000:]
+    gens, bodies, best = _check_run_dir(out, "reach", algo)
+    if algo == "random":
+        assert len(bodies) == 1
+    if algo == "tamr":
+        assert len(bodies) == 24 and len(gens) == 1
+
+
+def test_kill_and_resume_gives_the_same_bodies(tmp_path):
+    words = ["scenario=reach", "generations=4", *SMOKE]
+    ref = tmp_path / "ref"
+    assert _cli(*words, f"out={ref}").returncode == 0
+    out = tmp_path / "killed"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "tame_warp.evolve", *words, f"out={out}"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    gens = out / "generations.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if gens.exists() and len(gens.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert len(gens.read_text().splitlines()) < 4, "the run finished before it could be killed"
+    p = _cli(*words, f"out={out}", "resume=true")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
+
+
+def test_corrupt_checkpoint_falls_back_to_the_previous(tmp_path):
+    words = ["scenario=reach", *SMOKE]
+    out = tmp_path / "run"
+    assert _cli(*words, f"out={out}", "generations=2").returncode == 0
+    ck = out / "checkpoint.pt"
+    ck.write_bytes(ck.read_bytes()[: ck.stat().st_size // 3])  # truncated
+    p = _cli(*words, f"out={out}", "generations=2", "resume=true")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "unreadable" in p.stdout + p.stderr
+
+
+@pytest.mark.parametrize(
+    "words,needle",
+    [
+        (["scenario=4d"], "scenario"),
+        (["algo=nope"], "algo"),
+        (["bogus=1"], "bogus"),
+        (["generations=-3"], "generations"),
+        (["population=99"], "population"),
+        (["rollout.steps=0"], "rollout.steps"),
+        (["seed=1,2"], "seed"),
+        (["episodes=abc"], "episodes"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path, words, needle):
+    p = _cli(*words, f"out={tmp_path / 'x'}", "progress=false", timeout=120)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_existing_run_is_not_overwritten(tmp_path):
+    out = tmp_path / "run"
+    assert _cli("scenario=reach", f"out={out}", "generations=1", *SMOKE).returncode == 0
+    before = (out / "bodies.jsonl").read_text()
+    p = _cli("scenario=reach", f"out={out}", "generations=1", *SMOKE)
+    assert p.returncode == 2 and "resume=true" in p.stderr
+    assert (out / "bodies.jsonl").read_text() == before
