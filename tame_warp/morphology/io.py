@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
-from pathlib import Path
 
+from ..atomic import atomic_write_text
 from .tree import Morphology
 
 
@@ -15,21 +14,7 @@ def save_json(body: Morphology, path: str | os.PathLike) -> None:
 
     Non-finite numbers are refused (ValueError) rather than written as non-standard JSON.
     """
-    path = Path(path)
-    text = json.dumps(body.to_dict(), indent=1, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write_text(path, json.dumps(body.to_dict(), indent=1, allow_nan=False) + "\n")
 
 
 def load_json(path: str | os.PathLike, check: bool = False) -> Morphology:
