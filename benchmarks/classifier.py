@@ -220,8 +220,10 @@ def timing(args, sc):
     J = buf.num_joints.double()
     print(f"# built in {time.perf_counter() - t0:.1f} s: {buf.n_valid} samples, Jmax {buf.jmax}, mean J {J.mean():.2f},"
           f" F {buf.input_dim()}, {int(np.ceil(buf.n_valid / 128))} batches/epoch", flush=True)
-    names = [n for n in VARIANTS if (not args.variants or any(v in n for v in args.variants))
-             and not any(v in n for v in args.exclude)]
+    def wanted(n):  # a full variant name selects exactly it; anything else is a substring
+        return any(v == n or (v not in VARIANTS and v in n) for v in args.variants)
+
+    names = [n for n in VARIANTS if (not args.variants or wanted(n)) and not any(v in n for v in args.exclude)]
     models, setup = {}, {}
     for name in names:
         t0 = time.perf_counter()
@@ -232,10 +234,13 @@ def timing(args, sc):
         models[name] = m
         print(f"#   warm-up {name}: {setup[name]:.1f} s", flush=True)
     times = {n: [] for n in names}
+    cpu = {n: [] for n in names}
     evals = {n: [] for n in names}
     for rep in range(args.reps):
         for name in names:
+            c0 = time.process_time()
             st = run_train(name, models[name], buf, 1, rep)
+            cpu[name].append(time.process_time() - c0)
             times[name].append(st.seconds)
             t0 = time.perf_counter()
             run_fitness(name, models[name], buf, 0)
@@ -243,11 +248,12 @@ def timing(args, sc):
         print(f"#   rep {rep} (load {os.getloadavg()[0]:.2f}): " + ", ".join(f"{times[n][-1]:.2f}" for n in names), flush=True)
     base = statistics.median(times[names[0]])
     print()
-    print(f"| variant | s / epoch (median of {args.reps}) | min | samples/s | speed-up | fitness eval s | warm-up s |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"| variant | s / epoch (median of {args.reps}) | min | CPU s / epoch (min) | samples/s (median) | speed-up |"
+          " fitness eval s | warm-up s |")
+    print("|---|---|---|---|---|---|---|---|")
     for n in names:
         med = statistics.median(times[n])
-        print(f"| {n} | {med:.2f} | {min(times[n]):.2f} | {buf.n_valid / med:,.0f} | {base / med:.2f}x |"
+        print(f"| {n} | {med:.2f} | {min(times[n]):.2f} | {min(cpu[n]):.2f} | {buf.n_valid / med:,.0f} | {base / med:.2f}x |"
               f" {statistics.median(evals[n]):.2f} | {setup[n]:.1f} |")
     if args.pyg:
         ei = []
@@ -261,7 +267,7 @@ def timing(args, sc):
             rng.uniform(0.0, 0.3)
             ei.append(torch.from_numpy(line_graph(b, sc)[1]))
         sec = pyg_epoch_seconds(buf, sc, ei, max_batches=40)
-        print(f"| PyG GraphConv + DataLoader (sparse, collation per batch; 40 batches, scaled) | {sec:.2f} | | "
+        print(f"| PyG GraphConv + DataLoader (sparse, collation per batch; 40 batches, scaled) | {sec:.2f} | | | "
               f"{buf.n_valid / sec:,.0f} | {base / sec:.2f}x | | |")
 
 
@@ -289,23 +295,29 @@ def ranking(args, sc):
         st = run_train("fp32 fused", base, buf, args.rank_epochs, gen)
         f_ref = run_fitness("fp32 fused", base, buf, ev).fitness
         # references: what changes the ranking anyway
-        again = build("fp32 fused", buf, seed=seed)
-        run_train("fp32 fused", again, buf, args.rank_epochs, gen)
-        row("ref: fp32 again, same seeds (determinism)", seed, f_ref, run_fitness("fp32 fused", again, buf, ev).fitness,
-            st.last_epoch_accuracy)
-        row("ref: same fp32 model, other evaluation-noise seed", seed, f_ref,
-            run_fitness("fp32 fused", base, buf, ev + 100).fitness)
-        unf = build("fp32 unfused (baseline)", buf, seed=seed)
-        su = run_train("fp32 unfused (baseline)", unf, buf, args.rank_epochs, gen)
-        row("ref: fp32 unfused (same math, other rounding order)", seed, f_ref,
-            run_fitness("fp32 unfused (baseline)", unf, buf, ev).fitness, su.last_epoch_accuracy)
-        other = build("fp32 fused", buf, seed=seed)
-        so = run_train("fp32 fused", other, buf, args.rank_epochs, gen + 5000)
-        row("ref: fp32, other training-noise seed", seed, f_ref, run_fitness("fp32 fused", other, buf, ev).fitness,
-            so.last_epoch_accuracy)
-        _set_precision(base, "bf16")  # evaluation precision alone
-        row("fp32-trained model, bf16 fitness evaluation", seed, f_ref, run_fitness("fp32 fused", base, buf, ev).fitness)
-        _set_precision(base, "fp32")
+        if "determinism" in args.refs:
+            again = build("fp32 fused", buf, seed=seed)
+            run_train("fp32 fused", again, buf, args.rank_epochs, gen)
+            row("ref: fp32 again, same seeds (determinism)", seed, f_ref,
+                run_fitness("fp32 fused", again, buf, ev).fitness, st.last_epoch_accuracy)
+        if "evalnoise" in args.refs:
+            row("ref: same fp32 model, other evaluation-noise seed", seed, f_ref,
+                run_fitness("fp32 fused", base, buf, ev + 100).fitness)
+        if "unfused" in args.refs:
+            unf = build("fp32 unfused (baseline)", buf, seed=seed)
+            su = run_train("fp32 unfused (baseline)", unf, buf, args.rank_epochs, gen)
+            row("ref: fp32 unfused (same math, other rounding order)", seed, f_ref,
+                run_fitness("fp32 unfused (baseline)", unf, buf, ev).fitness, su.last_epoch_accuracy)
+        if "seed" in args.refs:
+            other = build("fp32 fused", buf, seed=seed)
+            so = run_train("fp32 fused", other, buf, args.rank_epochs, gen + 5000)
+            row("ref: fp32, other training-noise seed", seed, f_ref, run_fitness("fp32 fused", other, buf, ev).fitness,
+                so.last_epoch_accuracy)
+        if "evalbf16" in args.refs:
+            _set_precision(base, "bf16")  # evaluation precision alone
+            row("fp32-trained model, bf16 fitness evaluation", seed, f_ref,
+                run_fitness("fp32 fused", base, buf, ev).fitness)
+            _set_precision(base, "fp32")
         for name in args.rank_variants:
             m = build(name, buf, seed=seed)
             sv = run_train(name, m, buf, args.rank_epochs, gen)
@@ -344,6 +356,8 @@ def main():
     p.add_argument("--rank-variants", nargs="*", default=["bf16 explicit casts, fused (precision=bf16)",
                                                            "fp32 fused, oneDNN implicit bf16 matmul",
                                                            "bf16 weights (no fp32 master), fused"])
+    p.add_argument("--refs", nargs="*", default=["determinism", "evalnoise", "unfused", "seed", "evalbf16"],
+                   help="reference rows: determinism evalnoise unfused seed evalbf16")
     p.add_argument("--topk", nargs="*", default=[6, 24])
     p.add_argument("--cache", default="runs/bench_classifier_rollouts.pt")
     args = p.parse_args()
