@@ -122,9 +122,12 @@ class ClassifierConfig:
     lr: float = 1e-3
     batch_size: int = 128
     eval_batch_size: int = 4096
-    compile: bool = False  # torch.compile the model (measured: no gain on CPU, see benchmarks)
+    compile: bool = False  # torch.compile the model (measured on CPU: 0.67-0.72x of eager, see benchmarks)
     cuda_graphs: bool = False  # CUDA only: torch.compile(mode="reduce-overhead"); ignored on CPU
-    threads: int | None = None  # torch.set_num_threads before training (None: leave as is)
+    # torch.set_num_threads before training (None: leave as is). bf16 gains ~nothing from a second
+    # core here; on a shared 2-core box threads=1 (or OMP_WAIT_POLICY=PASSIVE) avoids OpenMP
+    # spin-wait collapses (docs/benchmarks.md).
+    threads: int | None = None
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> "ClassifierConfig":
