@@ -43,6 +43,9 @@ class RunConfig:
     aggr: str = "mean"
     reset_every: int = 12  # re-initialise q_phi every N generations; 0 = never (ablation)
     precision: str = "auto"  # auto | fp32 | bf16
+    # torch threads for q_phi on CPU; None = 1: bf16 training gained ~7% from a second core,
+    # while OpenMP workers spinning between ops slowed MuJoCo's rollout threads ~1.7x
+    threads: int | None = None
     # selection (SPEC 5)
     top_fraction: float = 0.06
     elite: int = 3
@@ -76,6 +79,7 @@ _RANGES = {
     "batch_size": (1, 1 << 20),
     "lr": (1e-8, 10.0),
     "hidden": (1, 4096),
+    "threads": (1, 1024),
     "reset_every": (0, 100000),
     "top_fraction": (0.0, 1.0),
     "elite": (0, 30),

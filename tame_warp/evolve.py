@@ -76,8 +76,9 @@ class Evolution:
 
         self.cfg, self.sc, self.sc_overrides, self.out, self.log = cfg, sc, sc_overrides, out, log
         self.torch_device = "cuda" if (cfg.device or "").startswith("cuda") else "cpu"
+        threads = cfg.threads or (1 if self.torch_device == "cpu" else None)
         self.ccfg = ClassifierConfig(hidden=cfg.hidden, aggr=cfg.aggr, precision=cfg.precision, lr=cfg.lr,
-                                     batch_size=cfg.batch_size)
+                                     batch_size=cfg.batch_size, threads=threads)
         self.rng = np.random.default_rng(cfg.seed)
         self.buffer = ClassifierBuffer(sc, device=self.torch_device)
         self.model = None
@@ -88,9 +89,9 @@ class Evolution:
 
     # ---- state -------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        from .classifier import _optimizer
+        from .classifier import optimizer
 
-        opt = _optimizer(self.model, self.cfg.lr).state_dict() if self.model is not None else None
+        opt = optimizer(self.model, self.cfg.lr).state_dict() if self.model is not None else None
         return {
             "format": 1,
             "config": to_dict(self.cfg, self.sc, self.sc_overrides),
@@ -104,7 +105,7 @@ class Evolution:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        from .classifier import ClassifierBuffer, _optimizer, make_model
+        from .classifier import ClassifierBuffer, make_model, optimizer
 
         self.next_generation = state["next_generation"]
         self.rng.bit_generator.state = state["rng"]
@@ -118,7 +119,7 @@ class Evolution:
         if state["model"] is not None:
             self.model = make_model(self.buffer, self.ccfg, device=self.torch_device)
             self.model.load_state_dict(state["model"])
-            _optimizer(self.model, self.cfg.lr).load_state_dict(state["optimizer"])
+            optimizer(self.model, self.cfg.lr).load_state_dict(state["optimizer"])
 
     def checkpoint(self) -> None:
         runs.save_checkpoint(self.out, self.state_dict())
