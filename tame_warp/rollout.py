@@ -118,10 +118,12 @@ def collect(
     slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}]")
-    if backend == "native":
+    if backend == "native" and sc.kind == "locomotion":
         # MuJoCo C solves each world's contacts as one problem whose cost grows faster than
-        # linearly with its size: one body per (padded, equal-size) model measured ~25% less CPU
-        # per body-step than 24 bodies per world. The physics is the same (bodies never interact).
+        # linearly with its size: for contact-heavy locomotion one body per (padded, equal-size)
+        # world measured ~25% less CPU per body-step than 24 per world. Arms barely touch
+        # anything, so there the per-call overhead wins and the population shares a world
+        # (reach: 153k vs 83k body-steps/s). The physics is the same (bodies never interact).
         slots = 1
     if terrains is None:
         terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]

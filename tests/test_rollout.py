@@ -36,7 +36,10 @@ def test_batches():
     sc = load_scenario("reach")
     bodies = [arm() for _ in range(5)]
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native", slots=2)
-    assert r.batches == 5 and len(r.states) == 5  # native: one body per world
+    assert r.batches == 3 and len(r.states) == 5  # arms share a world on native too
+    r = rollout.collect([walker() for _ in range(3)], load_scenario("2d"), E, np.random.default_rng(0),
+                        backend="native", slots=2)
+    assert r.batches == 3  # native locomotion: one body per world
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="mjwarp", device="cpu", slots=2)
     assert r.batches == 3 and len(r.states) == 5 and all(v.all() for v in r.valid)
 
