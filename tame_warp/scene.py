@@ -127,8 +127,9 @@ def _bit(slot: int) -> int:
     return 1 << slot
 
 
-def _add_limb_geom(body_spec, node, sc: Scenario, bit: int, density: float | None):
+def _add_limb_geom(body_spec, node, sc: Scenario, bit: int, density: float | None, name: str):
     g = body_spec.add_geom(
+        name=name,
         type=mujoco.mjtGeom.mjGEOM_CAPSULE,
         fromto=[0.0, 0.0, 0.0, *[float(v) for v in node.extent]],
         size=[float(node.radius), 0.0, 0.0],
@@ -194,7 +195,7 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
     joint_names: list[str] = []  # actuated joints in node order
     active_joint = []
     if nodes:
-        _add_limb_geom(root, nodes[0], sc, bit, density)
+        _add_limb_geom(root, nodes[0], sc, bit, density, f"{p}g0")
         if nodes[0].joint is not None and nodes[0].joint.actuated:  # arm root: hinge to the world
             _hinge(root, f"{p}j0", body.joint_axis(0), nodes[0].joint.limit, sc)
             joint_names.append(f"{p}j0")
@@ -208,7 +209,7 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
                 _hinge(b, f"{p}j{i}", body.joint_axis(i), n.joint.limit, sc)
                 joint_names.append(f"{p}j{i}")
                 active_joint.append(True)
-            _add_limb_geom(b, n, sc, bit, density)
+            _add_limb_geom(b, n, sc, bit, density, f"{p}g{i}")
             specs.append(b)
             limb_names.append(f"{p}n{i}")
     else:
@@ -269,6 +270,7 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
             bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, BOX_HALF])
             bb.add_freejoint(name=f"{p}box{bi}_free")
             bb.add_geom(
+                name=f"{p}boxg{bi}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[BOX_HALF] * 3,
                 mass=BOX_MASS,
@@ -289,14 +291,20 @@ def build_population(
     terrains: list[np.ndarray | None] | None = None,
     flat: bool = False,
     pad: bool = True,
+    collision: str = "bits",
 ) -> PopulationModel:
     """Build one model holding `bodies` side by side.
 
     slots: number of slots (>= len(bodies)); missing ones are empty placeholders, so a run
     keeps one model size even for a last, smaller batch. terrains: per-slot height maps from
     `sample_terrain` (None entries or flat=True give a shared ground plane). pad=False builds
-    an unpadded model (for exporting a single body as MJCF).
+    an unpadded model (for exporting a single body as MJCF). collision: "bits" (one
+    contype/conaffinity bit per slot, the default) or "pairs" (every geom's bits cleared and
+    one explicit <pair> per allowed geom pair, padded to a constant count; see docs/rollouts.md
+    for which is faster).
     """
+    if collision not in ("bits", "pairs"):
+        raise ValueError(f"collision: {collision!r} is not one of bits, pairs")
     slots = len(bodies) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}] (one collision bit per body)")
@@ -345,6 +353,8 @@ def build_population(
             )
 
     records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad) for s in range(slots)]
+    if collision == "pairs":
+        _explicit_pairs(spec, sc, bodies, use_terrain, pad)
     model = spec.compile()
 
     def bid(name):
@@ -410,6 +420,53 @@ def build_population(
         slot_origin=origins,
         terrains=terrains,
     )
+
+
+def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) -> None:
+    """Replace the per-slot bits by explicit pairs: a slot's limbs with each other (not parent-
+    child), each limb and box with the slot's ground, boxes with each other. Padded to the most
+    pairs a slot can have with pairs between two far-apart inert geoms, so npair is constant."""
+    for g in spec.geoms:
+        g.contype, g.conaffinity = 0, 0
+    mfr = max(sc.physics.friction, 1.0)  # MuJoCo mixes frictions by max; ground keeps 1.0
+    nmax = sc.morphology.max_nodes
+    nbox = 2 if sc.rollout.state == "boxes" else 0
+    most = nmax * (nmax - 1) // 2 - (nmax - 1) + nmax + nbox * (nmax + 1) + (1 if nbox else 0)
+    if pad:
+        far = spec.worldbody.add_body(name="pair_pad", pos=[0.0, 0.0, -1000.0])
+        far.add_geom(name="pair_pad_a", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0,
+                     conaffinity=0, pos=[0.0, 0.0, 0.0])
+        far.add_geom(name="pair_pad_b", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0,
+                     conaffinity=0, pos=[0.0, 0.0, 10.0])
+
+    def pair(a, b, friction):
+        spec.add_pair(geomname1=a, geomname2=b, condim=sc.physics.condim,
+                      friction=[friction, friction, 0.005, 0.0001, 0.0001])
+
+    for s, body in enumerate(bodies):
+        p = f"s{s}_"
+        ground = f"{p}ground" if use_terrain else "ground"
+        count = 0
+        n = body.num_nodes if body is not None else 0
+        for i in range(n):
+            for j in range(i + 1, n):
+                if body.nodes[j].parent != i and body.nodes[i].parent != j:
+                    pair(f"{p}g{i}", f"{p}g{j}", sc.physics.friction)
+                    count += 1
+            pair(f"{p}g{i}", ground, mfr)
+            count += 1
+        for bi in range(nbox):
+            pair(f"{p}boxg{bi}", ground, mfr)
+            count += 1
+            for i in range(n):
+                pair(f"{p}boxg{bi}", f"{p}g{i}", sc.physics.friction)
+                count += 1
+        if nbox:
+            pair(f"{p}boxg0", f"{p}boxg1", sc.physics.friction)
+            count += 1
+        while pad and count < most:
+            pair("pair_pad_a", "pair_pad_b", 1.0)
+            count += 1
 
 
 def body_model(body: Morphology, sc: Scenario, *, terrain: np.ndarray | None = None, flat: bool = True) -> PopulationModel:

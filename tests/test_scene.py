@@ -125,3 +125,24 @@ def test_terrain_heights():
 def test_slot_limit_is_an_error():
     with pytest.raises(ValueError, match="slots"):
         scene.build_population([walker()], load_scenario("2d"), slots=31)
+
+
+def test_explicit_pairs_mode_is_the_same_physics():
+    sc = load_scenario("2d")
+    rng = np.random.default_rng(0)
+    bodies = [M.sample(sc, rng) for _ in range(3)]
+    terr = [scene.sample_terrain(sc, rng) for _ in bodies]
+    out = {}
+    for mode in ("bits", "pairs"):
+        pm = scene.build_population(bodies, sc, terrains=terr, collision=mode)
+        m = pm.model
+        d = mujoco.MjData(m)
+        for _ in range(150):
+            mujoco.mj_step(m, d)
+        out[mode] = (d.qpos.copy(), d.ncon, m.npair, int(m.geom_contype.max()))
+    assert out["bits"][2] == 0 and out["pairs"][3] == 0 and out["pairs"][2] > 0
+    assert out["bits"][1] > 0 and out["bits"][1] == out["pairs"][1]
+    assert np.allclose(out["bits"][0], out["pairs"][0], atol=1e-9)
+    # npair is padded to a constant, whatever the trees
+    other = [M.sample(sc, np.random.default_rng(9)) for _ in range(3)]
+    assert scene.build_population(other, sc, terrains=terr, collision="pairs").model.npair == out["pairs"][2]
