@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-from .scenarios import SCENARIOS, ConfigError, Scenario, load_scenario
+from .scenarios import SCENARIOS, ConfigError, Scenario, _coerce, load_scenario
 
 ALGOS = ("tame", "tamr", "random", "varea")
 PRESETS = ("none", "smoke")
@@ -103,25 +103,9 @@ PRESET_VALUES = {
 
 
 def _check(key: str, value: Any, typ: str) -> Any:
-    optional = "None" in typ
-    base = typ.replace("| None", "").strip()
-    if value is None:
-        if optional:
-            return None
-        raise ConfigError(f"{key}: must be set ({base})")
-    if base == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true or false, got {value!r}")
-    elif base == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-    elif base == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
-        value = float(value)
-    elif base == "str":
-        if not isinstance(value, str):
-            value = str(value)
+    if typ.replace("| None", "").strip() == "str" and value is not None and not isinstance(value, str):
+        value = str(value)  # Hydra parses out=123 as an int; a path or name is meant
+    value = _coerce(key, typ, value)
     if key in _RANGES and value is not None:
         lo, hi = _RANGES[key]
         if not lo <= value <= hi:
