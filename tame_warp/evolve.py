@@ -85,6 +85,7 @@ class Evolution:
         self.bodies: list[BodyRecord] = []
         self.generations: list[dict[str, Any]] = []
         self.next_generation = -1  # -1: the initial population has not been collected yet
+        self.initial_sim_seconds = 0.0
         self.tb = None
 
     # ---- state -------------------------------------------------------------------------------
@@ -96,6 +97,7 @@ class Evolution:
             "format": 1,
             "config": to_dict(self.cfg, self.sc, self.sc_overrides),
             "next_generation": self.next_generation,
+            "initial_sim_seconds": self.initial_sim_seconds,
             "rng": self.rng.bit_generator.state,
             "bodies": [b.to_row() for b in self.bodies],
             "generations": self.generations,
@@ -108,6 +110,7 @@ class Evolution:
         from .classifier import ClassifierBuffer, make_model, optimizer
 
         self.next_generation = state["next_generation"]
+        self.initial_sim_seconds = state.get("initial_sim_seconds", 0.0)
         self.rng.bit_generator.state = state["rng"]
         self.bodies = [
             BodyRecord(r["id"], r["parent_id"], r["generation"], M.Morphology.from_dict(r["morphology"]),
@@ -186,6 +189,8 @@ class Evolution:
             "invalid_episodes": invalid,
             "mean_joints": float(np.mean([b.morphology.num_joints for b in self.bodies])),
         }
+        if generation == 0:
+            row["initial_sim_seconds"] = self.initial_sim_seconds  # the 2 x population start
         self.generations.append(row)
         return row
 
@@ -248,7 +253,7 @@ class Evolution:
             recs = [self._new_record(M.sample(sc, self.rng), None, 0) for _ in range(n0)]
             r = self._collect(recs)
             self.next_generation = 0
-            self.init_sim = r.sim_seconds + r.setup_seconds
+            self.initial_sim_seconds = r.sim_seconds + r.setup_seconds
             self.checkpoint()
             self.log(f"initial population: {n0} bodies, {r.body_steps:,} body-steps in {time.perf_counter() - t0:.1f}s "
                      f"({r.backend} on {r.device})")
