@@ -123,7 +123,7 @@ def collect(
         # linearly with its size: for contact-heavy locomotion one body per (padded, equal-size)
         # world measured ~25% less CPU per body-step than 24 per world. Arms barely touch
         # anything, so there the per-call overhead wins and the population shares a world
-        # (reach: 153k vs 83k body-steps/s). The physics is the same (bodies never interact).
+        # (reach: 162k vs 83k body-steps/s). The physics is the same (bodies never interact).
         slots = 1
     if terrains is None:
         terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]
