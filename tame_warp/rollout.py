@@ -65,6 +65,8 @@ def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
         if device not in (None, "cpu"):
             raise ValueError(f"device: the native backend runs on the CPU only, got {device!r}")
         return "native", "cpu"
+    if backend == "auto" and (device == "cpu" or (device is None and not _cuda_driver_present())):
+        return "native", "cpu"  # without starting Warp: nothing to compile or print on a CPU box
     import warp as wp
 
     wp.config.quiet = True
@@ -80,6 +82,12 @@ def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
     if dev.startswith("cuda") and not cuda:
         raise ValueError(f"device: {dev!r} requested but no CUDA device is available")
     return "mjwarp", dev
+
+
+def _cuda_driver_present() -> bool:
+    import ctypes.util
+
+    return os.path.exists("/dev/nvidiactl") or ctypes.util.find_library("cuda") is not None
 
 
 def collect(
