@@ -27,7 +27,7 @@ import torch
 
 from . import morphology as M
 from . import runs
-from .config import ConfigError, RunConfig, build, expand_sweeps, parse_overrides, to_dict
+from .config import ConfigError, RunConfig, Sweep, build, expand_sweeps, parse_overrides, to_dict
 from .rollout import Rollouts, collect
 from .scenarios import Scenario
 
@@ -350,11 +350,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("keys:", ", ".join(f.name for f in dataclasses.fields(RunConfig)), "and scenario keys such as rollout.steps")
         return 0
     try:
-        combos = expand_sweeps(parse_overrides(argv), multirun)
+        pairs = parse_overrides(argv)
+        swept = {k for k, v in pairs if isinstance(v, Sweep)}
+        combos = expand_sweeps(pairs, multirun)
         configs = [build(c) for c in combos]
         if multirun:
             for i, (combo, (cfg, _, _)) in enumerate(zip(combos, configs)):
-                tag = ",".join(f"{k}={v}" for k, v in combo if k != "out")
+                tag = ",".join(f"{k}={v}" for k, v in combo if k in swept)
                 cfg.out = f"{cfg.out or 'multirun'}/{i}_{tag}".replace(" ", "")
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -147,3 +147,14 @@ def test_existing_run_is_not_overwritten(tmp_path):
     p = _cli("scenario=reach", f"out={out}", "generations=1", *SMOKE)
     assert p.returncode == 2 and "resume=true" in p.stderr
     assert (out / "bodies.jsonl").read_text() == before
+
+
+def test_multirun_sweep_makes_one_run_per_value(tmp_path):
+    p = _cli("-m", "seed=0,1", "scenario=reach", "generations=1", f"out={tmp_path / 'sweep'}", *SMOKE)
+    assert p.returncode == 0, p.stderr[-2000:]
+    dirs = sorted(d.name for d in (tmp_path / "sweep").iterdir())
+    assert dirs == ["0_seed=0", "1_seed=1"]
+    seeds = [yaml.safe_load((tmp_path / "sweep" / d / "config.yaml").read_text())["run"]["seed"] for d in dirs]
+    assert seeds == [0, 1]
+    a, b = [(tmp_path / "sweep" / d / "bodies.jsonl").read_text() for d in dirs]
+    assert a != b  # different seeds, different bodies
