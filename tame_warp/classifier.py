@@ -118,7 +118,7 @@ class ClassifierConfig:
     layers: int = 3
     aggr: str = "mean"  # paper Appendix G: each node averages its incoming messages
     precision: str = "auto"
-    fused: bool = True  # one matmul per GraphConv layer: [x, Ax] @ [W_root; W_rel]
+    fused: bool = True  # widening layer: one matmul [x, Ax] @ [W_root; W_rel]; others: A (x W_rel)
     lr: float = 1e-3
     batch_size: int = 128
     eval_batch_size: int = 4096
@@ -437,8 +437,15 @@ class DenseGraphConv(nn.Module):
         self.lin_root.reset_parameters()
 
     def forward(self, x: torch.Tensor, adj: torch.Tensor, fused: bool = True, dtype: torch.dtype | None = None) -> torch.Tensor:
-        agg = torch.bmm(adj, x)
         w_root, w_rel, b = self.lin_root.weight, self.lin_rel.weight, self.lin_rel.bias
+        if fused and w_rel.shape[1] >= w_rel.shape[0]:
+            # square/narrowing layers: aggregate after transforming, A (x W_rel^T) = (A x) W_rel^T
+            # (linearity; only rounding differs), which skips the [x, Ax] concatenation and its
+            # backward: 3.9 vs 5.2 ms per 128-graph batch (bf16, 2 threads, this CPU)
+            if dtype is not None:
+                w_root, w_rel, b = w_root.to(dtype), w_rel.to(dtype), b.to(dtype)
+            return F.linear(x, w_root, b) + torch.bmm(adj, F.linear(x, w_rel))
+        agg = torch.bmm(adj, x)
         if fused:
             w = torch.cat([w_root, w_rel], dim=1)
             if dtype is not None:

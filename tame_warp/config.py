@@ -43,8 +43,8 @@ class RunConfig:
     aggr: str = "mean"
     reset_every: int = 12  # re-initialise q_phi every N generations; 0 = never (ablation)
     precision: str = "auto"  # auto | fp32 | bf16
-    # torch threads for q_phi on CPU; None = 1: bf16 training gained ~7% from a second core,
-    # while OpenMP workers spinning between ops slowed MuJoCo's rollout threads ~1.7x
+    # torch threads for q_phi; None = torch's default (all cores). With OMP_WAIT_POLICY=ACTIVE the
+    # idle OpenMP workers spin and slowed MuJoCo's rollout threads ~1.7x; the default policy does not
     threads: int | None = None
     # selection (SPEC 5)
     top_fraction: float = 0.06

@@ -76,9 +76,8 @@ class Evolution:
 
         self.cfg, self.sc, self.sc_overrides, self.out, self.log = cfg, sc, sc_overrides, out, log
         self.torch_device = "cuda" if (cfg.device or "").startswith("cuda") else "cpu"
-        threads = cfg.threads or (1 if self.torch_device == "cpu" else None)
         self.ccfg = ClassifierConfig(hidden=cfg.hidden, aggr=cfg.aggr, precision=cfg.precision, lr=cfg.lr,
-                                     batch_size=cfg.batch_size, threads=threads)
+                                     batch_size=cfg.batch_size, threads=cfg.threads)
         self.rng = np.random.default_rng(cfg.seed)
         self.buffer = ClassifierBuffer(sc, device=self.torch_device)
         self.model = None
