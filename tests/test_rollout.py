@@ -153,3 +153,13 @@ def test_bad_arguments():
         rollout.collect([walker()], sc, 0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="device"):
         rollout.collect([walker()], sc, E, np.random.default_rng(0), backend="native", device="cuda:0")
+
+
+@pytest.mark.parametrize("backend", ["native", "mjwarp"])
+def test_same_primitive_ablation(backend):
+    sc = load_scenario("2d", ["terrain.kind=none", "rollout.steps=5"])
+    r = rollout.collect([walker(), walker()], sc, 16, np.random.default_rng(0), backend=backend, device="cpu",
+                        same_primitive=True)
+    for lab in r.labels:
+        assert (lab == lab[:, :1]).all()  # one primitive for every joint of an episode
+        assert len(np.unique(lab[:, 0])) > 1  # but it varies between episodes
