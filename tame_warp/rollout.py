@@ -3,8 +3,8 @@
 One entry point, `collect`, over two backends that take the same padded population model:
 
 - ``mjwarp``: mujoco_warp on ``nworld = episodes`` worlds (any Warp device). Labels are drawn on
-  the device, each step's controls are written by a Warp kernel, and the whole episode is one
-  captured Warp graph (a CUDA graph on GPU, Warp's CPU graph on CPU): no host round trip per step.
+  the device, each step's controls are written by a Warp kernel, and the episode replays a
+  captured 25-step Warp graph (a CUDA graph on GPU, Warp's CPU graph on CPU): no host read per step.
 - ``native``: MuJoCo's multithreaded C ``mujoco.rollout`` with the open-loop controls precomputed.
 - ``auto``: mjwarp on CUDA, native on CPU (the C rollout is ~14x faster than Warp-on-CPU).
 
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -457,5 +457,8 @@ def _capture(fn, device):
         with wp.ScopedCapture(device=device, force_module_load=False) as cap:
             fn()
         return cap.graph
-    except Exception:
+    except Exception as exc:  # still correct, just slower: say so instead of hiding it
+        import warnings
+
+        warnings.warn(f"mjwarp: graph capture on {device} failed ({type(exc).__name__}: {exc}); stepping without a graph")
         return None

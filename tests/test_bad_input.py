@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tame_warp.config import config_from_words
-from tame_warp.morphology import Morphology, MorphologyError, cheetah, parse_body
+from tame_warp.morphology import MorphologyError, cheetah, parse_body
 from tame_warp.scenarios import ConfigError
 
 GOOD = cheetah().to_dict()
