@@ -67,10 +67,7 @@ def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
         return "native", "cpu"
     if backend == "auto" and (device == "cpu" or (device is None and not _cuda_driver_present())):
         return "native", "cpu"  # without starting Warp: nothing to compile or print on a CPU box
-    import warp as wp
-
-    wp.config.quiet = True
-    wp.init()
+    wp = init_warp()
     cuda = wp.is_cuda_available()
     if backend == "auto":
         if device is not None and device != "cpu" and not cuda:
@@ -82,6 +79,15 @@ def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
     if dev.startswith("cuda") and not cuda:
         raise ValueError(f"device: {dev!r} requested but no CUDA device is available")
     return "mjwarp", dev
+
+
+def init_warp():
+    """Import and initialise Warp without its per-module load/compile lines (warnings stay)."""
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+    return wp
 
 
 def _cuda_driver_present() -> bool:
@@ -238,17 +244,42 @@ def _mask_states(pm: PopulationModel, states: np.ndarray, valid: np.ndarray) -> 
 _CHUNK = 64  # episodes per C rollout call: bounds the (chunk, steps, nstate) trajectory buffer
 
 
+def native_trajectories(pm: PopulationModel, labels, qpos0, qvel0, pool, datas=None, scratch=None) -> np.ndarray:
+    """Step episodes of a population with MuJoCo's C rollout and the precomputed primitive controls.
+
+    labels (E, nu) int (-1 on padded actuators), qpos0 (E, nq), qvel0 (E, nv) -> (E, steps, nstate)
+    ``mjSTATE_FULLPHYSICS`` states after each of the episode's `rollout.steps` steps (time, qpos,
+    qvel, ...). The native backend keeps the last one; `tame_warp.trajectory` keeps them all.
+    """
+    from .kernels import primitive_controls_np
+
+    m = pm.model
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    if datas is None:
+        datas = [mujoco.MjData(m) for _ in range(max(1, pool.nthread))]
+    if scratch is None:
+        scratch = mujoco.MjData(m)
+    E = labels.shape[0]
+    init = np.zeros((E, mujoco.mj_stateSize(m, spec)))
+    for e in range(E):
+        mujoco.mj_resetData(m, scratch)
+        scratch.qpos[:] = qpos0[e]
+        scratch.qvel[:] = qvel0[e]
+        mujoco.mj_getState(m, scratch, init[e], spec)
+    sc = pm.scenario
+    ctrl = primitive_controls_np(labels, sc.rollout.steps, sc.rollout.primitive, pm.actuator_active)
+    traj, _ = pool.rollout([m] * E, datas, init, ctrl)
+    return traj
+
+
 def _run_native(
     pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, pool, seed, same_primitive, buffers, max_retries
 ):
-    from .kernels import primitive_controls_np
-
     m = pm.model
     sc = pm.scenario
     steps = sc.rollout.steps
     nthread = max(1, pool.nthread)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    nstate = mujoco.mj_stateSize(m, spec)
     ids = _gather_ids(pm)
     E = labels.shape[0]
     states = np.zeros((E, pm.slots, ids.shape[1], 3))
@@ -259,14 +290,7 @@ def _run_native(
     runner = pool
     for lo in range(0, E, _CHUNK):
         hi = min(E, lo + _CHUNK)
-        init = np.zeros((hi - lo, nstate))
-        for k, e in enumerate(range(lo, hi)):
-            mujoco.mj_resetData(m, scratch)
-            scratch.qpos[:] = qpos0[e]
-            scratch.qvel[:] = qvel0[e]
-            mujoco.mj_getState(m, scratch, init[k], spec)
-        ctrl = primitive_controls_np(labels[lo:hi], steps, sc.rollout.primitive, pm.actuator_active)
-        traj, _ = runner.rollout([m] * (hi - lo), datas, init, ctrl)
+        traj = native_trajectories(pm, labels[lo:hi], qpos0[lo:hi], qvel0[lo:hi], runner, datas, scratch)
         final = traj[:, -1]
         for k, e in enumerate(range(lo, hi)):
             mujoco.mj_setState(m, scratch, final[k], spec)
