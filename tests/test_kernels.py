@@ -23,7 +23,7 @@ CHI2_001 = {3: 16.266, 15: 37.697}
 
 @pytest.fixture(scope="module")
 def dev():
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     wp.init()
     return wp.get_device(DEVICE)
 
