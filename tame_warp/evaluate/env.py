@@ -275,9 +275,9 @@ class BodyVecEnv(_VecEnvBase):
     def data(self) -> dict[str, np.ndarray]:
         """Host copies of the state and env arrays (tests, debugging)."""
         d = self._dw
-        out = {k: getattr(d, k).numpy() for k in ("qpos", "qvel", "xpos", "xipos", "xmat", "subtree_linvel", "ctrl")}
+        out = {k: getattr(d, k).numpy().copy() for k in ("qpos", "qvel", "xpos", "xipos", "xmat", "subtree_linvel", "ctrl")}
         out["xmat"] = out["xmat"].reshape(self.num_envs, -1, 9)
-        out.update({k: v.numpy() for k, v in self._a.items() if k in (
+        out.update({k: v.numpy().copy() for k, v in self._a.items() if k in (
             "goal", "task_of", "ep_step", "ep_return", "prev_dist", "obs", "reward", "done", "time_out", "success",
             "unstable", "last_return", "last_length")})
         return out
