@@ -122,7 +122,9 @@ class ClassifierConfig:
     batch_size: int = 128
     eval_batch_size: int = 4096
     compile: bool = False  # torch.compile the model (measured on CPU: 0.67-0.72x of eager, see benchmarks)
-    cuda_graphs: bool = False  # CUDA only: torch.compile(mode="reduce-overhead"); ignored on CPU
+    # CUDA only (ignored on CPU): the whole training step (batch gather, noise, forward, backward,
+    # Adam) is one captured CUDA graph replayed per batch; at batch 128 eager is launch-bound
+    cuda_graphs: bool = True
     # torch.set_num_threads before training (None: leave as is). bf16 gains ~nothing from a second
     # core here; on a shared 2-core box threads=1 (or OMP_WAIT_POLICY=PASSIVE) avoids OpenMP
     # spin-wait collapses (docs/benchmarks.md).
@@ -573,6 +575,7 @@ def reset(model: nn.Module, seed: int | None = None) -> nn.Module:
         torch.manual_seed(seed)
     model.reset_parameters()
     model.__dict__.pop("_tame_opt", None)
+    model.__dict__.pop("_tame_graph", None)
     return model
 
 
@@ -613,10 +616,121 @@ def optimizer(model: nn.Module, lr: float = 1e-3) -> torch.optim.Optimizer:
 def _optimizer(model: nn.Module, lr: float) -> torch.optim.Optimizer:
     opt = model.__dict__.get("_tame_opt")
     if opt is None or opt.param_groups[0]["lr"] != lr:
-        fused = next(model.parameters()).device.type in ("cpu", "cuda")
-        opt = torch.optim.Adam(model.parameters(), lr=lr, fused=fused)
+        dev = next(model.parameters()).device.type
+        fused = dev in ("cpu", "cuda")
+        # capturable: Adam's step counter lives on the device, so a CUDA graph can replay it
+        opt = torch.optim.Adam(model.parameters(), lr=lr, fused=fused, capturable=_graphed(model))
         model.__dict__["_tame_opt"] = opt
     return opt
+
+
+def _graphed(model: nn.Module) -> bool:
+    cfg = getattr(model, "cfg", None)
+    return bool(cfg is not None and cfg.cuda_graphs and next(model.parameters()).device.type == "cuda")
+
+
+class _GraphedStep:
+    """One training step captured as a CUDA graph: gather the batch `idx` from the buffer, draw
+    its state noise (the default CUDA generator, which graphs replay with fresh numbers), forward,
+    cross entropy, backward, Adam; the loss / correct / count sums accumulate on the device.
+    Valid while the buffer's storage and the optimizer stay the same (`key`)."""
+
+    def __init__(self, model: nn.Module, buffer: "ClassifierBuffer", opt: torch.optim.Optimizer, batch_size: int):
+        dev = next(model.parameters()).device
+        self.idx = torch.zeros(batch_size, dtype=torch.int64, device=dev)
+        self.keep = torch.ones(batch_size, dtype=torch.bool, device=dev)
+        self.sums = torch.zeros(3, dtype=torch.float64, device=dev)  # loss * count, correct, count
+        self.idx.copy_(buffer.valid_indices()[:1].expand(batch_size))
+        # warm-up steps on a side stream (CUDA graphs need it), then every parameter and Adam
+        # state is put back: warm-up must not train
+        saved = [p.detach().clone() for p in model.parameters()]
+        saved_state = {k: {n: (v.clone() if torch.is_tensor(v) else v) for n, v in st.items()}
+                       for k, st in opt.state.items()}
+        side = torch.cuda.Stream(device=dev)
+        side.wait_stream(torch.cuda.current_stream(dev))
+        with torch.cuda.stream(side):
+            for _ in range(3):
+                opt.zero_grad(set_to_none=True)
+                self._body(model, buffer, opt)
+        torch.cuda.current_stream(dev).wait_stream(side)
+        opt.zero_grad(set_to_none=True)
+        self.graph = torch.cuda.CUDAGraph()
+        with torch.cuda.graph(self.graph):
+            self._body(model, buffer, opt)
+        with torch.no_grad():
+            for p, v in zip(model.parameters(), saved):
+                p.copy_(v)
+            for k, st in opt.state.items():
+                old = saved_state.get(k)
+                for n, v in st.items():
+                    if torch.is_tensor(v):
+                        v.copy_(old[n]) if old is not None else v.zero_()
+        self.sums.zero_()
+        self.key = _graph_key(buffer, opt, batch_size, model)
+
+    def _body(self, model, buffer, opt) -> None:
+        x, adj, labels, _ = buffer.batch(self.idx, None)
+        labels = torch.where(self.keep[:, None], labels, torch.full_like(labels, IGNORE_INDEX))
+        logits = model(x, adj)
+        flat = labels.reshape(-1)
+        loss = F.cross_entropy(logits.reshape(-1, NUM_CLASSES), flat, ignore_index=IGNORE_INDEX)
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            mask = flat != IGNORE_INDEX
+            cnt = mask.sum().double()
+            right = ((logits.detach().reshape(-1, NUM_CLASSES).argmax(-1) == flat) & mask).sum().double()
+            self.sums += torch.stack([loss.detach().double() * cnt, right, cnt])
+
+    def run(self, idx: torch.Tensor, pad: int) -> None:
+        self.idx.copy_(idx)
+        if pad:
+            self.keep[: idx.shape[0] - pad].fill_(True)
+            self.keep[idx.shape[0] - pad:].fill_(False)
+        elif not getattr(self, "_all_kept", False):
+            self.keep.fill_(True)
+        self._all_kept = not pad
+        self.graph.replay()
+
+
+def _graph_key(buffer: "ClassifierBuffer", opt, batch_size: int, model: nn.Module) -> tuple:
+    """Everything a captured step reads or writes by address: buffer storage, parameters, Adam state."""
+    state = [v.data_ptr() for st in opt.state.values() for v in st.values() if torch.is_tensor(v)]
+    return (id(buffer), id(opt), batch_size, *(t.data_ptr() for t in buffer._t.values()),
+            *(p.data_ptr() for p in model.parameters()), *state)
+
+
+def _train_graphed(model, buffer, epochs, batch_size, lr, gen) -> tuple[float, float, float, float, float, float, int]:
+    opt = _optimizer(model, lr)
+    step = model.__dict__.get("_tame_graph")
+    if step is None or step.key != _graph_key(buffer, opt, batch_size, model):
+        step = _GraphedStep(model, buffer, opt, batch_size)
+        model.__dict__["_tame_graph"] = step
+    dev = step.idx.device
+    # the graph's noise comes from the default CUDA generator: seed it from the caller's
+    # (drawn from a copy of its state, so the shuffles stay those of the eager loop)
+    state = gen.get_state()
+    torch.cuda.manual_seed(int(torch.randint(0, 2**62, (1,), generator=gen, device=gen.device).item()))
+    gen.set_state(state)
+    valid = buffer.valid_indices().to(dev)
+    n = int(valid.shape[0])
+    tot = torch.zeros(3, dtype=torch.float64, device=dev)
+    ep = tot
+    batches = 0
+    for _ in range(epochs if n else 0):
+        perm = valid[torch.randperm(n, generator=gen, device=dev)]
+        step.sums.zero_()
+        for lo in range(0, n, batch_size):
+            idx = perm[lo: lo + batch_size]
+            pad = batch_size - idx.shape[0]
+            if pad:
+                idx = torch.cat([idx, idx[:1].expand(pad)])
+            step.run(idx, pad)
+            batches += 1
+        ep = step.sums.clone()
+        tot += ep
+    tot, ep = tot.tolist(), ep.tolist()
+    return tot[0], tot[1], tot[2], ep[0], ep[1], ep[2], batches
 
 
 def _runner(model: nn.Module, device: torch.device):
@@ -624,9 +738,7 @@ def _runner(model: nn.Module, device: torch.device):
     cfg = getattr(model, "cfg", None)
     if cfg is None:
         return model
-    if device.type == "cuda" and cfg.cuda_graphs:
-        key, mode = "_tame_cg", "reduce-overhead"
-    elif cfg.compile:
+    if cfg.compile:
         key, mode = "_tame_compiled", "default"
     else:
         return model
@@ -651,6 +763,20 @@ def train(model: nn.Module, buffer: ClassifierBuffer, epochs: int, batch_size: i
     if cfg is not None and cfg.threads:
         torch.set_num_threads(int(cfg.threads))
     gen = as_generator(generator, device)
+    if _graphed(model):
+        model.train()
+        t0 = time.perf_counter()
+        n = buffer.n_valid
+        loss_sum, right, count, ep_loss, ep_right, ep_count, batches = _train_graphed(
+            model, buffer, epochs, batch_size, lr, gen)
+        secs = time.perf_counter() - t0
+        c = max(count, 1.0)
+        stats = TrainStats(loss=loss_sum / c if batches else float("nan"), accuracy=right / c if batches else float("nan"),
+                           seconds=secs, samples_per_s=(n * epochs / secs) if secs > 0 and n else 0.0, epochs=epochs,
+                           batches=batches, samples=n)
+        if ep_count > 0:
+            stats.last_epoch_loss, stats.last_epoch_accuracy = ep_loss / ep_count, ep_right / ep_count
+        return stats
     opt = _optimizer(model, lr)
     fwd = _runner(model, device)
     valid = buffer.valid_indices().to(device)

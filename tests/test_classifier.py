@@ -436,3 +436,33 @@ def test_bf16_keeps_fitness_ranking():
     assert top >= 6, top
     # and the ranking is not trivial: it follows the per-body signal strength
     assert _spearman(res["fp32"], gains) > 0.5
+
+
+# ---- CUDA graphs (run on a GPU machine; CI has none) ---------------------------------------
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a CUDA device")
+def test_cuda_graph_training_equals_eager():
+    """The captured step trains like the eager loop: same data without noise, same seed -> the
+    same weights (to rounding), padded last batches included; warm-up leaves no trace; Adam
+    state survives a second call; a grown buffer is re-captured."""
+    sc = load_scenario("2d", ["rollout.state_noise=0"])
+    buf = _buffer(sc, _bodies(sc, 10, seed=2), episodes=30).to("cuda")  # 300 samples: a padded batch
+
+    def run(graphs, calls=2):
+        m = make_model(buf, ClassifierConfig(precision="fp32", cuda_graphs=graphs), seed=0, device="cuda")
+        for c in range(calls):
+            stats = train(m, buf, epochs=2, generator=c)
+        return m, stats
+
+    (eager, se), (graphed, sg) = run(False), run(True)
+    assert graphed.__dict__.get("_tame_graph") is not None and eager.__dict__.get("_tame_graph") is None
+    for a, b in zip(eager.parameters(), graphed.parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-5)
+    assert se.batches == sg.batches and abs(se.loss - sg.loss) < 1e-4 and abs(se.accuracy - sg.accuracy) < 1e-6
+    key = graphed._tame_graph.key
+    more = _bodies(sc, 40, seed=9)
+    rng = np.random.default_rng(0)
+    for i, b in enumerate(more):  # grows the buffer's storage: the old graph must not be reused
+        lab = rng.integers(0, 4, size=(30, b.num_joints))
+        buf.add_body(500 + i, b, sc, lab, _signal_states(b, lab, rng), np.ones(30, bool))
+    train(graphed, buf, epochs=1, generator=5)
+    assert graphed._tame_graph.key != key
