@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The GPU measurements of docs/benchmarks.md, in stages that each fit one 10-minute device call
+# (run after the four wheel calls of shared/device/README.md and `. benchmarks/device_env.sh`).
+#   bash benchmarks/gpu_session.sh checks     # CUDA-only tests: graphed classifier, kernels on cuda:0
+#   bash benchmarks/gpu_session.sh rollouts   # issue 3: mjwarp vs native on this machine, one run
+#   bash benchmarks/gpu_session.sh evaluate   # PPO throughput at 64..4096 envs, the 2d protocol time
+#   bash benchmarks/gpu_session.sh evolve     # the full 2d TAME run on the GPU (resumes if cut off)
+set -u
+out=${OUT:-/tmp}
+stage=${1:?stage}
+case "$stage" in
+  checks)
+    timeout 240 python3 -m pytest -q -p no:cacheprovider tests/test_classifier.py -k cuda 2>&1 | tail -5
+    ;;
+  rollouts)
+    bash benchmarks/gpu_rollouts.sh 2>&1 | tail -40
+    ;;
+  evaluate)
+    timeout 300 python3 benchmarks/evaluate.py --envs 64 1024 4096 --device cuda:0 --iterations 20 \
+      --protocol --json "$out/gpu_evaluate.json" 2>&1 | grep -v "^Module\|^Warp" | tail -20
+    ;;
+  evolve)
+    dir=/tmp/gpu_run2d
+    extra=""; [ -f "$dir/checkpoint.pt" ] && extra="resume=true"
+    SECONDS=0; timeout "${EVOLVE_LIMIT:-540}" python3 -m tame_warp.evolve scenario=2d device=cuda:0 out=$dir \
+      progress=false $extra 2>&1 | grep -v "^Module\|^Warp" | grep -E "generation|best|error|Traceback" | tail -12; echo "wall $SECONDS s"
+    cp "$dir"/generations.jsonl "$dir"/config.yaml "$out"/ 2>/dev/null
+    python3 - "$dir" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1] + "/generations.jsonl")]
+tot = sum(r["seconds"] for r in rows); sim = sum(r["sim_seconds"] for r in rows); tr = sum(r.get("train_seconds") or 0 for r in rows)
+print(f"generations {len(rows)}: {tot:.1f} s (sim {sim:.1f}, train {tr:.1f}); top5 {rows[0]['top5_mean_fitness']:.3f} -> {rows[-1]['top5_mean_fitness']:.3f}")
+PY
+    ;;
+esac
+nvidia-smi --query-gpu=name --format=csv,noheader
