@@ -232,19 +232,31 @@ def _progress(name: str):
 
 
 def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
-    """A short video of the trained policy's mean action, where the renderer is available."""
+    """A short MP4 of the trained policy's mean action (world 0), where a renderer works."""
     try:
+        import imageio.v2 as imageio
+
         from .. import render
-    except ImportError:
+        from ..trajectory import Recording
+    except ImportError as exc:
+        log(f"{task.name}: no video ({exc})")
         return None
     from .ppo import policy_rollout
 
+    every = 2
     try:
-        steps = min(task.episode_length, 300)
-        qpos = policy_rollout(env, alg, steps)[:, 0]
+        qpos = policy_rollout(env, alg, min(task.episode_length, 400))[::every, 0].astype(np.float64)
+        rec = Recording(pm=env.pm, labels=np.full((1, env.pm.model.nu), -1, dtype=np.int32), qpos=qpos[None],
+                        every=every)
         path = tdir / "policy.mp4"
-        render.render_qpos_video(morph, sc, qpos, path)
-        return str(path.name)
+        writer = imageio.get_writer(str(path), fps=max(1, round(1.0 / rec.frame_dt)), codec="libx264", quality=7,
+                                    macro_block_size=1, ffmpeg_log_level="error", pixelformat="yuv420p")
+        try:
+            for img in render.render_recording(rec, 0, 480, 360, captions=False):
+                writer.append_data(img)
+        finally:
+            writer.close()
+        return path.name
     except Exception as exc:  # a missing GL stack must not lose the trained policy
         log(f"{task.name}: no video ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})")
         return None
@@ -269,7 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:  # e.g. a device that does not exist
         print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
-    print(json.dumps({"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}}))
+    print(json.dumps(runs._clean({"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
     return 0
 
 
