@@ -136,7 +136,7 @@ def decorate(pm: PopulationModel, width: int = 640, height: int = 480) -> mujoco
                          rgb1=[0.75, 0.85, 0.95], rgb2=[0.35, 0.45, 0.6], width=256, height=1536)
         spec.add_texture(name="tw_grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                          rgb1=[0.82, 0.82, 0.80], rgb2=[0.68, 0.68, 0.66], width=256, height=256)
-        mat = spec.add_material(name="tw_grid", texrepeat=[2, 2], texuniform=True, reflectance=0.05)
+        mat = spec.add_material(name="tw_grid", texrepeat=[2, 2], texuniform=True, reflectance=0.0)
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB.value] = "tw_grid"
         spec.worldbody.add_light(name="tw_sun", pos=[0, 0, 8], dir=[0.3, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                                  diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1], castshadow=False)

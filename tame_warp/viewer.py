@@ -19,6 +19,7 @@ import socket
 import sys
 import threading
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -63,7 +64,10 @@ def newton_scene(rec: Recording, decorate: bool = True) -> NewtonScene:
     xml = rec.pm.spec.to_xml()
     builder = newton.ModelBuilder()
     builder.add_mjcf(xml, parse_sites=False)
-    model = builder.finalize(device="cpu")
+    with warnings.catch_warnings():
+        # every slot has its own height field; Newton only draws them here, never collides them
+        warnings.filterwarnings("ignore", message="Heightfield-vs-heightfield")
+        model = builder.finalize(device="cpu")
     names = [label.rsplit("/", 1)[-1] for label in model.body_label]
     m = rec.pm.model
     ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names], dtype=np.int64)
