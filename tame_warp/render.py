@@ -46,6 +46,10 @@ _GL: dict[str, object] = {}
 
 
 def _import_context(name: str):
+    if "OpenGL" not in sys.modules:
+        # PyOpenGL binds its platform at first import; a PYOPENGL_PLATFORM inherited from a parent
+        # process that rendered with the other backend would make this import fail
+        os.environ["PYOPENGL_PLATFORM"] = name
     if name == "egl":
         from mujoco.egl import GLContext
     else:
@@ -167,10 +171,9 @@ def camera_for(pm: PopulationModel, slot: int, data: mujoco.MjData | None = None
     fovy = math.radians(float(pm.model.vis.global_.fovy))
     if sc.morphology.root == "fixed_base":
         reach = sum(float(np.linalg.norm(n.extent)) for n in body.nodes)
-        extent = max(reach, 1.1) if sc.rollout.state == "boxes" else reach
-        look = pm.slot_origin[slot] + np.array([0.4 * extent, 0.0, 0.0])
-        cam.lookat[:] = look
-        cam.distance = margin * 1.1 * extent / math.sin(fovy / 2)
+        half = max(0.55 * reach, 0.9) if sc.rollout.state == "boxes" else 0.55 * reach  # boxes at x 0.9, y +-0.65
+        cam.lookat[:] = pm.slot_origin[slot] + np.array([0.5 * max(reach, 1.0) if sc.rollout.state == "boxes" else 0.5 * reach, 0.0, 0.0])
+        cam.distance = margin * half / math.sin(fovy / 2)
         cam.azimuth, cam.elevation = 90.0, -65.0
         return cam
     if data is not None:

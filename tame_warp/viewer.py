@@ -223,6 +223,14 @@ def _check_out(key: str, path: str | None, suffixes: tuple[str, ...]) -> None:
 
 
 def _wait_forever(msg: str) -> None:
+    """Block until Ctrl-C or SIGTERM (both end in a clean shutdown)."""
+    import signal
+
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _stop)
     print(msg, flush=True)
     try:
         while True:
