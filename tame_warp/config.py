@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import re
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -102,9 +103,13 @@ PRESET_VALUES = {
 
 
 def _check(key: str, value: Any, typ: str) -> Any:
-    if typ.replace("| None", "").strip() == "str" and value is not None and not isinstance(value, str):
+    if typ.replace("| None", "").strip() == "str" and isinstance(value, (int, float)) and not isinstance(value, bool):
         value = str(value)  # Hydra parses out=123 as an int; a path or name is meant
     value = _coerce(key, typ, value)
+    if key == "out" and value is not None and not value.strip():
+        raise ConfigError("out: must be a non-empty path (leave it out for runs/<scenario>-<algo>-s<seed>)")
+    if key == "device" and value is not None and not re.fullmatch(r"cpu|cuda(:\d+)?", value):
+        raise ConfigError(f"device: {value!r} is not cpu, cuda or cuda:N")
     if key in _RANGES and value is not None:
         lo, hi = _RANGES[key]
         if not lo <= value <= hi:
@@ -144,6 +149,10 @@ def parse_overrides(words: Sequence[str]) -> list[tuple[str, Any]]:
 
 def expand_sweeps(pairs: list[tuple[str, Any]], multirun: bool) -> list[list[tuple[str, Any]]]:
     """Cartesian product over sweep keys (only with -m; a sweep without -m is an error)."""
+    keys = [k for k, _ in pairs]
+    for k in keys:
+        if keys.count(k) > 1:
+            raise ConfigError(f"{k}: given twice; give each key once")
     sweep_keys = [k for k, v in pairs if isinstance(v, Sweep)]
     if sweep_keys and not multirun:
         raise ConfigError(f"{sweep_keys[0]}: several values given; add -m to sweep over them")
@@ -163,7 +172,11 @@ def build(pairs: list[tuple[str, Any]]) -> tuple[RunConfig, Scenario, list[str]]
             preset = _check("preset", value, "str")
     for key, value in PRESET_VALUES.get(preset, {}).items():
         values[key] = value
+    seen: set[str] = set()
     for key, value in pairs:
+        if key in seen:
+            raise ConfigError(f"{key}: given twice; give each key once")
+        seen.add(key)
         section = key.split(".")[0]
         if section in SCENARIO_SECTIONS and "." in key:
             sc_overrides.append(f"{key}={_to_hydra(value)}")

@@ -1,14 +1,19 @@
 """Property-based bad input: from_dict and the scenario/run config give one-line errors naming the field."""
 
+import contextlib
 import copy
+import dataclasses
+import io
 import math
+from unittest import mock
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from tame_warp.config import config_from_words
-from tame_warp.morphology import MorphologyError, cheetah, parse_body
+from tame_warp import evolve
+from tame_warp.config import RunConfig, config_from_words
+from tame_warp.morphology import MorphologyError, cheetah, first_violation, is_valid, load_json, parse_body
 from tame_warp.scenarios import ConfigError
 
 GOOD = cheetah().to_dict()
@@ -69,3 +74,172 @@ def test_run_config_overrides_fail_with_one_line(key, value):
     except ConfigError as exc:
         msg = str(exc)
         assert "\n" not in msg and key in msg, msg
+
+
+# ---- whole-structure fuzzing of the JSON contract ----------------------------------------------
+huge = st.one_of(st.just(10**400), st.just(-(10**400)), st.just(1e308), st.just(-1e308), st.just(float("-inf")),
+                 st.just(1e-320), st.just(2**63), st.just(-(2**63)))
+anything = st.recursive(st.one_of(junk, huge), lambda inner: st.one_of(st.lists(inner, max_size=4),
+                        st.dictionaries(st.sampled_from(["type", "limit", "gear", "parent", "x"]), inner, max_size=3)),
+                        max_leaves=6)
+BODIES = [cheetah().to_dict()] + [__import__("bodies").walker(s).to_dict() for s in ("2d", "3d")] + [
+    __import__("bodies").arm(s).to_dict() for s in ("reach", "push")]
+
+
+@st.composite
+def broken_bodies(draw):
+    """A valid body with 1-3 edits: a value replaced by junk/huge/nested junk, a key deleted or
+    added, nodes duplicated, dropped or reordered (parents after children, cycles), a parent
+    index out of range, the top level replaced."""
+    data = copy.deepcopy(draw(st.sampled_from(BODIES)))
+    for _ in range(draw(st.integers(1, 3))):
+        op = draw(st.sampled_from(["value", "joint", "delete", "add", "nodes", "parent", "top", "extent"]))
+        nodes = data.get("nodes") if isinstance(data, dict) else None
+        if not isinstance(nodes, list) or not nodes or not all(isinstance(n, dict) for n in nodes):
+            op = "top"
+        if op == "top":
+            data = draw(st.one_of(anything, st.fixed_dictionaries({"scenario": anything, "nodes": anything})))
+            break
+        i = draw(st.integers(0, len(nodes) - 1))
+        node = nodes[i]
+        if op == "value":
+            node[draw(st.sampled_from(FIELDS))] = draw(st.one_of(anything, huge))
+        elif op == "joint":
+            j = node.get("joint")
+            if isinstance(j, dict):
+                j[draw(st.sampled_from(["type", "limit", "gear"]))] = draw(st.one_of(anything, huge))
+            else:
+                node["joint"] = draw(anything)
+        elif op == "extent":
+            node["extent"] = draw(st.lists(st.one_of(st.floats(-1e6, 1e6), huge), min_size=0, max_size=4))
+        elif op == "delete":
+            target = draw(st.sampled_from(["node", "top"]))
+            d = node if target == "node" else data
+            if d:
+                del d[draw(st.sampled_from(sorted(d)))]
+        elif op == "add":
+            (node if draw(st.booleans()) else data)[draw(st.text(max_size=6))] = draw(anything)
+        elif op == "nodes":
+            how = draw(st.sampled_from(["dup", "drop", "reverse", "many", "empty"]))
+            if how == "dup":
+                nodes.insert(i, copy.deepcopy(node))
+            elif how == "drop":
+                nodes.pop(i)
+            elif how == "reverse":
+                nodes.reverse()
+            elif how == "many":
+                nodes.extend(copy.deepcopy(nodes[-1]) for _ in range(70))
+            else:
+                nodes.clear()
+        elif op == "parent":
+            node["parent"] = draw(st.one_of(st.integers(-5, len(nodes) + 5), st.just(i), huge))
+    return data
+
+
+@settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=broken_bodies())
+def test_from_dict_structure_fuzz(data):
+    """Never an exception other than MorphologyError; its message is one line naming the body or a
+    node field; an accepted body round-trips through the JSON contract."""
+    try:
+        body = parse_body(data)
+    except MorphologyError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and len(msg) < 400 and msg.startswith(("node ", "body")), msg
+        event("refused")
+        return
+    event("accepted")
+    assert type(body).from_dict(body.to_dict()).to_dict() == body.to_dict()
+    assert first_violation(body) is None
+
+
+@st.composite
+def random_geometry(draw):
+    """A 2d or 3d tree inside every range of its scenario (at most 2 children a node, lengths
+    0.1-0.75) with limbs pointing anywhere and attached anywhere: many self-intersect."""
+    scen = draw(st.sampled_from(["2d", "3d"]))
+    n = draw(st.integers(4, 9))
+    nodes, children = [], []
+    for i in range(n):
+        length = draw(st.floats(0.1, 0.75))
+        a, b = draw(st.floats(0, 2 * math.pi)), draw(st.floats(0, math.pi)) if scen == "3d" else math.pi / 2
+        ext = [length * math.cos(a) * math.sin(b), length * math.cos(b), length * math.sin(a) * math.sin(b)]
+        joint = None if i == 0 else {"type": "hinge_y" if scen == "2d" else draw(st.sampled_from(["hinge_y", "hinge_z"])),
+                                      "limit": 45.0, "gear": 60.0}
+        free = [k for k in range(i) if children[k] < 2]
+        parent = -1 if i == 0 else draw(st.sampled_from(free))
+        if parent >= 0:
+            children[parent] += 1
+        children.append(0)
+        nodes.append({"parent": parent, "extent": [round(v, 9) for v in ext], "radius": draw(st.floats(0.04, 0.07)),
+                      "attachment": 0.0 if i == 0 else draw(st.sampled_from([0.0, 0.5, 1.0, draw(st.floats(0, 1))])),
+                      "joint": joint})
+    return {"scenario": scen, "nodes": nodes}
+
+
+@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=random_geometry())
+def test_self_intersecting_limbs_are_refused_naming_the_node(data):
+    try:
+        body = parse_body(data)
+    except MorphologyError as exc:
+        msg = str(exc)
+        assert "\n" not in msg and msg.startswith(("node ", "body")), msg
+        event("refused: self-intersection" if "self-intersection" in msg else "refused: other rule")
+        return
+    event("accepted")
+    assert is_valid(body)  # accepted bodies really are free of self-intersection
+
+
+def test_self_intersection_names_the_limb():
+    data = __import__("bodies").walker().to_dict()
+    data["nodes"].append(copy.deepcopy(data["nodes"][3]))  # a second foot exactly on top of node 3
+    with pytest.raises(MorphologyError, match=r"^node \d+: limb comes within .*self-intersection"):
+        parse_body(data)
+
+
+def test_load_json_of_a_bad_file_is_one_line(tmp_path):
+    for text in ("{", "[1, 2", "\xff\xfe", '{"scenario": "2d", "nodes": [' + "1" * 5000 + "]}"):
+        p = tmp_path / "b.json"
+        p.write_bytes(text.encode("latin-1"))
+        with pytest.raises(MorphologyError, match="^body: ") as exc:
+            load_json(p)
+        assert "\n" not in str(exc.value)
+    with pytest.raises(MorphologyError, match="^body: cannot read"):
+        load_json(tmp_path / "missing.json")
+
+
+# ---- the evolve command line, end to end through main() ---------------------------------------
+RUN_KEYS = [f.name for f in dataclasses.fields(RunConfig)]
+SC_KEYS = ["rollout.steps", "rollout.primitive", "physics.timestep", "morphology.max_nodes", "morphology.gear",
+           "morphology.radius", "terrain.max_height", "fitness.lam", "mutation.bogus", "nonsense.key"]
+word_value = st.one_of(
+    VALUES, st.sampled_from(["", "[]", "[1,[2]]", "{a:1}", "'quoted'", '"x y"', "a,b", "1,2,3", "${oc.env:HOME}",
+                             "-1", "1e400", "-0.0", "0x1f", "üñí", "a=b", "tame", "cpu", "cuda:0", "native"]))
+word = st.one_of(
+    st.builds(lambda k, v: f"{k}={v}", st.sampled_from(RUN_KEYS + SC_KEYS + ["", "+seed", "~seed", "a b", "--x"]),
+              word_value),
+    st.text(alphabet="abcz=,.-+~[]{}'\" 019", max_size=12))
+
+
+@settings(max_examples=800, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(words=st.lists(word, min_size=1, max_size=4), multirun=st.booleans())
+def test_cli_words_fail_with_one_line_exit_2(words, multirun, tmp_path_factory):
+    """Whatever the words, main() either hands a valid config to run() or prints exactly one line
+    `error: <key>: ...` naming a key or word it was given and returns 2; never a traceback."""
+    calls = []
+    argv = (["-m"] if multirun else []) + words
+    err = io.StringIO()
+    with mock.patch.object(evolve, "run", lambda cfg, sc, ov, given=None: calls.append(cfg)), \
+            contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = evolve.main(argv)
+    if code == 0:
+        assert calls or any(w in ("-h", "--help") for w in words)
+        event("accepted")
+        return
+    event("refused")
+    lines = err.getvalue().strip().splitlines()
+    assert code == 2 and not calls and len(lines) == 1, (code, lines)
+    assert lines[0].startswith("error: ")
+    field_ = lines[0][len("error: "):].split(":", 1)[0]
+    assert any(field_ == w.split("=", 1)[0].lstrip("+~") or field_ in w for w in words) or field_ in RUN_KEYS, lines

@@ -6,7 +6,7 @@ import json
 import os
 
 from ..atomic import atomic_write_text
-from .tree import Morphology
+from .tree import Morphology, MorphologyError
 
 
 def save_json(body: Morphology, path: str | os.PathLike) -> None:
@@ -18,10 +18,16 @@ def save_json(body: Morphology, path: str | os.PathLike) -> None:
 
 
 def load_json(path: str | os.PathLike, check: bool = False) -> Morphology:
-    """Read a body file; structural errors raise MorphologyError. `check=True` also runs
+    """Read a body file; an unreadable file, bad JSON and structural errors raise MorphologyError
+    (one line naming the file or the field). `check=True` also runs
     `parse_body`'s range and validity checks against the body's own scenario."""
-    with open(path) as f:
-        data = json.load(f)
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except OSError as exc:
+        raise MorphologyError(f"body: cannot read {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, too many digits
+        raise MorphologyError(f"body: {path} is not JSON ({str(exc).splitlines()[0]})") from None
     if check:
         from .ranges import parse_body
 

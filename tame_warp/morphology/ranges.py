@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
-from .tree import Joint, Morphology, MorphologyError, Node
+from .tree import Joint, Morphology, MorphologyError, Node, _show
 from .validity import first_violation
 
 
@@ -37,7 +37,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
     _check_contract(body)
     m = scenario.morphology
     if body.scenario != scenario.name:
-        raise MorphologyError(f"body.scenario: {body.scenario!r} does not match scenario {scenario.name!r}")
+        raise MorphologyError(f"body.scenario: {_show(body.scenario)} does not match scenario {_show(scenario.name)}")
     n = body.num_nodes
     if not m.min_nodes <= n <= m.max_nodes:
         raise MorphologyError(f"body.nodes: {n} nodes, out of range [{m.min_nodes}, {m.max_nodes}]")
@@ -76,7 +76,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         if j is not None:
             allowed = tuple(m.hinge_axes) + (("fixed",) if m.allow_fixed and i > 0 else ())
             if j.type not in allowed:
-                raise MorphologyError(f"{w}.joint.type: {j.type!r} is not allowed here; allowed: {', '.join(allowed)}")
+                raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not allowed here; allowed: {', '.join(allowed)}")
             _range(f"{w}.joint.limit", j.limit, *m.limit)
             _range(f"{w}.joint.gear", j.gear, *m.gear)
     if m.fixed_structure:
@@ -101,10 +101,14 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
 
 def _finite(where: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise MorphologyError(f"{where}: expected a number, got {v!r}")
-    if not math.isfinite(v):
-        raise MorphologyError(f"{where}: must be finite, got {v!r}")
-    return float(v)
+        raise MorphologyError(f"{where}: expected a number, got {_show(v)}")
+    try:
+        f = float(v)  # an int beyond float range raises OverflowError
+    except OverflowError:
+        f = math.inf
+    if not math.isfinite(f):
+        raise MorphologyError(f"{where}: must be finite, got {_show(v)}")
+    return f
 
 
 def _contract_fast_ok(body: Morphology) -> bool:
@@ -132,7 +136,10 @@ def _contract_fast_ok(body: Morphology) -> bool:
         values += e.tolist()
     if any(type(v) is not float and type(v) is not int for v in values):
         return False
-    if not all(math.isfinite(v) for v in values):
+    try:
+        if not all(math.isfinite(v) for v in values):
+            return False
+    except OverflowError:  # an int beyond float range: the full check names it
         return False
     return all(node.radius > 0 and 0.0 <= node.attachment <= 1.0 for node in body.nodes)
 
@@ -144,7 +151,7 @@ def _check_contract(body: Morphology) -> None:
     if not isinstance(body, Morphology):
         raise MorphologyError(f"body: expected a Morphology, got {type(body).__name__}")
     if body.scenario not in SCENARIOS:
-        raise MorphologyError(f"body.scenario: {body.scenario!r} is not one of {', '.join(SCENARIOS)}")
+        raise MorphologyError(f"body.scenario: {_show(body.scenario)} is not one of {', '.join(SCENARIOS)}")
     if not body.nodes:
         raise MorphologyError("body.nodes: expected a non-empty list")
     for i, node in enumerate(body.nodes):
@@ -153,14 +160,14 @@ def _check_contract(body: Morphology) -> None:
             raise MorphologyError(f"{w}: expected a Node, got {type(node).__name__}")
         p = node.parent
         if isinstance(p, bool) or not isinstance(p, (int, np.integer)):
-            raise MorphologyError(f"{w}.parent: expected an integer, got {p!r}")
+            raise MorphologyError(f"{w}.parent: expected an integer, got {_show(p)}")
         if i == 0 and p != -1:
             raise MorphologyError(f"{w}.parent: the root must have parent -1, got {p}")
         if i > 0 and not 0 <= p < i:
             raise MorphologyError(f"{w}.parent: must be in [0, {i - 1}] (a parent before its child), got {p}")
         e = np.asarray(node.extent)
         if e.shape != (3,) or e.dtype.kind not in "fiu":
-            raise MorphologyError(f"{w}.extent: expected 3 numbers, got {node.extent!r}")
+            raise MorphologyError(f"{w}.extent: expected 3 numbers, got {_show(node.extent)}")
         for k in range(3):
             _finite(f"{w}.extent[{k}]", e[k])
         if _finite(f"{w}.radius", node.radius) <= 0:
@@ -175,7 +182,7 @@ def _check_contract(body: Morphology) -> None:
         if not isinstance(j, Joint):
             raise MorphologyError(f"{w}.joint: expected a Joint or None, got {type(j).__name__}")
         if j.type not in JOINT_TYPES:
-            raise MorphologyError(f"{w}.joint.type: {j.type!r} is not one of {', '.join(JOINT_TYPES)}")
+            raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not one of {', '.join(JOINT_TYPES)}")
         _finite(f"{w}.joint.limit", j.limit)
         _finite(f"{w}.joint.gear", j.gear)
 

@@ -127,12 +127,12 @@ class Morphology:
         """
         if not isinstance(data, dict):
             raise MorphologyError(f"body: expected an object, got {type(data).__name__}")
-        extra = sorted(set(data) - {"scenario", "nodes"})
+        extra = sorted(map(_key, set(data) - {"scenario", "nodes"}))
         if extra:
             raise MorphologyError(f"body.{extra[0]}: unknown field; allowed: scenario, nodes")
         scenario = data.get("scenario")
         if scenario not in SCENARIOS:
-            raise MorphologyError(f"body.scenario: {scenario!r} is not one of {', '.join(SCENARIOS)}")
+            raise MorphologyError(f"body.scenario: {_show(scenario)} is not one of {', '.join(SCENARIOS)}")
         raw_nodes = data.get("nodes")
         if not isinstance(raw_nodes, list) or not raw_nodes:
             raise MorphologyError("body.nodes: expected a non-empty list")
@@ -147,19 +147,34 @@ class Morphology:
 _NODE_FIELDS = ("parent", "extent", "radius", "attachment", "joint")
 
 
+def _show(v: Any, width: int = 40) -> str:
+    """repr for an error line, cut to `width` characters (a JSON int may have 4000 digits)."""
+    r = repr(v)
+    return r if len(r) <= width else r[: width - 3] + "..."
+
+
+def _key(k: Any) -> str:
+    """An unknown field's name for an error line: plain if printable, else its (cut) repr."""
+    return k if isinstance(k, str) and k.isprintable() and 0 < len(k) <= 40 else _show(k)
+
+
 def _number(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise MorphologyError(f"{where}: expected a number, got {v!r}")
-    if not math.isfinite(float(v)):
-        raise MorphologyError(f"{where}: must be finite, got {v!r}")
-    return float(v)
+        raise MorphologyError(f"{where}: expected a number, got {_show(v)}")
+    try:
+        f = float(v)  # an int beyond float range raises OverflowError
+    except OverflowError:
+        f = math.inf
+    if not math.isfinite(f):
+        raise MorphologyError(f"{where}: must be finite, got {_show(v)}")
+    return f
 
 
 def _parse_node(i: int, raw: Any, count: int) -> Node:
     where = f"node {i}"
     if not isinstance(raw, dict):
         raise MorphologyError(f"{where}: expected an object, got {type(raw).__name__}")
-    extra = sorted(set(raw) - set(_NODE_FIELDS))
+    extra = sorted(map(_key, set(raw) - set(_NODE_FIELDS)))
     if extra:
         raise MorphologyError(f"{where}.{extra[0]}: unknown field; allowed: {', '.join(_NODE_FIELDS)}")
     missing = [f for f in _NODE_FIELDS if f not in raw]
@@ -167,14 +182,14 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
         raise MorphologyError(f"{where}.{missing[0]}: missing field")
     parent = raw["parent"]
     if isinstance(parent, bool) or not isinstance(parent, int):
-        raise MorphologyError(f"{where}.parent: expected an integer, got {parent!r}")
+        raise MorphologyError(f"{where}.parent: expected an integer, got {_show(parent)}")
     if i == 0 and parent != -1:
-        raise MorphologyError(f"{where}.parent: the root must have parent -1, got {parent}")
+        raise MorphologyError(f"{where}.parent: the root must have parent -1, got {_show(parent)}")
     if i > 0 and not 0 <= parent < i:
-        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {parent}")
+        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {_show(parent)}")
     ext = raw["extent"]
     if not isinstance(ext, (list, tuple)) or len(ext) != 3:
-        raise MorphologyError(f"{where}.extent: expected 3 numbers, got {ext!r}")
+        raise MorphologyError(f"{where}.extent: expected 3 numbers, got {_show(ext)}")
     extent = np.array([_number(f"{where}.extent[{k}]", v) for k, v in enumerate(ext)])
     radius = _number(f"{where}.radius", raw["radius"])
     if radius <= 0:
@@ -187,14 +202,14 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
     if j is not None:
         if not isinstance(j, dict):
             raise MorphologyError(f"{where}.joint: expected an object or null, got {type(j).__name__}")
-        jextra = sorted(set(j) - {"type", "limit", "gear"})
+        jextra = sorted(map(_key, set(j) - {"type", "limit", "gear"}))
         if jextra:
             raise MorphologyError(f"{where}.joint.{jextra[0]}: unknown field; allowed: type, limit, gear")
         for f in ("type", "limit", "gear"):
             if f not in j:
                 raise MorphologyError(f"{where}.joint.{f}: missing field")
         if j["type"] not in JOINT_TYPES:
-            raise MorphologyError(f"{where}.joint.type: {j['type']!r} is not one of {', '.join(JOINT_TYPES)}")
+            raise MorphologyError(f"{where}.joint.type: {_show(j['type'])} is not one of {', '.join(JOINT_TYPES)}")
         joint = Joint(j["type"], _number(f"{where}.joint.limit", j["limit"]), _number(f"{where}.joint.gear", j["gear"]))
     elif i > 0:
         raise MorphologyError(f"{where}.joint: a non-root node needs a joint (use type fixed for a rigid link)")
