@@ -203,7 +203,9 @@ def _prepare_out(out: Path, settings: dict) -> None:
             raise runs.RunDirError(f"out: {str(out)!r} holds an evaluation with other settings ({', '.join(diff)}); "
                                    "choose another out=")
         return
-    if out.exists() and any(out.iterdir()):
+    # a kill between creating `out` and writing settings.json leaves only our own folders (or
+    # temp files): that is a fresh start, anything else is somebody else's directory
+    if out.exists() and any(p.name not in ("tasks", "tb") and not p.name.startswith(".") for p in out.iterdir()):
         raise runs.RunDirError(f"out: {str(out)!r} exists and is not an evaluation directory; choose another out=")
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
