@@ -1,0 +1,10 @@
+# Full-budget 2d and reach columns of Table 1 on one GPU (docs/results.md): the paper's
+# generations, population, episodes and PPO budgets; runs_per_gpu runs share the GPU.
+out: studies/gpu_2d_reach
+scenarios: [reach, 2d]
+algos: [tame, tamr, random, human]
+seeds: 3
+eval: {envs: 512}
+device: cuda
+cpus_per_run: 2
+runs_per_gpu: 4

@@ -1,0 +1,553 @@
+"""The paper's study: a grid of scenario x method x seed, evolution then PPO evaluation, as Ray tasks.
+
+    python -m tame_warp.study <study.yaml> [key=value ...]
+
+Every run is one Ray task (`ray.init()` on this machine by default, `address=` to join a cluster)
+that asks for `cpus_per_run` CPUs and, on a GPU cluster, `1 / runs_per_gpu` of a GPU, so Ray packs
+`runs_per_gpu` runs on each GPU. A run evolves a body (`tame_warp.evolve.run`) into
+`<out>/runs/<id>/` and evaluates it (`tame_warp.evaluate.evaluate`) into `<out>/runs/<id>/eval/`;
+the "human" method only evaluates the predefined body (cheetah, reacher). The study is safe to
+re-run: a run with `eval/eval.json` is finished and skipped, a killed evolution is resumed from its
+checkpoint and a killed evaluation keeps its finished tasks; a run that fails is retried once (the
+`retries` key), and every failure is recorded in `<out>/failures.jsonl` (one line: run, attempt,
+error) with its traceback in `<out>/errors/`. At the end `<out>/results.md` and CSVs are written
+(`tame_warp.table`). Bad input: one line `error: <field>: <allowed>`, exit code 2.
+
+The YAML format, the packing rule and the resume rules: docs/results.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from .scenarios import SCENARIOS, ConfigError, load_scenario
+
+HUMAN = "human"
+HUMAN_BODY = {"2d": "cheetah", "cheetah": "cheetah", "reach": "reacher", "push": "reacher"}  # 3d: none (paper: -)
+
+# The paper's ablations of TAME (the evolve keys that make them). "swapped_primitive" is the other
+# primitive than the scenario's own; it is resolved per scenario.
+ABLATIONS = {
+    "swapped_primitive": {"primitive": "swapped"},
+    "same_primitive": {"same_primitive": True},
+    "no_terrain": {"terrain": False},
+    "no_resets": {"reset_every": 0},
+    "lambda_1": {"lam": 1.0},
+    "varea": {"algo": "varea"},
+}
+STUDY_SET = ("scenario", "algo", "seed", "out", "resume", "progress")  # evolve keys the study sets itself
+EVAL_KEYS = ("steps", "scale", "envs", "tasks", "steps_per_env", "lr", "epochs", "minibatches", "entropy")
+DEVICES = ("auto", "cpu", "cuda")
+DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.md)
+
+
+def evolve_algos() -> tuple[str, ...]:
+    from .config import ALGOS
+
+    return tuple(ALGOS)
+
+
+@dataclass
+class StudyConfig:
+    out: str
+    scenarios: list[str]
+    algos: list[str]
+    seeds: list[int]
+    ablations: list[str] = field(default_factory=list)
+    ablation_scenarios: list[str] | None = None
+    evolve: dict[str, Any] = field(default_factory=dict)
+    eval: dict[str, Any] = field(default_factory=dict)
+    per_scenario: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    device: str = "auto"
+    cpus_per_run: float = 1.0
+    runs_per_gpu: int = DEFAULT_RUNS_PER_GPU
+    retries: int = 1
+    address: str | None = None
+    num_cpus: int | None = None
+    num_gpus: int | None = None
+    object_store_mb: int | None = None
+    video: bool = False
+    fresh_worker: bool = True  # a new worker process per run (false: Ray reuses workers, saving the imports)
+
+
+@dataclass
+class RunSpec:
+    """One cell of the grid: what to evolve (None for human) and how to evaluate it."""
+
+    id: str
+    scenario: str
+    method: str  # tame, tamr, random, varea, nge, ..., human; or tame+<ablation>
+    algo: str
+    ablation: str | None
+    seed: int
+    evolve_words: list[str] | None  # key=value words for tame_warp.evolve (None: human)
+    body: str | None  # predefined body for human
+    eval: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ---- the YAML ---------------------------------------------------------------------------------
+
+_TOP = [f.name for f in dataclasses.fields(StudyConfig)]
+
+
+def _fail(where: str, what: str) -> ConfigError:
+    return ConfigError(f"{where}: {what}")
+
+
+def _str_list(where: str, value: Any, allowed: Sequence[str]) -> list[str]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise _fail(where, f"a non-empty list of {', '.join(allowed)}")
+    out = []
+    for v in value:
+        if not isinstance(v, str) or v not in allowed:
+            raise _fail(where, f"{v!r} is not one of {', '.join(allowed)}")
+        if v not in out:
+            out.append(v)
+    return out
+
+
+def _mapping(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise _fail(where, "a mapping of key: value")
+    return {str(k): v for k, v in value.items()}
+
+
+def _int(where: str, value: Any, lo: int, hi: int, none: bool = False) -> int | None:
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _fail(where, f"an integer in [{lo}, {hi}]" + (" or null" if none else ""))
+    return value
+
+
+def load_study(path: str | Path, overrides: Sequence[str] = ()) -> StudyConfig:
+    """study.yaml (+ ``key=value`` overrides) -> a validated StudyConfig (ConfigError names the field)."""
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"study: {str(p)!r} is not a file (a study YAML, e.g. studies/smoke.yaml)")
+    try:
+        raw = yaml.safe_load(p.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"study: {str(p)!r} is not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"study: {str(p)!r} must hold a mapping of keys (out, scenarios, algos, seeds, ...)")
+    for word in overrides:
+        if "=" not in word:
+            raise ConfigError(f"{word}: expected key=value")
+        key, text = word.split("=", 1)
+        try:
+            value = yaml.safe_load(text) if text else None
+        except yaml.YAMLError:
+            value = text
+        node, parts = raw, key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{key}: {part} is not a mapping")
+        node[parts[-1]] = value
+    return parse_study(raw, default_out=f"studies/{p.stem}")
+
+
+def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> StudyConfig:
+    for key in raw:
+        if key not in _TOP:
+            raise _fail(str(key), f"unknown key; allowed: {', '.join(_TOP)}")
+    algos_allowed = list(evolve_algos()) + [HUMAN]
+    out = raw.get("out") or default_out
+    if not isinstance(out, str) or not out.strip():
+        raise _fail("out", "a non-empty path")
+    scenarios = _str_list("scenarios", raw.get("scenarios"), SCENARIOS)
+    algos = _str_list("algos", raw.get("algos", ["tame"]), algos_allowed)
+    seeds_raw = raw.get("seeds", 1)
+    if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
+        _int("seeds", seeds_raw, 1, 10000)
+        seeds = list(range(seeds_raw))
+    elif isinstance(seeds_raw, list) and seeds_raw:
+        seeds = [_int("seeds", s, 0, 2**31 - 1) for s in seeds_raw]
+        if len(set(seeds)) != len(seeds):
+            raise _fail("seeds", "distinct seeds")
+    else:
+        raise _fail("seeds", "a count n (seeds 0..n-1) or a list of distinct integers")
+    ablations = [] if raw.get("ablations") is None else _str_list("ablations", raw.get("ablations"), list(ABLATIONS))
+    abl_sc = raw.get("ablation_scenarios")
+    abl_sc = None if abl_sc is None else _str_list("ablation_scenarios", abl_sc, scenarios)
+    device = raw.get("device", "auto")
+    if device not in DEVICES:
+        raise _fail("device", f"{device!r} is not one of {', '.join(DEVICES)}")
+    cpus = raw.get("cpus_per_run", 1.0)
+    if isinstance(cpus, bool) or not isinstance(cpus, (int, float)) or not 0.01 <= cpus <= 1024:
+        raise _fail("cpus_per_run", "a number of CPUs in [0.01, 1024]")
+    per = _mapping("per_scenario", raw.get("per_scenario"))
+    per_sc: dict[str, dict[str, dict[str, Any]]] = {}
+    for s, v in per.items():
+        if s not in scenarios:
+            raise _fail(f"per_scenario.{s}", f"not a scenario of this study; allowed: {', '.join(scenarios)}")
+        v = _mapping(f"per_scenario.{s}", v)
+        for k in v:
+            if k not in ("evolve", "eval"):
+                raise _fail(f"per_scenario.{s}.{k}", "unknown key; allowed: evolve, eval")
+        per_sc[s] = {"evolve": _mapping(f"per_scenario.{s}.evolve", v.get("evolve")),
+                     "eval": _mapping(f"per_scenario.{s}.eval", v.get("eval"))}
+    obj = raw.get("object_store_mb")
+    video = raw.get("video", False)
+    if not isinstance(video, bool):
+        raise _fail("video", "true or false")
+    fresh = raw.get("fresh_worker", True)
+    if not isinstance(fresh, bool):
+        raise _fail("fresh_worker", "true or false")
+    address = raw.get("address")
+    if address is not None and not isinstance(address, str):
+        raise _fail("address", "a Ray address (auto, host:port, ray://host:port) or null for a local Ray")
+    cfg = StudyConfig(
+        out=out, scenarios=scenarios, algos=algos, seeds=seeds, ablations=ablations, ablation_scenarios=abl_sc,
+        evolve=_mapping("evolve", raw.get("evolve")), eval=_mapping("eval", raw.get("eval")), per_scenario=per_sc,
+        device=device, cpus_per_run=float(cpus),
+        runs_per_gpu=_int("runs_per_gpu", raw.get("runs_per_gpu", DEFAULT_RUNS_PER_GPU), 1, 256),
+        retries=_int("retries", raw.get("retries", 1), 0, 10), address=address,
+        num_cpus=_int("num_cpus", raw.get("num_cpus"), 1, 100000, none=True),
+        num_gpus=_int("num_gpus", raw.get("num_gpus"), 0, 10000, none=True),
+        object_store_mb=_int("object_store_mb", obj, 80, 10**7, none=True), video=video, fresh_worker=fresh)
+    plan(cfg)  # every run's evolve and eval keys are checked before anything starts
+    return cfg
+
+
+# ---- the grid ---------------------------------------------------------------------------------
+
+def _words(keys: dict[str, Any]) -> list[str]:
+    from .config import _to_hydra
+
+    return [f"{k}={_to_hydra(v)}" for k, v in keys.items()]
+
+
+def _check_evolve(where: str, keys: dict[str, Any], scenario: str) -> None:
+    from .config import build, parse_overrides
+
+    for k in keys:
+        if k in STUDY_SET:
+            raise _fail(f"{where}.{k}", "set by the study (use scenarios:, algos:, seeds:, out:)")
+    try:
+        build(parse_overrides([f"scenario={scenario}"] + _words(keys)))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
+
+
+def _check_eval(where: str, keys: dict[str, Any], scenario: str) -> None:
+    from .evaluate import config_from_words
+    from .evaluate.tasks import resolve
+
+    for k in keys:
+        if k not in EVAL_KEYS:
+            raise _fail(f"{where}.{k}", f"unknown key; allowed: {', '.join(EVAL_KEYS)}")
+    try:
+        config_from_words(["body=cheetah"] + _words(keys))
+        resolve(scenario, keys.get("tasks"))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
+
+
+def plan(cfg: StudyConfig) -> list[RunSpec]:
+    """The grid, in a fixed order: scenario, then method (algos, then ablations), then seed."""
+    specs: list[RunSpec] = []
+    for s in cfg.scenarios:
+        per = cfg.per_scenario.get(s, {"evolve": {}, "eval": {}})
+        _check_evolve("evolve", cfg.evolve, s)
+        _check_evolve(f"per_scenario.{s}.evolve", per["evolve"], s)
+        ev = {**cfg.eval, **per["eval"]}
+        _check_eval("eval" if not per["eval"] else f"per_scenario.{s}.eval", ev, s)
+        base = {**cfg.evolve, **per["evolve"]}
+        methods: list[tuple[str, str, str | None, dict[str, Any]]] = []
+        for a in cfg.algos:
+            methods.append((a, a, None, {}))
+        if cfg.ablation_scenarios is None or s in cfg.ablation_scenarios:
+            sc = load_scenario(s)
+            for name in cfg.ablations:
+                keys = dict(ABLATIONS[name])
+                if name == "varea":
+                    if "varea" in cfg.algos:
+                        continue  # the same runs as the varea column
+                    methods.append(("varea", "varea", None, {}))
+                    continue
+                if keys.get("primitive") == "swapped":
+                    keys["primitive"] = "constant" if sc.rollout.primitive == "cosine" else "cosine"
+                if name == "no_terrain" and sc.terrain.kind == "none":
+                    continue  # nothing to remove (arms)
+                if name == "lambda_1" and sc.fitness.lam == 1.0:
+                    continue
+                methods.append((f"tame+{name}", "tame", name, keys))
+        for method, algo, abl, keys in methods:
+            if algo == HUMAN and s not in HUMAN_BODY:
+                continue  # no human design for 3d (the paper's '-')
+            for seed in cfg.seeds:
+                rid = f"{s}-{method.replace('+', '-')}-s{seed}"
+                if algo == HUMAN:
+                    specs.append(RunSpec(rid, s, method, algo, None, seed, None, HUMAN_BODY[s], ev))
+                    continue
+                words = _words({**base, **keys}) + [f"scenario={s}", f"algo={algo}", f"seed={seed}", "progress=false"]
+                if keys:
+                    _check_evolve(f"ablations.{abl}", {**base, **keys}, s)
+                specs.append(RunSpec(rid, s, method, algo, abl, seed, words, None, ev))
+    return specs
+
+
+def is_finished(run_dir: Path) -> bool:
+    try:
+        return "score" in json.loads((run_dir / "eval" / "eval.json").read_text())
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+# ---- one run (inside a Ray task) --------------------------------------------------------------
+
+def run_one(spec: dict[str, Any], run_dir: str, device: str, threads: int | None, video: bool) -> dict[str, Any]:
+    """Evolve (resuming a killed evolution) then evaluate one grid cell; never raises: returns
+    {"ok", "stage", "error", "traceback", "seconds", "score"}. Logs go to <run_dir>/study.log."""
+    from . import runs
+
+    spec = RunSpec(**spec)
+    rd = Path(run_dir)
+    rd.mkdir(parents=True, exist_ok=True)
+    stage, t_start = "setup", time.time()
+    info: dict[str, Any] = {"id": spec.id, "ok": False, "stage": stage, "host": os.uname().nodename, "device": device}
+    with open(rd / "study.log", "a", buffering=1) as logf, contextlib.redirect_stdout(logf), \
+            contextlib.redirect_stderr(logf):
+        def log(msg: str) -> None:
+            print(msg, flush=True)
+
+        log(f"=== {time.strftime('%Y-%m-%d %H:%M:%S')} {spec.id} on {info['host']} ({device})")
+        try:
+            if threads:
+                import torch
+
+                torch.set_num_threads(max(1, threads))
+            meta = {"spec": spec.to_dict(), "device": device}
+            runs.write_json(rd / "study.json", meta)
+            t_evo = 0.0
+            if spec.evolve_words is not None:
+                stage = "evolve"
+                if not (rd / "evolved.json").is_file():
+                    t0 = time.perf_counter()
+                    _evolve(spec.evolve_words, rd, device, threads, log)
+                    t_evo = time.perf_counter() - t0
+                    runs.write_json(rd / "evolved.json", {"seconds": t_evo, "device": device})
+                else:
+                    log("evolution finished earlier")
+            stage = "eval"
+            t0 = time.perf_counter()
+            report = _evaluate(spec, rd, device, video, log)
+            info.update(ok=True, score=report.get("score"), evolve_seconds=t_evo,
+                        eval_seconds=time.perf_counter() - t0)
+        except BaseException as exc:  # noqa: BLE001: a run's failure is data, recorded by the driver
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            info.update(error=f"{type(exc).__name__}: {first}".rstrip(": "), traceback=traceback.format_exc())
+            log(info["traceback"])
+            if isinstance(exc, KeyboardInterrupt):
+                raise
+        info.update(stage=stage, seconds=time.time() - t_start)
+        log(f"=== {'finished' if info['ok'] else 'failed in ' + stage} after {info['seconds']:.0f} s")
+    return info
+
+
+def _evolve(words: list[str], rd: Path, device: str, threads: int | None, log) -> None:
+    from . import evolve, runs
+    from .config import build, parse_overrides
+
+    words = list(words) + [f"out={rd}"]
+    if device == "cpu":
+        words += ["backend=native", "device=cpu"]
+    elif device == "cuda":
+        words += ["backend=mjwarp", "device=cuda:0"]
+    if threads and not any(w.startswith("threads=") for w in words):
+        words.append(f"threads={threads}")
+    resume = (rd / runs.CHECKPOINT).exists() or (rd / runs.CHECKPOINT_PREV).exists() or (rd / "config.json").exists()
+    if resume:
+        words.append("resume=true")
+        log("resuming the evolution from its checkpoint")
+    pairs = parse_overrides(words)
+    cfg, sc, sc_overrides = build(pairs)
+    evolve.run(cfg, sc, sc_overrides, log=log, given={k for k, _ in pairs})
+
+
+def _evaluate(spec: RunSpec, rd: Path, device: str, video: bool, log) -> dict[str, Any]:
+    from .evaluate import PPOConfig, evaluate
+
+    ev = dict(spec.eval)
+    ppo = {k: ev.pop(k) for k in ("steps_per_env", "lr", "epochs", "minibatches", "entropy") if k in ev}
+    envs = ev.pop("envs", None)
+    pc = dataclasses.replace(PPOConfig(), **ppo)
+    if envs is not None:
+        pc = dataclasses.replace(pc, envs=int(envs))
+    body = spec.body if spec.body is not None else str(rd)
+    return evaluate(body, spec.scenario, rd / "eval", tasks=ev.get("tasks"), steps=ev.get("steps"),
+                    scale=ev.get("scale"), envs=pc.envs, seed=spec.seed, device="cuda:0" if device == "cuda" else "cpu",
+                    ppo=pc, video=video, progress=False, log=log)
+
+
+# ---- the driver ------------------------------------------------------------------------------
+
+class Recorder:
+    """The study folder's bookkeeping: status.json (one entry per run) and failures.jsonl."""
+
+    def __init__(self, out: Path, specs: list[RunSpec]):
+        from . import runs
+
+        self.runs, self.out = runs, out
+        (out / "errors").mkdir(parents=True, exist_ok=True)
+        self.status: dict[str, dict[str, Any]] = {s.id: {"method": s.method, "scenario": s.scenario, "seed": s.seed,
+                                                         "state": "pending", "attempts": 0} for s in specs}
+
+    def set(self, rid: str, **kw) -> None:
+        self.status[rid].update(kw)
+        self.runs.write_json(self.out / "status.json", self.status)
+
+    def failure(self, rid: str, attempt: int, stage: str, error: str, tb: str) -> None:
+        name = f"errors/{rid}.attempt{attempt}.{time.strftime('%Y%m%d-%H%M%S')}.txt"
+        self.runs.atomic_write_text(self.out / name, tb)
+        row = {"run": rid, "attempt": attempt, "stage": stage, "error": error, "traceback": name,
+               "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+        with open(self.out / "failures.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def _ray_init(cfg: StudyConfig):
+    import ray
+
+    if ray.is_initialized():
+        return ray
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "WARNING"}
+    if cfg.address:
+        kw["address"] = cfg.address
+    else:
+        if cfg.num_cpus is not None:
+            kw["num_cpus"] = cfg.num_cpus
+        if cfg.num_gpus is not None:
+            kw["num_gpus"] = cfg.num_gpus
+        if cfg.object_store_mb is not None:
+            kw["object_store_memory"] = cfg.object_store_mb << 20
+    ray.init(**kw)
+    return ray
+
+
+def resources(cfg: StudyConfig, gpus_in_cluster: float) -> tuple[str, float, float]:
+    """(device, num_cpus, num_gpus) of every run task: the packing rule of docs/results.md."""
+    device = cfg.device
+    if device == "auto":
+        device = "cuda" if gpus_in_cluster > 0 else "cpu"
+    if device == "cuda":
+        if gpus_in_cluster <= 0:
+            raise ConfigError("device: cuda asked for, but the Ray cluster has no GPU; use device: auto or cpu")
+        return device, cfg.cpus_per_run, 1.0 / cfg.runs_per_gpu
+    return device, cfg.cpus_per_run, 0.0
+
+
+def execute(cfg: StudyConfig, log=print) -> int:
+    """Run every unfinished run of the study; returns 0 when all are finished, 1 otherwise."""
+    import yaml
+
+    from . import runs, table
+
+    specs = plan(cfg)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs.check_writable(out)
+    runs.atomic_write_text(out / "study.resolved.yaml", yaml.safe_dump(
+        {"config": dataclasses.asdict(cfg), "runs": [s.to_dict() for s in specs]}, sort_keys=False))
+    rec = Recorder(out, specs)
+    todo = []
+    for s in specs:
+        if is_finished(out / "runs" / s.id):
+            rec.set(s.id, state="finished", skipped=True)
+        else:
+            todo.append(s)
+    log(f"study {out}: {len(specs)} runs, {len(specs) - len(todo)} finished earlier (skipped), {len(todo)} to run")
+    if todo:
+        ray = _ray_init(cfg)
+        gpus = float(ray.cluster_resources().get("GPU", 0.0))
+        device, ncpu, ngpu = resources(cfg, gpus)
+        threads = max(1, int(ncpu))
+        log(f"ray: {ray.cluster_resources().get('CPU', 0):g} CPUs, {gpus:g} GPUs; each run asks for {ncpu:g} CPU(s)"
+            + (f" and {ngpu:g} GPU ({cfg.runs_per_gpu} runs per GPU)" if ngpu else "") + f"; device {device}")
+        # max_calls=1: a fresh worker process per run (torch threads, Warp and MuJoCo state never leak between runs)
+        task = ray.remote(max_calls=1 if cfg.fresh_worker else 0)(run_one).options(num_cpus=ncpu, num_gpus=ngpu, max_retries=0)
+        pending: dict[Any, tuple[RunSpec, int]] = {}
+
+        def submit(s: RunSpec, attempt: int) -> None:
+            ref = task.remote(s.to_dict(), str(out / "runs" / s.id), device, threads, cfg.video)
+            pending[ref] = (s, attempt)
+            rec.set(s.id, state="running", attempts=attempt)
+
+        for s in todo:
+            submit(s, 1)
+        done_n = len(specs) - len(todo)
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            s, attempt = pending.pop(ready[0])
+            try:
+                info = ray.get(ready[0])
+            except Exception as exc:  # the worker died (segfault, OOM kill): no traceback from it
+                info = {"ok": False, "stage": "worker", "error": f"{type(exc).__name__}: "
+                        f"{(str(exc).splitlines() or [''])[0]}", "traceback": str(exc)}
+            if info.get("ok") and is_finished(out / "runs" / s.id):
+                done_n += 1
+                rec.set(s.id, state="finished", skipped=False, score=info.get("score"),
+                        seconds=info.get("seconds"), error=None)
+                sc = info.get("score")
+                log(f"[{done_n}/{len(specs)}] {s.id}: finished, score {sc if sc is None else round(sc, 2)} "
+                    f"({info.get('seconds', 0):.0f} s)")
+                continue
+            err = info.get("error") or "no eval.json written"
+            rec.failure(s.id, attempt, info.get("stage", "?"), err, info.get("traceback") or err)
+            if attempt <= cfg.retries:
+                log(f"{s.id}: failed in {info.get('stage')} ({err}); retrying (attempt {attempt + 1})")
+                submit(s, attempt + 1)
+            else:
+                rec.set(s.id, state="failed", error=err, stage=info.get("stage"))
+                log(f"{s.id}: failed in {info.get('stage')} ({err}); recorded in {out / 'failures.jsonl'}")
+    failed = [k for k, v in rec.status.items() if v["state"] != "finished"]
+    try:
+        paths = table.write(out)
+        log(f"table: {', '.join(str(p) for p in paths)}")
+    except Exception as exc:  # noqa: BLE001: the runs are done; the table can be rewritten by tame_warp.table
+        log(f"table: not written ({type(exc).__name__}: {exc}); run python -m tame_warp.table {out}")
+    if failed:
+        log(f"{len(failed)} run(s) not finished: {', '.join(failed)}; run the same command again to retry them")
+        return 1
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        return 0 if argv else 2
+    try:
+        cfg = load_study(argv[0], argv[1:])
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return execute(cfg)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,387 @@
+"""Results tables of a study in the paper's Table 1 layout, next to the paper's numbers.
+
+    python -m tame_warp.table <study dir> [out=<dir>]
+
+Reads every run directory under `<study dir>/runs/` (or `<study dir>` itself), recognises each
+run's method and ablation from its own files (config.yaml of the evolution: algo, primitive,
+same_primitive, terrain, reset_every, lam; `eval/eval.json` for the score; a run with no
+config.yaml whose body is the cheetah or the reacher is the "Human" design), and writes
+`results.md`, `results.csv` (one row per table cell) and `runs.csv` (one row per run). A cell is
+mean +- standard error over seeds (n = runs with a score); cells without runs are empty.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+ENVS = ("cheetah", "2d", "3d", "reach", "push")
+METHODS = ("tame", "tamr", "random", "nge", "nge_prune", "human")
+NAMES = {"tame": "TAME", "tamr": "TAMR", "random": "Random", "nge": "NGE-like", "nge_prune": "NGE-Prune",
+         "human": "Human", "varea": "VarEA"}
+ABLATION_NAMES = {"swapped_primitive": "swapped primitive", "same_primitive": "same primitive for all joints",
+                  "no_terrain": "no terrain", "no_resets": "no resets", "lambda_1": "lambda = 1"}
+ABLATION_ROWS = ("tame", "swapped_primitive", "same_primitive", "no_terrain", "no_resets", "lambda_1", "varea")
+
+# SPEC section 7 (the paper's Table 1, mean +- s.e.)
+PAPER = {
+    "cheetah": {"tame": (1000, 56), "tamr": (955, 25), "random": (975, 42), "nge": (1013, 54), "nge_prune": (1034, 52),
+                "human": (847, 12)},
+    "2d": {"tame": (700, 43), "tamr": (467, 36), "random": (330, 37), "nge": (649, 43), "nge_prune": (641, 23),
+           "human": (847, 12)},
+    "3d": {"tame": (534, 39), "tamr": (348, 38), "random": (302, 22), "nge": (476, 48), "nge_prune": (538, 72)},
+    "reach": {"tame": (-0.1, 15), "tamr": (8.1, 10), "random": (-40.7, 26), "nge": (-117.5, 14),
+              "nge_prune": (-131.5, 17), "human": (89.1, 0.4)},
+    "push": {"tame": (-296, 16), "tamr": (-313, 15), "random": (-449, 10), "nge": (-364, 24), "nge_prune": (-344, 13),
+             "human": (-389, 37)},
+}
+PAPER_VAREA = {"2d": 360, "3d": 226, "push": -293}
+PAPER_HOURS = {"tame": {"2d": 2.3, "3d": 3.3, "reach": 1.1, "push": 1.4},
+               "nge": {"2d": 3.9, "3d": 5.2, "reach": 1.4, "push": 1.8}}
+PAPER_HOURS_NOTE = "paper: TAME on 2 cores, NGE-like on 8 cores"
+
+
+@dataclass
+class Run:
+    dir: Path
+    scenario: str
+    method: str  # tame, tamr, random, varea, nge, nge_prune, human, or another algo
+    ablations: tuple[str, ...] = ()
+    seed: int | None = None
+    score: float | None = None
+    finished: bool = False
+    tasks: dict[str, float | None] = field(default_factory=dict)
+    evolve_seconds: float | None = None
+    eval_seconds: float | None = None
+    best_fitness: float | None = None
+    device: str | None = None
+
+    @property
+    def row(self) -> str:
+        """The ablation table's row: the ablation names joined, 'varea', or the plain method."""
+        if self.ablations:
+            base = "" if self.method == "tame" else f"{self.method}+"
+            return base + "+".join(self.ablations)
+        return self.method
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _read_yaml(path: Path) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+
+
+def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
+    """The paper's ablations a run's config.yaml shows, compared with its scenario's defaults."""
+    from .scenarios import load_scenario
+
+    run, sc = config.get("run", {}), config.get("scenario", {})
+    try:
+        default = load_scenario(run["scenario"])
+    except Exception:  # noqa: BLE001: an unknown scenario has no defaults to compare with
+        return ()
+    found = []
+    prim = (sc.get("rollout") or {}).get("primitive", run.get("primitive"))
+    if prim is not None and prim != default.rollout.primitive:
+        found.append("swapped_primitive")
+    if run.get("same_primitive"):
+        found.append("same_primitive")
+    kind = (sc.get("terrain") or {}).get("kind")
+    if (kind == "none" and default.terrain.kind != "none") or (run.get("terrain") is False
+                                                              and default.terrain.kind != "none"):
+        found.append("no_terrain")
+    if run.get("reset_every") == 0:
+        found.append("no_resets")
+    lam = (sc.get("fitness") or {}).get("lam", run.get("lam"))
+    if lam is not None and float(lam) == 1.0 and default.fitness.lam != 1.0:
+        found.append("lambda_1")
+    return tuple(found)
+
+
+def _evolve_seconds(rd: Path) -> float | None:
+    path = rd / "generations.jsonl"
+    if not path.is_file():
+        return None
+    total = 0.0
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        total += float(row.get("seconds") or 0.0) + float(row.get("initial_sim_seconds") or 0.0)
+    return total
+
+
+def read_run(rd: Path) -> Run | None:
+    """One run directory -> Run (None when it is not a run of any kind)."""
+    config = _read_yaml(rd / "config.yaml")
+    ev = _read_json(rd / "eval" / "eval.json")
+    meta = _read_json(rd / "study.json") or {}
+    spec = meta.get("spec") or {}
+    if isinstance(config, dict) and isinstance(config.get("run"), dict):
+        run = config["run"]
+        r = Run(rd, str(run.get("scenario")), str(run.get("algo")), ablations_of(config), run.get("seed"))
+    elif isinstance(ev, dict) and ev.get("body") in ("cheetah", "reacher"):
+        r = Run(rd, str(ev.get("scenario")), "human", (), ev.get("seed"))
+    elif spec.get("algo") == "human":
+        r = Run(rd, str(spec.get("scenario")), "human", (), spec.get("seed"))
+    elif spec:
+        r = Run(rd, str(spec.get("scenario")), str(spec.get("algo")), (), spec.get("seed"))
+    else:
+        return None
+    r.device = meta.get("device")
+    if isinstance(ev, dict) and "score" in ev:
+        r.finished = True
+        s = ev.get("score")
+        r.score = float(s) if s is not None and math.isfinite(float(s)) else None
+        tasks = ev.get("tasks") or {}
+        r.tasks = {k: (v or {}).get("max_ma25_return") for k, v in tasks.items()}
+        secs = [(v or {}).get("seconds") for v in tasks.values()]
+        r.eval_seconds = float(sum(x for x in secs if x is not None)) if secs else None
+    r.evolve_seconds = _evolve_seconds(rd)
+    best = _read_json(rd / "best.json")
+    if isinstance(best, dict) and best.get("fitness") is not None:
+        r.best_fitness = float(best["fitness"])
+    return r
+
+
+def collect(study: str | Path) -> list[Run]:
+    study = Path(study)
+    root = study / "runs" if (study / "runs").is_dir() else study
+    out = []
+    for rd in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+        r = read_run(rd)
+        if r is not None:
+            out.append(r)
+    return out
+
+
+def mean_se(values: Sequence[float]) -> tuple[float | None, float | None, int]:
+    v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
+    n = len(v)
+    if n == 0:
+        return None, None, 0
+    m = sum(v) / n
+    if n == 1:
+        return m, None, 1
+    var = sum((x - m) ** 2 for x in v) / (n - 1)
+    return m, math.sqrt(var / n), n
+
+
+def _decimals(x: float) -> int:
+    a = abs(x)
+    return 0 if a >= 100 else 1 if a >= 1 else 2
+
+
+def _fmt(x: float | None, decimals: int | None = None) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.{_decimals(x) if decimals is None else decimals}f}"
+
+
+def _cell(m, se, n, finished: int) -> str:
+    if finished == 0:
+        return ""
+    if n == 0:
+        return f"no score ({finished})"
+    return f"{_fmt(m)} ± {_fmt(se, _decimals(m))} ({n})" if se is not None else f"{_fmt(m)} ({n})"
+
+
+def _paper(p) -> str:
+    if p is None:
+        return "-"
+    return f"{p[0]:g} ± {p[1]:g}" if isinstance(p, tuple) else f"{p:g}"  # as SPEC 7 writes them
+
+
+def cells(runs: list[Run]) -> list[dict[str, Any]]:
+    """One row per (table, env, method): the numbers behind results.md."""
+    rows = []
+    by: dict[tuple[str, str, str], list[Run]] = {}
+    for r in runs:
+        main = r.method if not r.ablations and r.method != "varea" else None
+        if main is not None:
+            by.setdefault(("table1", r.scenario, main), []).append(r)
+        abl = r.row if (r.ablations or r.method in ("tame", "varea")) else None
+        if abl is not None:
+            by.setdefault(("ablations", r.scenario, abl), []).append(r)
+    methods = list(METHODS) + sorted({m for (t, _, m) in by if t == "table1" and m not in METHODS})
+    abl_rows = list(ABLATION_ROWS) + sorted({m for (t, _, m) in by if t == "ablations" and m not in ABLATION_ROWS})
+    envs = list(ENVS) + sorted({e for (_, e, _) in by if e not in ENVS})
+    for table, keys in (("table1", methods), ("ablations", abl_rows)):
+        for env in envs:
+            for m in keys:
+                rs = by.get((table, env, m), [])
+                fin = [r for r in rs if r.finished]
+                mean, se, n = mean_se([r.score for r in fin])
+                ev_h = mean_se([r.evolve_seconds / 3600 for r in rs if r.evolve_seconds is not None])[0]
+                eval_h = mean_se([r.eval_seconds / 3600 for r in fin if r.eval_seconds is not None])[0]
+                if table == "table1":
+                    paper = PAPER.get(env, {}).get(m)
+                else:
+                    paper = PAPER_VAREA.get(env) if m == "varea" else (PAPER.get(env, {}).get("tame") if m == "tame"
+                                                                       else None)
+                pm, pse = (paper if isinstance(paper, tuple) else (paper, None)) if paper is not None else (None, None)
+                rows.append({"table": table, "env": env, "method": m, "runs": len(rs), "finished": len(fin), "n": n,
+                             "mean": mean, "se": se, "paper_mean": pm, "paper_se": pse,
+                             "evolve_hours": ev_h, "eval_hours": eval_h,
+                             "seeds": " ".join(str(r.seed) for r in sorted(fin, key=lambda r: r.seed or 0)),
+                             "devices": " ".join(sorted({r.device for r in rs if r.device}))})
+    return rows
+
+
+def _label(m: str) -> str:
+    if m in NAMES:
+        return NAMES[m]
+    parts = m.split("+")
+    return " + ".join(NAMES.get(p, ABLATION_NAMES.get(p, p)) for p in parts)
+
+
+def markdown(study: Path, runs: list[Run], rows: list[dict[str, Any]]) -> str:
+    t1 = [r for r in rows if r["table"] == "table1"]
+    envs = [e for e in dict.fromkeys(r["env"] for r in t1) if e in ENVS or any(x["runs"] for x in t1 if x["env"] == e)]
+    methods = list(dict.fromkeys(r["method"] for r in t1))
+    get = {(r["table"], r["env"], r["method"]): r for r in rows}
+    out = [f"# Results of `{study}`", "",
+           "Score = mean over the scenario's tasks of the maximum 25-episode moving average of PPO training return "
+           "(SPEC 6). Each cell: ours, mean ± standard error over seeds (n runs with a score) / the paper's "
+           "Table 1 (SPEC 7). Empty: no run yet.", "",
+           "## Table 1", "",
+           "| env | " + " | ".join(_label(m) for m in methods) + " |",
+           "|---|" + "---|" * len(methods)]
+    for e in envs:
+        cs = []
+        for m in methods:
+            c = get[("table1", e, m)]
+            ours = _cell(c["mean"], c["se"], c["n"], c["finished"])
+            paper = _paper(PAPER.get(e, {}).get(m))
+            cs.append(f"{ours or ' '} / {paper}")
+        out.append(f"| {e} | " + " | ".join(cs) + " |")
+    # wall clock
+    out += ["", "## Wall-clock per method", "",
+            "Hours per run, mean over the runs: evolution (the generations' own timings in generations.jsonl) "
+            "+ evaluation (PPO, all tasks) / the paper's evolution hours (" + PAPER_HOURS_NOTE + ").", "",
+            "| method | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+    for m in methods:
+        cs = []
+        for e in envs:
+            c = get[("table1", e, m)]
+            if not c["runs"]:
+                ours = ""
+            else:
+                ours = f"{_hours(c['evolve_hours'])} + {_hours(c['eval_hours'])}"
+                if c["devices"]:
+                    ours += f" ({c['devices']})"
+            paper = PAPER_HOURS.get(m, {}).get(e)
+            cs.append(f"{ours or ' '} / {_paper(paper)}")
+        out.append(f"| {_label(m)} | " + " | ".join(cs) + " |")
+    # ablations
+    ab = [r for r in rows if r["table"] == "ablations"]
+    abl_rows = list(dict.fromkeys(r["method"] for r in ab))
+    out += ["", "## Ablations", "",
+            "TAME variants (recognised from each run's config.yaml against its scenario's defaults) and VarEA. "
+            "Paper: TAME's Table 1 number, and VarEA's numbers from the text (SPEC 7); the paper's other ablation "
+            "numbers are not in the spec (-).", "",
+            "| variant | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+    for m in abl_rows:
+        cs = []
+        for e in envs:
+            c = get[("ablations", e, m)]
+            ours = _cell(c["mean"], c["se"], c["n"], c["finished"])
+            paper = PAPER_VAREA.get(e) if m == "varea" else PAPER.get(e, {}).get("tame") if m == "tame" else None
+            cs.append(f"{ours or ' '} / {_paper(paper)}")
+        out.append(f"| {_label(m)} | " + " | ".join(cs) + " |")
+    # per-task
+    fin = [r for r in runs if r.finished]
+    if fin:
+        out += ["", "## Runs", "", "| run | env | method | seed | score | tasks (max MA25) | evolution h | eval h |",
+                "|---|---|---|---|---|---|---|---|"]
+        for r in sorted(fin, key=lambda r: (r.scenario, r.row, r.seed or 0)):
+            tasks = ", ".join(f"{k} {_fmt(v)}" for k, v in r.tasks.items())
+            out.append(f"| {r.dir.name} | {r.scenario} | {_label(r.row)} | {r.seed} | {_fmt(r.score)} | {tasks} | "
+                       f"{_hours(r.evolve_seconds / 3600 if r.evolve_seconds is not None else None)} | "
+                       f"{_hours(r.eval_seconds / 3600 if r.eval_seconds is not None else None)} |")
+    unfinished = [r for r in runs if not r.finished]
+    if unfinished:
+        out += ["", f"Not finished ({len(unfinished)}): " + ", ".join(r.dir.name for r in unfinished)]
+    return "\n".join(out) + "\n"
+
+
+def _hours(h: float | None) -> str:
+    if h is None:
+        return "-"
+    return f"{h:.2f}" if h >= 0.1 else f"{h:.3f}"
+
+
+def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
+    """Write results.md, results.csv and runs.csv into `out` (default: the study folder)."""
+    from .runs import atomic_write_text
+
+    study = Path(study)
+    out = Path(out) if out is not None else study
+    out.mkdir(parents=True, exist_ok=True)
+    runs = collect(study)
+    rows = cells(runs)
+    md = out / "results.md"
+    atomic_write_text(md, markdown(study, runs, rows))
+    paths = [md]
+    for name, data in (("results.csv", rows), ("runs.csv", [_run_row(r) for r in runs])):
+        path = out / name
+        atomic_write_text(path, _csv(data))
+        paths.append(path)
+    return paths
+
+
+def _run_row(r: Run) -> dict[str, Any]:
+    return {"run": r.dir.name, "env": r.scenario, "method": r.method, "ablations": "+".join(r.ablations),
+            "seed": r.seed, "finished": r.finished, "score": r.score, "evolve_seconds": r.evolve_seconds,
+            "eval_seconds": r.eval_seconds, "best_fitness": r.best_fitness, "device": r.device,
+            "tasks": json.dumps(r.tasks)}
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    import io
+
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return buf.getvalue()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        return 0 if argv else 2
+    study, out = Path(argv[0]), None
+    for w in argv[1:]:
+        if not w.startswith("out=") or w == "out=":
+            print(f"error: {w.split('=', 1)[0]}: unknown argument; allowed: out=<dir>", file=sys.stderr)
+            return 2
+        out = w[4:]
+    if not study.is_dir():
+        print(f"error: study: {str(study)!r} is not a directory (a study folder, e.g. studies/reduced)", file=sys.stderr)
+        return 2
+    paths = write(study, out)
+    print("\n".join(str(p) for p in paths))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
