@@ -17,7 +17,7 @@ from typing import Any, Sequence
 
 from .scenarios import SCENARIOS, ConfigError, Scenario, _coerce, load_scenario
 
-ALGOS = ("tame", "tamr", "random", "varea")
+ALGOS = ("tame", "tamr", "random", "varea", "nge", "nge_prune")
 PRESETS = ("none", "smoke")
 SCENARIO_SECTIONS = ("morphology", "mutation", "physics", "rollout", "terrain", "fitness")
 
@@ -57,6 +57,12 @@ class RunConfig:
     # TAMR
     tamr_bodies: int = 1440
     tamr_epochs: int = 30
+    # NGE-like / NGE-Pruning (tame_warp/nge.py, docs/baselines.md)
+    nge_steps: int | None = None  # PPO steps per body per generation; None = episodes x rollout.steps
+    nge_envs: int = 8  # worlds per body's env
+    nge_steps_per_env: int | None = None  # PPO rollout length; None = about 8 PPO updates per generation
+    nge_candidates: int = 4  # nge_prune: candidate mutations per child
+    nge_prune_from: int = 2  # nge_prune: first generation that prunes
     progress: bool = True
 
     def resolved_epochs(self, sc: Scenario) -> int:
@@ -86,6 +92,11 @@ _RANGES = {
     "lam": (0.0, 1.0),
     "tamr_bodies": (1, 1000000),
     "tamr_epochs": (0, 10000),
+    "nge_steps": (1, 10**9),
+    "nge_envs": (1, 65536),
+    "nge_steps_per_env": (1, 100000),
+    "nge_candidates": (1, 1000),
+    "nge_prune_from": (1, 100000),
 }
 _CHOICES = {
     "scenario": SCENARIOS,

@@ -349,6 +349,15 @@ class Evolution:
         return self.bodies[0]
 
 
+def make_evolution(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], out: Path, log=print) -> Evolution:
+    """The loop for cfg.algo: `Evolution`, or `nge.NGEEvolution` for nge / nge_prune."""
+    if cfg.algo in ("nge", "nge_prune"):
+        from .nge import NGEEvolution
+
+        return NGEEvolution(cfg, sc, sc_overrides, out, log=log)
+    return Evolution(cfg, sc, sc_overrides, out, log=log)
+
+
 def _progress(total: int, start: int, enabled: bool):
     if not enabled:
         return None
@@ -486,7 +495,7 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     gone = runs.remove_stale_temps(out)
     if gone:
         log(f"removed {len(gone)} temporary file(s) a killed run left in {out}: {', '.join(gone)}")
-    evo = Evolution(cfg, sc, sc_overrides, out, log=log)
+    evo = make_evolution(cfg, sc, sc_overrides, out, log=log)
     if state is not None:
         evo.load_state_dict(state)
         log(f"resuming {out} at generation {evo.next_generation}")

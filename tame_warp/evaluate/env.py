@@ -290,6 +290,21 @@ class BodyVecEnv(_VecEnvBase):
     def task_table(self):
         return self._table
 
+    def obs_layout(self) -> dict:
+        """Where each part of the flat observation sits (for structured policies such as
+        `graph_policy.GraphPolicyModel`): ``limb`` (start, count, width 6) in node order,
+        ``joint`` (start, count, width 2: qpos, qvel) in action order, ``extra`` and ``onehot``
+        (start, count), ``obs_dim``, and ``joint_nodes``: the body node of each action."""
+        n_l, n_j = len(self._layout["limbs"]), len(self._layout["joint_qadr"])
+        extra = K.EXTRA_DIMS[int(self._table.kind[0])]
+        j0 = 6 * n_l
+        e0 = j0 + 2 * n_j
+        m = self.pm.model
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)) for a in self._layout["actuator"]]
+        return {"limb": (0, n_l, 6), "joint": (j0, n_j, 2), "extra": (e0, extra),
+                "onehot": (e0 + extra, len(self.tasks) if self._onehot else 0), "obs_dim": self.num_obs,
+                "joint_nodes": [int(n.rsplit("_a", 1)[1]) for n in names]}
+
     def close(self) -> None:
         self._graph = None
 

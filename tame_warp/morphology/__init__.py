@@ -5,7 +5,7 @@ See docs/morphology.md for the JSON contract and the rules.
 
 from .features import feature_dim, flat_dim, flat_features, joint_bodies, limb_dim, line_graph
 from .io import load_json, save_json
-from .mutation import mutate
+from .mutation import mutate, mutate_tracked
 from .predefined import cheetah, reacher
 from .ranges import check_ranges, parse_body
 from .sampling import sample
@@ -32,6 +32,7 @@ __all__ = [
     "line_graph",
     "load_json",
     "mutate",
+    "mutate_tracked",
     "parse_body",
     "reacher",
     "sample",

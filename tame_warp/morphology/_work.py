@@ -15,7 +15,7 @@ Vec = tuple[float, float, float]
 
 
 class Work:
-    __slots__ = ("scenario", "parent", "ext", "rad", "att", "jtype", "limit", "gear")
+    __slots__ = ("scenario", "parent", "ext", "rad", "att", "jtype", "limit", "gear", "origin")
 
     def __init__(self, scenario: str):
         self.scenario = scenario
@@ -26,6 +26,9 @@ class Work:
         self.jtype: list[str | None] = []  # None: no joint (a locomotion root)
         self.limit: list[float] = []
         self.gear: list[float] = []
+        # per node: its index in the body `from_body` started from, -1 for a limb added since
+        # (bookkeeping only: no random draws depend on it)
+        self.origin: list[int] = []
 
     @property
     def n(self) -> int:
@@ -39,6 +42,7 @@ class Work:
         self.jtype.append(jtype)
         self.limit.append(float(limit))
         self.gear.append(float(gear))
+        self.origin.append(-1)
         return len(self.parent) - 1
 
     def copy(self) -> "Work":
@@ -65,7 +69,7 @@ class Work:
         keep = [i for i in range(self.n) if i not in drop]
         new_index = {old: new for new, old in enumerate(keep)}
         self.parent = [-1 if self.parent[i] < 0 else new_index[self.parent[i]] for i in keep]
-        for name in ("ext", "rad", "att", "jtype", "limit", "gear"):
+        for name in ("ext", "rad", "att", "jtype", "limit", "gear", "origin"):
             old = getattr(self, name)
             setattr(self, name, [old[i] for i in keep])
 
@@ -79,6 +83,7 @@ class Work:
             j = n.joint
             w.add(n.parent, tuple(n.extent), n.radius, n.attachment,
                   None if j is None else j.type, 0.0 if j is None else j.limit, 0.0 if j is None else j.gear)
+        w.origin = list(range(w.n))
         return w
 
     def to_body(self) -> Morphology:

@@ -39,10 +39,17 @@ MAX_PASSES = 10_000  # a pass that changes nothing is repeated; this many means 
 
 def mutate(body: Morphology, scenario: Scenario, rng: np.random.Generator) -> Morphology:
     """A mutated copy of `body` (never modifies the input); always differs from it."""
+    return mutate_tracked(body, scenario, rng)[0]
+
+
+def mutate_tracked(body: Morphology, scenario: Scenario, rng: np.random.Generator) -> tuple[Morphology, list[int]]:
+    """`mutate` (the same random draws, the same child) plus, per node of the child, the index
+    of the node of `body` it descends from, or -1 for a limb grown by this mutation. Used to
+    carry per-joint policy parameters from parent to child (NGE, tame_warp.nge)."""
     w = Work.from_body(body)
     for _ in range(MAX_PASSES):
         if mutation_pass(w, scenario, rng):
-            return w.to_body()
+            return w.to_body(), list(w.origin)
     raise MorphologyError(
         f"mutation: nothing changed in {MAX_PASSES} passes; check the {scenario.name} mutation probabilities"
     )

@@ -1,0 +1,499 @@
+"""Task-supervised baselines: NGE-like and NGE-Pruning (SPEC section 5, paper section 4).
+
+``python -m tame_warp.evolve algo=nge`` / ``algo=nge_prune``; the run directory is TAME's
+(docs/runs.md); docs/baselines.md has the decisions and measurements.
+
+NGE-like, per generation g (population P = 24):
+
+- g = 0: P random bodies, each with a fresh GraphConv policy (`evaluate.graph_policy`);
+- g >= 1: rank the population by fitness; keep the top K = round(14/24 P) = 14; make
+  5 children of parents drawn uniformly from the kept 14 and 4 of parents drawn uniformly from
+  the other 10 (the split of the paper's 9 scaled to P - K - 1), and 1 random body. A child
+  starts from a copy of its parent's policy (actor and critic), the per-joint action std mapped
+  joint by joint through `mutate_tracked`'s node map; the random body starts fresh;
+- every member of the population then fine-tunes its policy with rsl-rl PPO for `nge_steps`
+  environment steps (default episodes x rollout.steps = 32 x 350 = 11,200 for locomotion; twice
+  that in generation 0) on the multi-task `BodyVecEnv` (every world moves to the next of the
+  scenario's tasks at each reset; a one-hot task id in the observation where there are several);
+- fitness = mean return of the last 9 episodes finished in that fine-tuning.
+
+So a run of G generations takes P x nge_steps x (G + 1) environment steps, TAME's
+(2P + (G - 1) P) x episodes x rollout.steps for the same scenario: the paper's fairness rule.
+
+Episodes: ``nge_envs`` (8) worlds, each running episodes of the scenario's *evolution* length
+(rollout.steps: 350 locomotion, 100 reach, 125 push), so a generation's 11,200 steps are 8 worlds
+x 4 episodes = 32 episodes, as many as a TAME child's, and the last 9 come from the final quarter
+of the fine-tuning. (The evaluation's 1000-step episodes would give 11 per generation, most
+started by an earlier policy.)
+
+NGE-Pruning (``nge_prune``): the same, except that from generation ``nge_prune_from`` (2) each of
+the 9 mutated children is the best of ``nge_candidates`` (4) candidate mutations of parents drawn
+by the same rule, ranked by a GraphConv value network on the body's line graph (static features,
+3 x GraphConv 192, mean pool, Linear): one dropout mask (p 0.5) is drawn per generation and kept
+for every candidate, a Thompson sample of the value function. The network is trained after each
+generation, MSE on the z-scored fitness of the last 72 (body, fitness) pairs, batch 36, 2 epochs,
+Adam lr 0.025.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from . import morphology as M
+from .evolve import BodyRecord, Evolution, _progress
+
+NGE_ALGOS = ("nge", "nge_prune")
+KEEP_FRACTION = 14 / 24
+TOP_SHARE = 5 / 9  # of the mutated children, the share whose parents come from the kept ones
+LAST_EPISODES = 9
+UPDATES_PER_GENERATION = 8  # PPO iterations per generation when nge_steps_per_env is null
+# value network of NGE-Pruning (SPEC 5)
+VALUE_BUFFER, VALUE_BATCH, VALUE_EPOCHS, VALUE_LR, VALUE_DROPOUT = 72, 36, 2, 0.025, 0.5
+
+
+def population_split(population: int) -> tuple[int, int, int, int]:
+    """(keep, children from the kept, children from the rest, random) summing to `population`:
+    (14, 5, 4, 1) for 24."""
+    keep = int(round(population * KEEP_FRACTION))
+    new = population - keep
+    rand = 1 if new >= 1 else 0
+    top = int(round((new - rand) * TOP_SHARE))
+    return keep, top, new - rand - top, rand
+
+
+def rollout_length(steps_per_world: int, updates: int = UPDATES_PER_GENERATION) -> int:
+    """PPO rollout length T for `nge_steps_per_env=null`: the divisor of the steps each world
+    runs per generation closest to steps_per_world / updates (1400 -> 175 for 2d, 400 -> 50 for
+    reach, 500 -> 50 for push), so a generation is a whole number of PPO iterations."""
+    target = steps_per_world / updates
+    divisors = [d for d in range(1, steps_per_world + 1) if steps_per_world % d == 0]
+    return min(divisors, key=lambda d: (abs(d - target), -d))
+
+
+def tasks_for(sc):
+    """The scenario's paper tasks with the evolution's episode length (module docstring)."""
+    from .evaluate.tasks import resolve
+
+    return [replace(t, episode_length=int(sc.rollout.steps)) for t in resolve(sc.name, None)]
+
+
+@dataclass
+class PPOStats:
+    env_steps: int = 0
+    episodes: int = 0
+    fitness: float = float("nan")
+    returns: list = field(default_factory=list)
+    unstable: int = 0
+    overflow_growths: int = 0
+    sim_seconds: float = 0.0  # env.step
+    policy_seconds: float = 0.0  # act + process_env_step + compute_returns
+    train_seconds: float = 0.0  # PPO updates
+    setup_seconds: float = 0.0  # env and algorithm construction
+
+
+def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: int, steps_per_env: int, seed: int,
+             ppo=None, hidden: int = 192, device: str | None = None, last: int = LAST_EPISODES,
+             mixed_precision: bool = False) -> tuple[dict, PPOStats]:
+    """PPO fine-tuning of one body's graph policy for at least `steps` env steps on the
+    multi-task env. state: {"actor", "critic", "lr"} to start from (None: a fresh policy).
+    mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
+    -> (the new state, stats); stats.fitness = mean return of the last `last` finished episodes."""
+    from rsl_rl.algorithms import PPO
+
+    from .evaluate.env import BodyVecEnv
+    from .evaluate.graph_policy import graph_spec, rsl_cfg
+    from .evaluate.ppo import PPOConfig
+
+    st = PPOStats()
+    t0 = time.perf_counter()
+    tasks = tasks_for(sc)
+    multi = len(tasks) > 1
+    env = BodyVecEnv(body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi)
+    ppo = replace(ppo or PPOConfig(), envs=envs, steps_per_env=steps_per_env)
+    torch.manual_seed(seed)
+    cfg = rsl_cfg(ppo, graph_spec(body, sc, env.obs_layout()), hidden=hidden)
+    cfg["algorithm"]["use_mixed_precision"] = bool(mixed_precision)
+    with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
+        alg = PPO.construct_algorithm(env.get_observations(), env, cfg, env.device)
+    if state is not None:
+        alg.actor.load_state_dict(state["actor"])
+        alg.critic.load_state_dict(state["critic"])
+        alg.learning_rate = float(state["lr"])
+        for g in alg.optimizer.param_groups:
+            g["lr"] = alg.learning_rate
+    obs = env.reset()
+    alg.train_mode()
+    st.setup_seconds = time.perf_counter() - t0
+    T, N = steps_per_env, envs
+    iterations = max(1, math.ceil(steps / (N * T)))
+    rets: list[np.ndarray] = []
+    unstable = torch.zeros((), dtype=torch.float64)
+    for _ in range(iterations):
+        with torch.inference_mode():
+            for _ in range(T):
+                t1 = time.perf_counter()
+                actions = alg.act(obs)
+                t2 = time.perf_counter()
+                obs, rew, dones, extras = env.step(actions)
+                t3 = time.perf_counter()
+                alg.process_env_step(obs, rew, dones, extras)
+                d = dones > 0
+                if d.any():  # finished in step order, then world order
+                    rets.append(extras["episode_return"][d].cpu().numpy())
+                    unstable += extras["unstable"].sum().cpu()
+                st.sim_seconds += t3 - t2
+                st.policy_seconds += (t2 - t1) + (time.perf_counter() - t3)
+            t1 = time.perf_counter()
+            alg.compute_returns(obs)
+            st.policy_seconds += time.perf_counter() - t1
+        t1 = time.perf_counter()
+        alg.update()
+        st.train_seconds += time.perf_counter() - t1
+        env.check_overflow()
+    allr = np.concatenate(rets) if rets else np.zeros(0)
+    st.env_steps = iterations * N * T
+    st.episodes = int(allr.size)
+    st.returns = allr.tolist()
+    tail = allr[-last:]
+    st.fitness = float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf")
+    st.unstable = int(unstable.item())
+    st.overflow_growths = env.stats.overflow_growths
+    new_state = {"actor": {k: v.detach().cpu().clone() for k, v in alg.actor.state_dict().items()},
+                 "critic": {k: v.detach().cpu().clone() for k, v in alg.critic.state_dict().items()},
+                 "lr": float(alg.learning_rate), "joint_nodes": body.joint_nodes()}
+    env.close()
+    return new_state, st
+
+
+def child_state(parent_state: dict, child: M.Morphology, origin: list[int]) -> dict:
+    """The parent's policy for a mutated child: shared weights copied, the per-joint std mapped
+    through the node map (`graph_policy.inherit_state`); the critic has no per-joint parameter."""
+    from .evaluate.graph_policy import inherit_state
+
+    return {"actor": inherit_state(parent_state["actor"], parent_state["joint_nodes"], child.joint_nodes(), origin),
+            "critic": {k: v.clone() for k, v in parent_state["critic"].items()},
+            "lr": parent_state["lr"], "joint_nodes": child.joint_nodes()}
+
+
+# ---- NGE-Pruning's value network -------------------------------------------------------------
+class ValueNet(nn.Module):
+    """Predicted (z-scored) fitness of a body from its line graph: 3 x GraphConv + ReLU +
+    dropout, mean over joints, Linear(hidden, 1)."""
+
+    def __init__(self, in_dim: int, hidden: int = 192, layers: int = 3, p: float = VALUE_DROPOUT):
+        super().__init__()
+        from .classifier import DenseGraphConv
+
+        dims = [in_dim] + [hidden] * layers
+        self.convs = nn.ModuleList([DenseGraphConv(a, b) for a, b in zip(dims[:-1], dims[1:])])
+        self.head = nn.Linear(hidden, 1)
+        self.p, self.hidden = p, hidden
+
+    def forward(self, x, adj, mask, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
+        """x (B, J, F), adj (B, J, J) mean-normalised, mask (B, J) real joints. masks: one fixed
+        dropout mask per layer (hidden,) (Thompson sampling); None = ordinary dropout in train mode."""
+        h = x
+        for i, conv in enumerate(self.convs):
+            h = F.relu(conv(h, adj))
+            if masks is not None:
+                h = h * masks[i]
+            else:
+                h = F.dropout(h, self.p, self.training)
+        m = mask.unsqueeze(-1).float()
+        pooled = (h * m).sum(1) / m.sum(1).clamp_min(1.0)
+        return self.head(pooled).squeeze(-1)
+
+    def thompson_masks(self, gen: torch.Generator) -> list[torch.Tensor]:
+        keep = 1.0 - self.p
+        return [(torch.rand(self.hidden, generator=gen) < keep).float() / keep for _ in self.convs]
+
+
+def graph_batch(bodies: list[M.Morphology], sc) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Padded (x, mean-normalised adj, mask) of the bodies' line graphs (static features)."""
+    graphs = [M.line_graph(b, sc) for b in bodies]
+    J = max(1, max(g[0].shape[0] for g in graphs))
+    Fd = M.feature_dim(sc)
+    x = torch.zeros(len(bodies), J, Fd)
+    adj = torch.zeros(len(bodies), J, J)
+    mask = torch.zeros(len(bodies), J, dtype=torch.bool)
+    for i, (f, e) in enumerate(graphs):
+        n = f.shape[0]
+        x[i, :n] = torch.from_numpy(f)
+        mask[i, :n] = True
+        if e.size:
+            adj[i, torch.from_numpy(e[1]), torch.from_numpy(e[0])] = 1.0
+    adj = adj / adj.sum(-1, keepdim=True).clamp_min(1.0)
+    return x, adj, mask
+
+
+def train_value(net: ValueNet, opt, bodies: list[M.Morphology], fitness: np.ndarray, sc, gen: torch.Generator,
+                epochs: int = VALUE_EPOCHS, batch: int = VALUE_BATCH) -> float:
+    """MSE on z-scored fitness; -> the last epoch's mean loss."""
+    f = np.asarray(fitness, dtype=np.float64)
+    ok = np.isfinite(f)
+    if ok.sum() < 2:
+        return float("nan")
+    bodies = [b for b, k in zip(bodies, ok) if k]
+    f = f[ok]
+    y = torch.tensor((f - f.mean()) / (f.std() + 1e-8), dtype=torch.float32)
+    x, adj, mask = graph_batch(bodies, sc)
+    net.train()
+    loss_sum = 0.0
+    for _ in range(epochs):
+        perm = torch.randperm(len(bodies), generator=gen)
+        loss_sum, n = 0.0, 0
+        for s in range(0, len(bodies), batch):
+            idx = perm[s : s + batch]
+            loss = F.mse_loss(net(x[idx], adj[idx], mask[idx]), y[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            loss_sum += loss.item() * len(idx)
+            n += len(idx)
+        loss_sum /= max(n, 1)
+    return loss_sum
+
+
+@torch.no_grad()
+def value_scores(net: ValueNet, bodies: list[M.Morphology], sc, masks) -> np.ndarray:
+    net.eval()
+    x, adj, mask = graph_batch(bodies, sc)
+    return net(x, adj, mask, masks).numpy()
+
+
+# ---- the loop ------------------------------------------------------------------------------------
+class NGEEvolution(Evolution):
+    """NGE-like / NGE-Pruning with TAME's run directory, checkpoint and resume (docs/baselines.md)."""
+
+    def __init__(self, cfg, sc, sc_overrides, out, log=print):
+        super().__init__(cfg, sc, sc_overrides, out, log=log)
+        self.population: list[int] = []  # body ids of the current population
+        self.policies: dict[int, dict] = {}  # body id -> policy state (population members only)
+        self.total_env_steps = 0
+        self.value_data: list[tuple[int, float]] = []  # (body id, fitness), the last VALUE_BUFFER
+        self.value_net: ValueNet | None = None
+        self.value_opt = None
+        if cfg.algo == "nge_prune":
+            torch.manual_seed(int(np.random.default_rng([cfg.seed, 7]).integers(2**31)))
+            self.value_net = ValueNet(M.feature_dim(sc), hidden=cfg.hidden)
+            self.value_opt = torch.optim.Adam(self.value_net.parameters(), lr=VALUE_LR)
+        self.next_generation = 0
+
+    # ---- settings ----------------------------------------------------------------------------
+    def steps_per_generation(self) -> int:
+        c = self.cfg
+        return int(c.nge_steps) if c.nge_steps is not None else c.episodes * int(self.sc.rollout.steps)
+
+    def rollout_length(self) -> int:
+        c = self.cfg
+        if c.nge_steps_per_env is not None:
+            return int(c.nge_steps_per_env)
+        return rollout_length(math.ceil(self.steps_per_generation() / c.nge_envs))
+
+    def planned_env_steps(self) -> int:
+        return self.cfg.population * self.steps_per_generation() * (self.cfg.generations + 1)
+
+    def tame_env_steps(self) -> int:
+        c = self.cfg
+        bodies = 2 * c.population + max(0, c.generations - 1) * c.population
+        return bodies * c.episodes * int(self.sc.rollout.steps)
+
+    # ---- state -------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        state["nge"] = {
+            "population": list(self.population),
+            "policies": {int(k): v for k, v in self.policies.items()},
+            "total_env_steps": self.total_env_steps,
+            "value_data": [list(p) for p in self.value_data],
+            "value_net": None if self.value_net is None else self.value_net.state_dict(),
+            "value_opt": None if self.value_opt is None else self.value_opt.state_dict(),
+        }
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        s = state["nge"]
+        self.population = [int(i) for i in s["population"]]
+        self.policies = {int(k): v for k, v in s["policies"].items()}
+        self.total_env_steps = int(s["total_env_steps"])
+        self.value_data = [(int(i), float(f)) for i, f in s["value_data"]]
+        if self.value_net is not None and s["value_net"] is not None:
+            self.value_net.load_state_dict(s["value_net"])
+            self.value_opt.load_state_dict(s["value_opt"])
+        if self.next_generation < 0:
+            self.next_generation = 0
+
+    # ---- pieces ------------------------------------------------------------------------------
+    def _seed(self) -> int:
+        return int(self.rng.integers(0, 2**31 - 1))
+
+    def _make_children(self, g: int) -> tuple[list[BodyRecord], dict[str, Any]]:
+        cfg, sc, rng = self.cfg, self.sc, self.rng
+        fit = {i: self.bodies[i].fitness for i in self.population}
+        ranked = sorted(self.population, key=lambda i: (-fit[i] if math.isfinite(fit[i]) else math.inf, i))
+        keep_n, n_top, n_rest, n_rand = population_split(len(ranked))
+        keep, rest = ranked[:keep_n], ranked[keep_n:] or ranked[:keep_n]
+        prune = cfg.algo == "nge_prune" and g >= cfg.nge_prune_from and len(self.value_data) >= 2
+        k = cfg.nge_candidates if prune else 1
+        info: dict[str, Any] = {"pruned": prune, "candidates": 0}
+        masks = None
+        if prune:
+            gen = torch.Generator().manual_seed(self._seed())
+            masks = self.value_net.thompson_masks(gen)
+        kids: list[BodyRecord] = []
+        for pool, n in ((keep, n_top), (rest, n_rest)):
+            cands = []
+            for _ in range(n * k):
+                p = pool[int(rng.integers(len(pool)))]
+                child, origin = M.mutate_tracked(self.bodies[p].morphology, sc, rng)
+                cands.append((p, child, origin))
+            if prune and cands:
+                scores = value_scores(self.value_net, [c[1] for c in cands], sc, masks)
+                order = np.argsort(-scores, kind="stable")[:n]
+                info["candidates"] += len(cands)
+                cands = [cands[i] for i in sorted(order.tolist())]
+            for p, child, origin in cands:
+                rec = self._new_record(child, p, g)
+                self.policies[rec.id] = child_state(self.policies[p], child, origin)
+                kids.append(rec)
+        for _ in range(n_rand):
+            kids.append(self._new_record(M.sample(sc, rng), None, g))
+        survivors = set(keep)
+        for i in self.population:
+            if i not in survivors:
+                self.policies.pop(i, None)
+        self.population = keep + [r.id for r in kids]
+        return kids, info
+
+    def _train_value(self, g: int) -> float | None:
+        if self.value_net is None:
+            return None
+        self.value_data = (self.value_data + [(i, self.bodies[i].fitness) for i in self.population])[-VALUE_BUFFER:]
+        gen = torch.Generator().manual_seed(self._seed())
+        bodies = [self.bodies[i].morphology for i, _ in self.value_data]
+        return train_value(self.value_net, self.value_opt, bodies, np.array([f for _, f in self.value_data]), self.sc,
+                           gen)
+
+    def _row(self, g, t0, stats: list[PPOStats], n_children, info, value_loss) -> dict[str, Any]:
+        fits = np.array([self.bodies[i].fitness for i in self.population], dtype=np.float64)
+        finite = fits[np.isfinite(fits)]
+        best = max(self.population, key=lambda i: self.bodies[i].fitness if math.isfinite(self.bodies[i].fitness)
+                   else -math.inf)
+        steps = sum(s.env_steps for s in stats)
+        self.total_env_steps += steps
+        unstable = [i for i, s in zip(self.population, stats) if s.unstable]
+        row = {
+            "generation": g,
+            # over the current population (a culled body's fitness is never re-measured)
+            "best_fitness": float(finite.max()) if finite.size else None,
+            "mean_fitness": float(finite.mean()) if finite.size else None,
+            "top5_mean_fitness": float(np.sort(finite)[::-1][:5].mean()) if finite.size else None,
+            "best_id": best,
+            "n_bodies": len(self.bodies),
+            "children": n_children,
+            "population": list(self.population),
+            "seconds": time.perf_counter() - t0,
+            "sim_seconds": sum(s.sim_seconds for s in stats),
+            "train_seconds": sum(s.train_seconds for s in stats),
+            "policy_seconds": sum(s.policy_seconds for s in stats),
+            "setup_seconds": sum(s.setup_seconds for s in stats),
+            "classifier_accuracy": None,
+            "classifier_loss": None,
+            "value_loss": value_loss,
+            "pruned": info.get("pruned", False),
+            "candidates": info.get("candidates", 0),
+            "env_steps": steps,
+            "total_env_steps": self.total_env_steps,
+            "episodes": sum(s.episodes for s in stats),
+            "invalid_episodes": sum(s.unstable for s in stats),
+            "unstable_bodies": unstable,
+            "overflow_retries": sum(s.overflow_growths for s in stats),
+            "solver_warnings": 0,
+            "mean_joints": float(np.mean([self.bodies[i].morphology.num_joints for i in self.population])),
+        }
+        if g == 0:
+            row["steps_per_generation"] = self.steps_per_generation()
+            row["ppo_steps_per_env"] = self.rollout_length()
+            row["ppo_mixed_precision"] = self.mixed_precision
+            row["planned_env_steps"] = self.planned_env_steps()
+            row["tame_env_steps"] = self.tame_env_steps()
+            row["initial_sim_seconds"] = 0.0
+        return row
+
+    def write_outputs(self) -> None:
+        super().write_outputs()
+        r = self.generations[-1]
+        for key in ("total_env_steps", "value_loss", "policy_seconds"):
+            if r.get(key) is not None:
+                self.tb.add_scalar(key, r[key], r["generation"])
+        self.tb.flush()
+
+    # ---- the loop ----------------------------------------------------------------------------
+    def run(self, progress: bool = True) -> BodyRecord:
+        cfg, sc = self.cfg, self.sc
+        B = self.steps_per_generation()
+        T = self.rollout_length()
+        torch.set_num_threads(cfg.threads or 1)  # small GraphConv batches: a second thread only spins
+        from .classifier import resolve_precision
+
+        mixed = resolve_precision(cfg.precision, "cuda" if (cfg.device or "").startswith("cuda") else "cpu") == "bf16"
+        self.mixed_precision = mixed
+        bar = _progress(cfg.generations, self.next_generation, progress)
+        device = cfg.device  # None: cuda:0 where there is one, else the Warp CPU device
+        for g in range(self.next_generation, cfg.generations):
+            t0 = time.perf_counter()
+            info: dict[str, Any] = {}
+            if g == 0:
+                kids = [self._new_record(M.sample(sc, self.rng), None, 0) for _ in range(cfg.population)]
+                self.population = [r.id for r in kids]
+            else:
+                kids, info = self._make_children(g)
+            steps = 2 * B if g == 0 else B
+            stats = []
+            for i in self.population:
+                rec = self.bodies[i]
+                state, st = finetune(rec.morphology, sc, self.policies.get(i), steps, envs=cfg.nge_envs,
+                                     steps_per_env=T, seed=self._seed(), hidden=cfg.hidden,
+                                     device=device, mixed_precision=mixed)
+                self.policies[i] = state
+                rec.fitness = st.fitness
+                rec.fitness_history.append([g, st.fitness])
+                rec.valid_episodes = max(0, cfg.episodes - st.unstable)
+                stats.append(st)
+            value_loss = self._train_value(g)
+            row = self._row(g, t0, stats, len(kids), info, value_loss)
+            self.generations.append(row)
+            self.next_generation = g + 1
+            self.write_outputs()
+            self.checkpoint()
+            if bar is not None:
+                bar.set_postfix(best=_num(row["best_fitness"]), steps=f"{row['total_env_steps']:,}")
+                bar.update(1)
+            else:
+                self.log(f"gen {g}: best {_num(row['best_fitness'])} mean {_num(row['mean_fitness'])} "
+                         f"env steps {row['total_env_steps']:,} ({row['seconds']:.0f}s: sim {row['sim_seconds']:.0f}s "
+                         f"policy {row['policy_seconds']:.0f}s ppo {row['train_seconds']:.0f}s)")
+        if bar is not None:
+            bar.close()
+        if self.tb is not None:
+            self.tb.close()
+        return max(self.bodies, key=lambda b: b.fitness if math.isfinite(b.fitness) else -math.inf)
+
+
+def _num(v) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v:.2f}"
+
+
+__all__ = ["NGE_ALGOS", "NGEEvolution", "PPOStats", "ValueNet", "child_state", "finetune", "population_split",
+           "tasks_for", "train_value", "value_scores"]

@@ -1,0 +1,278 @@
+"""NGE-like and NGE-Pruning: node tracking through mutation, the graph policy and its weight
+inheritance, the loop's run directory, resume, bad input. Runs on the Warp CPU device."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from bodies import arm, walker
+from tame_warp import morphology as M
+from tame_warp import nge
+from tame_warp.evaluate.env import BodyVecEnv
+from tame_warp.evaluate.graph_policy import GraphPolicyModel, graph_spec, inherit_state, rsl_cfg
+from tame_warp.evaluate.ppo import PPOConfig
+from tame_warp.morphology._work import Work
+from tame_warp.scenarios import load_scenario
+
+SMOKE = ["preset=smoke", "generations=2", "progress=false"]
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """As the NGE loop does: tiny GraphConv batches, and a second OpenMP thread spins on a busy CPU."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _cli(*words, timeout=900, env=None):
+    e = dict(os.environ, MPLBACKEND="Agg", **(env or {}))
+    return subprocess.run([sys.executable, "-m", "tame_warp.evolve", *words], capture_output=True, text=True,
+                          timeout=timeout, env=e)
+
+
+# ---- node identity through mutation -------------------------------------------------------------
+@pytest.mark.parametrize("scenario", ["2d", "3d", "reach", "cheetah"])
+def test_mutate_tracked_makes_the_same_child_and_a_consistent_node_map(scenario):
+    sc = load_scenario(scenario)
+    r1, r2 = np.random.default_rng(5), np.random.default_rng(5)
+    body = M.sample(sc, np.random.default_rng(1))
+    grown = removed = 0
+    for _ in range(40):
+        child = M.mutate(body, sc, r1)
+        tracked, origin = M.mutate_tracked(body, sc, r2)
+        assert tracked.to_dict() == child.to_dict()  # the same random draws
+        assert len(origin) == child.num_nodes
+        kept = [o for o in origin if o >= 0]
+        assert kept == sorted(set(kept)) and origin[0] == 0  # order kept, the root stays
+        for i, o in enumerate(origin):
+            if o >= 0 and i > 0:  # an old node hangs on (the descendant of) its old parent
+                assert origin[child.nodes[i].parent] == body.nodes[o].parent
+        grown += origin.count(-1)
+        removed += body.num_nodes - len(kept)
+        body = child
+    if scenario != "cheetah":
+        assert grown and removed, "40 mutations should grow and remove limbs"
+    else:
+        assert origin == list(range(child.num_nodes))
+
+
+def _removed_and_added():
+    """walker: nodes 0 torso, 1 leg, 2 leg, 3 foot (on 1); joints at nodes 1, 2, 3.
+    removed: leg 2 dropped (the foot becomes node 2); added: a new foot on leg 2 (node 4)."""
+    w = Work.from_body(walker())
+    w.remove({2})
+    removed = (w.to_body(), list(w.origin))
+    w = Work.from_body(walker())
+    w.add(2, (0.3, 0.0, 0.0), 0.04, 1.0, "hinge_y", 40.0, 60.0)
+    added = (w.to_body(), list(w.origin))
+    return removed, added
+
+
+def test_work_tracks_removed_and_added_nodes():
+    (rb, ro), (ab, ao) = _removed_and_added()
+    assert ro == [0, 1, 3] and rb.nodes[2].parent == 1
+    assert ao == [0, 1, 2, 3, -1]
+
+
+# ---- the graph policy ---------------------------------------------------------------------------
+def _env(body, scenario, n=2, **kw):
+    sc = load_scenario(scenario)
+    tasks = nge.tasks_for(sc)
+    multi = len(tasks) > 1
+    return BodyVecEnv(body, sc, tasks, n, device="cpu", seed=0, cycle=multi, onehot=multi, **kw), sc
+
+
+def _models(env, body, sc, actor_state=None):
+    from rsl_rl.algorithms import PPO
+    import contextlib
+    import io
+
+    cfg = rsl_cfg(PPOConfig(envs=env.num_envs, steps_per_env=4), graph_spec(body, sc, env.obs_layout()))
+    with contextlib.redirect_stdout(io.StringIO()):
+        alg = PPO.construct_algorithm(env.get_observations(), env, cfg, "cpu")
+    if actor_state is not None:
+        alg.actor.load_state_dict(actor_state)
+    return alg
+
+
+@pytest.mark.parametrize("scenario,body", [("2d", walker()), ("reach", arm()), ("push", arm("push"))])
+def test_node_inputs_gather_the_right_observations(scenario, body):
+    env, sc = _env(body, scenario)
+    lay = env.obs_layout()
+    assert lay["joint_nodes"] == body.joint_nodes()
+    alg = _models(env, body, sc)
+    actor = alg.actor
+    assert isinstance(actor, GraphPolicyModel) and isinstance(alg.critic, GraphPolicyModel)
+    obs = env.step(torch.rand(env.num_envs, env.num_actions) * 2 - 1)[0]["policy"]
+    feats, _ = M.line_graph(body, sc)
+    x = actor._dynamic(obs)
+    for k, node in enumerate(lay["joint_nodes"]):
+        p = body.nodes[node].parent
+        want_p = obs[:, 6 * p: 6 * p + 6] if p >= 0 else torch.zeros(env.num_envs, 6)
+        torch.testing.assert_close(x[:, k, :6], want_p)
+        torch.testing.assert_close(x[:, k, 6:12], obs[:, 6 * node: 6 * node + 6])
+        j0 = lay["joint"][0] + 2 * k
+        torch.testing.assert_close(x[:, k, 12:14], obs[:, j0: j0 + 2])
+        e0, ne = lay["extra"]
+        torch.testing.assert_close(x[:, k, 14:], obs[:, e0: e0 + ne])
+    full = actor.node_inputs(obs)
+    torch.testing.assert_close(full[0, :, -feats.shape[1]:], torch.from_numpy(feats))
+    h0, nh = lay["onehot"]
+    assert nh == (3 if scenario == "2d" else 6 if scenario == "push" else 0)
+    if nh:
+        torch.testing.assert_close(full[:, 0, x.shape[2]: x.shape[2] + nh], obs[:, h0: h0 + nh])
+    act = alg.act(env.get_observations())
+    assert act.shape == (env.num_envs, env.num_actions)
+    assert alg.critic(env.get_observations()).shape == (env.num_envs, 1)
+
+
+def test_weight_inheritance_maps_joints_when_a_limb_is_removed_or_added():
+    parent = walker()
+    env, sc = _env(parent, "2d")
+    alg = _models(env, parent, sc)
+    std = torch.tensor([0.3, 0.5, 0.7])  # joints at nodes 1, 2, 3
+    with torch.no_grad():
+        alg.actor.distribution.std_param.copy_(std)
+    pstate = alg.actor.state_dict()
+    (rb, ro), (ab, ao) = _removed_and_added()
+    cases = [(rb, ro, [0.3, 0.7]),  # leg 2 gone: the foot (parent node 3) keeps 0.7
+             (ab, ao, [0.3, 0.5, 0.7, 0.5])]  # a new joint gets the mean of the parent's stds
+    for child, origin, want in cases:
+        cstate = inherit_state(pstate, parent.joint_nodes(), child.joint_nodes(), origin)
+        cenv, _ = _env(child, "2d")
+        calg = _models(cenv, child, sc, cstate)  # loads strictly into the child's own model
+        torch.testing.assert_close(calg.actor.distribution.std_param.detach(), torch.tensor(want))
+        for k, v in pstate.items():  # every shared weight copied unchanged
+            if "std" not in k:
+                torch.testing.assert_close(calg.actor.state_dict()[k], v)
+        calg.act(cenv.get_observations())
+        torch.testing.assert_close(calg.actor.output_std[0], torch.tensor(want))
+        cenv.close()
+    # through the loop's helper (a critic too), on a real mutation
+    state = {"actor": pstate, "critic": alg.critic.state_dict(), "lr": 1e-3, "joint_nodes": parent.joint_nodes()}
+    child, origin = M.mutate_tracked(parent, sc, np.random.default_rng(3))
+    cs = nge.child_state(state, child, origin)
+    assert cs["actor"]["distribution.std_param"].shape == (child.num_joints,)
+    for k, n in enumerate(child.joint_nodes()):
+        if origin[n] >= 0:
+            assert float(cs["actor"]["distribution.std_param"][k]) == float(std[parent.joint_nodes().index(origin[n])])
+
+
+def test_finetune_runs_ppo_and_reports_the_last_episodes():
+    sc = load_scenario("reach")
+    state, st = nge.finetune(arm(), sc, None, 400, envs=4, steps_per_env=20, seed=0, device="cpu")
+    assert st.env_steps == 400 and st.episodes >= 4  # 100-step episodes (or earlier successes)
+    assert math.isfinite(st.fitness) and st.fitness == pytest.approx(np.mean(st.returns[-9:]), rel=1e-6)
+    state2, st2 = nge.finetune(arm(), sc, state, 400, envs=4, steps_per_env=20, seed=1, device="cpu")
+    assert any(not torch.equal(state["actor"][k], state2["actor"][k]) for k in state["actor"])
+
+
+def test_population_split_and_rollout_length():
+    assert nge.population_split(24) == (14, 5, 4, 1)
+    assert sum(nge.population_split(8)) == 8
+    assert nge.rollout_length(1400) == 175 and nge.rollout_length(400) == 50 and nge.rollout_length(500) == 50
+
+
+def test_value_net_learns_and_thompson_masks_are_fixed():
+    sc = load_scenario("2d")
+    rng = np.random.default_rng(0)
+    bodies = [M.sample(sc, rng) for _ in range(72)]
+    fit = np.array([b.num_joints for b in bodies], dtype=float)  # something graph-computable
+    torch.manual_seed(0)
+    net = nge.ValueNet(M.feature_dim(sc), hidden=64)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    gen = torch.Generator().manual_seed(0)
+    first = nge.train_value(net, opt, bodies, fit, sc, gen, epochs=1)
+    for _ in range(15):
+        last = nge.train_value(net, opt, bodies, fit, sc, gen)
+    assert last < first
+    masks = net.thompson_masks(torch.Generator().manual_seed(1))
+    a = nge.value_scores(net, bodies[:5], sc, masks)
+    b = nge.value_scores(net, bodies[:5], sc, masks)
+    np.testing.assert_array_equal(a, b)  # one mask: the same ranking for every candidate
+    c = nge.value_scores(net, bodies[:5], sc, net.thompson_masks(torch.Generator().manual_seed(2)))
+    assert not np.array_equal(a, c)
+
+
+# ---- the loop -----------------------------------------------------------------------------------
+def _check(out: Path, scenario: str, algo: str):
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["run"]["algo"] == algo and cfg["run"]["scenario"] == scenario
+    gens = [json.loads(line) for line in (out / "generations.jsonl").read_text().splitlines()]
+    bodies = [json.loads(line) for line in (out / "bodies.jsonl").read_text().splitlines()]
+    assert [g["generation"] for g in gens] == [0, 1]
+    assert [b["id"] for b in bodies] == list(range(len(bodies)))
+    P = cfg["run"]["population"]
+    keep, top, rest, rand = nge.population_split(P)
+    assert len(bodies) == P + top + rest + rand and gens[1]["children"] == top + rest + rand
+    for b in bodies:
+        M.Morphology.from_dict(b["morphology"])
+        assert b["parent_id"] is None or 0 <= b["parent_id"] < b["id"]
+    survivors = set(gens[1]["population"]) & set(gens[0]["population"])
+    assert len(survivors) == keep
+    for i in survivors:  # a kept body is trained and scored again
+        assert [h[0] for h in bodies[i]["fitness_history"]] == [0, 1]
+    # the fairness rule: as many env steps as TAME's run of the same size
+    steps = cfg["run"]["episodes"] * cfg["scenario"]["rollout"]["steps"]
+    assert gens[0]["env_steps"] == 2 * P * steps and gens[1]["env_steps"] == P * steps
+    assert gens[-1]["total_env_steps"] == gens[0]["planned_env_steps"] == gens[0]["tame_env_steps"]
+    best = json.loads((out / "best.json").read_text())
+    assert math.isfinite(best["fitness"])
+    m = mujoco.MjModel.from_xml_path(str(out / "best.xml"))
+    assert m.nu == M.Morphology.from_dict(best["morphology"]).num_joints
+    assert (out / "fitness.png").read_bytes()[:4] == b"\x89PNG"
+    assert any(f.name.startswith("events.out.tfevents") for f in (out / "tb").iterdir())
+    ck = torch.load(out / "checkpoint.pt", map_location="cpu", weights_only=False)
+    assert sorted(ck["nge"]["policies"]) == sorted(gens[1]["population"])
+    return gens, bodies
+
+
+@pytest.mark.parametrize("scenario,algo,extra", [("2d", "nge", []), ("reach", "nge_prune", ["nge_prune_from=1"])])
+def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra):
+    out = tmp_path / algo
+    p = _cli(f"scenario={scenario}", f"algo={algo}", f"out={out}", *SMOKE, *extra)
+    assert p.returncode == 0, p.stderr[-3000:]
+    gens, _ = _check(out, scenario, algo)
+    if algo == "nge_prune":
+        assert gens[1]["pruned"] and gens[1]["candidates"] == 4 * (gens[1]["children"] - 1)
+        assert gens[1]["value_loss"] is not None
+    else:
+        assert not gens[1]["pruned"]
+
+
+def test_killed_run_resumes_to_the_same_bodies(tmp_path):
+    words = ["scenario=reach", "algo=nge_prune", "nge_prune_from=1", "population=4", "episodes=4", *SMOKE[1:],
+             "preset=smoke", "nge_envs=4"]
+    ref = tmp_path / "ref"
+    assert _cli(*words, f"out={ref}").returncode == 0
+    out = tmp_path / "killed"
+    p = _cli(*words, f"out={out}", env={"TAME_FAULT_AT": "outputs:1"})
+    assert p.returncode != 0 and len((out / "generations.jsonl").read_text().splitlines()) == 2
+    p = _cli(*words, f"out={out}", "resume=true")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
+
+
+@pytest.mark.parametrize("words,needle", [(["algo=nge", "nge_envs=0"], "nge_envs"),
+                                          (["algo=nge", "nge_steps=-5"], "nge_steps"),
+                                          (["algo=nge_prune", "nge_candidates=x"], "nge_candidates"),
+                                          (["algo=nge2"], "nge_prune")])
+def test_bad_nge_input_is_one_line_exit_2(tmp_path, words, needle):
+    p = _cli(*words, f"out={tmp_path / 'x'}", "progress=false", timeout=120)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0]
+    assert not (tmp_path / "x").exists()
