@@ -96,6 +96,23 @@ def test_other_locomotion_tasks_match_numpy(name):
     env.close()
 
 
+def test_3d_free_root_body():
+    """A sampled 3d body (free root joint): the +y reward and the layout; reset noise leaves the
+    free joint's quaternion alone, so it stays a unit quaternion."""
+    from tame_warp.morphology import sample
+
+    sc = load_scenario("3d")
+    body = sample(sc, np.random.default_rng(7))
+    env = make_env(body, "3d", ["+y"])
+    assert env.num_obs == 6 * body.num_nodes + 2 * body.num_joints and env.num_actions == body.num_joints
+    _step_and_check(env, np.random.default_rng(4), steps=3)
+    env.episode_length_buf.fill_(env.max_episode_length - 1)
+    env.step(torch.zeros(env.num_envs, env.num_actions))
+    quat = env.data()["qpos"][:, 3:7]
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-5)
+    env.close()
+
+
 def test_reach_kernels_and_goals():
     env = make_env(reacher("reach"), "reach", ["reach"])
     assert env.num_obs == 6 * 3 + 2 * 3 + 3
