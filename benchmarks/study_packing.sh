@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# How many study runs share one GPU best (docs/results.md, "Packing"): for k = 1, 2, 4, 8, run k
+# identical-size runs (2d TAME, the paper's population 24 and 32 episodes, $GENS generations, then
+# PPO on the forward task for $STEPS steps at 512 envs) at once with runs_per_gpu = k, and time the
+# grid: runs per hour = k / wall time. A first k = 1 grid warms Warp's kernel cache and is not counted.
+# Usage (GPU machine with Ray, after benchmarks/device_env.sh): bash benchmarks/study_packing.sh [OUT_DIR]
+# A dry run of the script on a CPU: DEVICE=cpu GENS=1 STEPS=2048 KS="1 2" CPUS=1 ENVS=16 bash benchmarks/study_packing.sh
+set -uo pipefail
+OUT=${1:-/tmp/packing}
+GENS=${GENS:-3}
+STEPS=${STEPS:-100000}
+KS=${KS:-"1 2 4 8"}
+CPUS=${CPUS:-2}
+mkdir -p "$OUT"
+grid() {  # grid <name> <k>
+  cat > "/tmp/pack_$1.yaml" <<EOF
+out: /tmp/pack_$1
+scenarios: [2d]
+algos: [tame]
+seeds: $2
+evolve: {generations: $GENS}
+eval: {tasks: [forward], steps: $STEPS, envs: ${ENVS:-512}}
+device: ${DEVICE:-cuda}
+cpus_per_run: $CPUS
+runs_per_gpu: $2
+EOF
+  rm -rf "/tmp/pack_$1"
+  local t0=$(date +%s.%N)
+  python3 -m tame_warp.study "/tmp/pack_$1.yaml" > "$OUT/pack_$1.log" 2>&1
+  local rc=$?
+  local t1=$(date +%s.%N)
+  python3 - "$1" "$2" "$t0" "$t1" "$rc" <<'PY' | tee -a "$OUT/packing.jsonl"
+import json, sys, glob
+name, k, t0, t1, rc = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+wall = t1 - t0
+runs = []
+for f in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/generations.jsonl")):
+    rows = [json.loads(x) for x in open(f)]
+    ev = json.load(open(f.replace("generations.jsonl", "eval/eval.json"))) if rc == 0 else {}
+    runs.append({"evolve_s": sum(r["seconds"] + r.get("initial_sim_seconds", 0) for r in rows),
+                 "eval_s": sum(t["seconds"] for t in ev.get("tasks", {}).values()), "score": ev.get("score")})
+print(json.dumps({"grid": name, "k": k, "rc": rc, "wall_s": round(wall, 1), "runs_per_hour": round(3600 * k / wall, 1)
+                  if rc == 0 else None, "runs": runs}))
+PY
+}
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
+grid warm 1
+for k in $KS; do grid "k$k" "$k"; done
