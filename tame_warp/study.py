@@ -295,14 +295,15 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
         for method, algo, abl, keys in methods:
             if algo == HUMAN and s not in HUMAN_BODY:
                 continue  # no human design for 3d (the paper's '-')
+            if algo != HUMAN:  # the whole run's keys together (the study's, the scenario's, the ablation's)
+                _check_evolve(f"ablations.{abl}" if abl else ("evolve" if not per["evolve"] else
+                                                              f"per_scenario.{s}.evolve"), {**base, **keys}, s)
             for seed in cfg.seeds:
                 rid = f"{s}-{method.replace('+', '-')}-s{seed}"
                 if algo == HUMAN:
                     specs.append(RunSpec(rid, s, method, algo, None, seed, None, HUMAN_BODY[s], ev))
                     continue
                 words = _words({**base, **keys}) + [f"scenario={s}", f"algo={algo}", f"seed={seed}", "progress=false"]
-                if keys:
-                    _check_evolve(f"ablations.{abl}", {**base, **keys}, s)
                 specs.append(RunSpec(rid, s, method, algo, abl, seed, words, None, ev))
     return specs
 
