@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
-from .tree import Joint, Morphology, MorphologyError, Node, _show
+from .tree import _number, Joint, Morphology, MorphologyError, Node, _show
 from .validity import first_violation
 
 
@@ -100,15 +100,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
 
 
 def _finite(where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise MorphologyError(f"{where}: expected a number, got {_show(v)}")
-    try:
-        f = float(v)  # an int beyond float range raises OverflowError
-    except OverflowError:
-        f = math.inf
-    if not math.isfinite(f):
-        raise MorphologyError(f"{where}: must be finite, got {_show(v)}")
-    return f
+    return _number(where, v)
 
 
 def _contract_fast_ok(body: Morphology) -> bool:

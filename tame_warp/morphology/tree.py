@@ -159,7 +159,7 @@ def _key(k: Any) -> str:
 
 
 def _number(where: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise MorphologyError(f"{where}: expected a number, got {_show(v)}")
     try:
         f = float(v)  # an int beyond float range raises OverflowError
