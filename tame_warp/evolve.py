@@ -369,6 +369,11 @@ def _progress(total: int, start: int, enabled: bool):
 RESUME_FREE = ("out", "resume", "progress", "threads", "backend", "device", "precision", "preset")
 """Run keys a resumed command may change; every other key it names must equal the run's."""
 
+EXTENDABLE_ALGOS = ("nge", "nge_prune")
+"""Algos whose finished run may be resumed with a larger `generations`: their loop makes a
+generation's children at its start, so a run extended from G to G' generations is the run that was
+started with G' (tested). TAME skips its last generation's children, so it is not extendable."""
+
 
 def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
                    given: set[str] | None):
@@ -384,6 +389,11 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
         explicit |= set(PRESET_VALUES.get(cfg.preset, {}))
     for key in names:
         if key in explicit and key not in RESUME_FREE and key in old and getattr(cfg, key) != old[key]:
+            if key == "generations" and old.get("algo") in EXTENDABLE_ALGOS:
+                if cfg.generations < old["generations"]:
+                    raise ConfigError(f"generations: {cfg.generations} is below the resumed run's {old['generations']} "
+                                      "(a resume may only extend an nge run)")
+                continue
             raise ConfigError(f"{key}: {getattr(cfg, key)!r} differs from the resumed run's {old[key]!r} "
                               "(leave it out to keep the run's)")
     saved_sc = _plain(saved["scenario"])
@@ -395,7 +405,7 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
         if key is not None:
             raise ConfigError(f"{key}: differs from the resumed run's scenario (leave it out to keep the run's)")
     values = {k: old[k] for k in names if k in old}
-    for key in RESUME_FREE:
+    for key in RESUME_FREE + ("generations",):
         if key in explicit:
             values[key] = getattr(cfg, key)
     values.update(resume=True, out=cfg.out_dir())
@@ -499,14 +509,13 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     if state is not None:
         evo.load_state_dict(state)
         log(f"resuming {out} at generation {evo.next_generation}")
+        if cfg.generations != saved["run"]["generations"]:
+            log(f"extending {out} from {saved['run']['generations']} to {cfg.generations} generations")
+            _write_config(out, cfg, sc, sc_overrides)
     else:
         if cfg.resume:
             log(f"{out} was stopped before its first checkpoint; starting it again from the beginning")
-        runs.write_json(out / "config.json", to_dict(cfg, sc, sc_overrides))
-        import yaml
-
-        runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs._clean(to_dict(cfg, sc, sc_overrides)),
-                                                                  sort_keys=False))
+        _write_config(out, cfg, sc, sc_overrides)
     best = evo.run(progress=cfg.progress)
     log(f"best body {best.id} (generation {best.generation}) fitness {best.fitness:.4f}; run directory {out}")
     faults_seen = evo.fault_summary()
@@ -514,6 +523,14 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         log(f"physics faults: {faults_seen['invalid_episodes']} invalid episodes in {len(faults_seen['unstable_bodies'])} "
             f"bodies over the run (faults.json)")
     return out
+
+
+def _write_config(out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str]) -> None:
+    import yaml
+
+    runs.write_json(out / "config.json", to_dict(cfg, sc, sc_overrides))
+    runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs._clean(to_dict(cfg, sc, sc_overrides)),
+                                                              sort_keys=False))
 
 
 def _read_config(out: Path) -> dict[str, Any]:

@@ -449,6 +449,8 @@ class NGEEvolution(Evolution):
 
         mixed = resolve_precision(cfg.precision, "cuda" if (cfg.device or "").startswith("cuda") else "cpu") == "bf16"
         self.mixed_precision = mixed
+        if self.generations:  # an extended run (resume with more generations) plans the new total
+            self.generations[0].update(planned_env_steps=self.planned_env_steps(), tame_env_steps=self.tame_env_steps())
         bar = _progress(cfg.generations, self.next_generation, progress)
         device = cfg.device  # None: cuda:0 where there is one, else the Warp CPU device
         for g in range(self.next_generation, cfg.generations):

@@ -266,6 +266,38 @@ def test_killed_run_resumes_to_the_same_bodies(tmp_path):
     assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
 
 
+def test_extended_run_equals_the_longer_run(tmp_path):
+    """resume=true generations=G' continues a finished nge run as if it had been started with G'."""
+    words = ["scenario=reach", "algo=nge_prune", "nge_prune_from=1", "population=4", "episodes=4", "progress=false",
+             "preset=smoke", "nge_envs=4"]
+    ref = tmp_path / "ref"
+    assert _cli(*words, "generations=3", f"out={ref}").returncode == 0
+    out = tmp_path / "ext"
+    assert _cli(*words, "generations=2", f"out={out}").returncode == 0
+    p = _cli(f"out={out}", "resume=true", "generations=1", "progress=false", timeout=120)
+    assert p.returncode == 2 and "generations: 1 is below" in p.stderr
+    p = _cli(f"out={out}", "resume=true", "generations=3", "progress=false")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "extending" in p.stdout
+    assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
+    assert json.loads((out / "config.json").read_text())["run"]["generations"] == 3
+    assert yaml.safe_load((out / "config.yaml").read_text())["run"]["generations"] == 3
+    gens = [json.loads(line) for line in (out / "generations.jsonl").read_text().splitlines()]
+    ref_gens = [json.loads(line) for line in (ref / "generations.jsonl").read_text().splitlines()]
+    assert [g["best_fitness"] for g in gens] == [g["best_fitness"] for g in ref_gens]
+    assert gens[0]["planned_env_steps"] == ref_gens[0]["planned_env_steps"] == gens[-1]["total_env_steps"]
+
+
+def test_tame_run_cannot_be_extended(tmp_path):
+    """TAME's last generation makes no children, so a longer resume would not be the longer run."""
+    out = tmp_path / "tame"
+    assert _cli("scenario=reach", "preset=smoke", "generations=1", "progress=false", f"out={out}").returncode == 0
+    p = _cli(f"out={out}", "resume=true", "generations=2", "progress=false", timeout=120)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: generations: 2 differs")
+
+
 @pytest.mark.parametrize("words,needle", [(["algo=nge", "nge_envs=0"], "nge_envs"),
                                           (["algo=nge", "nge_steps=-5"], "nge_steps"),
                                           (["algo=nge_prune", "nge_candidates=x"], "nge_candidates"),
