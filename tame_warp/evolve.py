@@ -512,6 +512,7 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         if cfg.generations != saved["run"]["generations"]:
             log(f"extending {out} from {saved['run']['generations']} to {cfg.generations} generations")
             _write_config(out, cfg, sc, sc_overrides)
+            evo.checkpoint()  # a kill before the next generation still resumes the extended run
     else:
         if cfg.resume:
             log(f"{out} was stopped before its first checkpoint; starting it again from the beginning")

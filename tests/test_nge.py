@@ -276,9 +276,12 @@ def test_extended_run_equals_the_longer_run(tmp_path):
     assert _cli(*words, "generations=2", f"out={out}").returncode == 0
     p = _cli(f"out={out}", "resume=true", "generations=1", "progress=false", timeout=120)
     assert p.returncode == 2 and "generations: 1 is below" in p.stderr
-    p = _cli(f"out={out}", "resume=true", "generations=3", "progress=false")
+    # killed in the extension's first new generation: the extended length was checkpointed, so a
+    # resume naming only out finishes the 3-generation run
+    p = _cli(f"out={out}", "resume=true", "generations=3", "progress=false", env={"TAME_FAULT_AT": "outputs:2"})
+    assert p.returncode != 0 and "extending" in p.stdout
+    p = _cli(f"out={out}", "resume=true", "progress=false")
     assert p.returncode == 0, p.stderr[-3000:]
-    assert "extending" in p.stdout
     assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
     assert json.loads((out / "config.json").read_text())["run"]["generations"] == 3
     assert yaml.safe_load((out / "config.yaml").read_text())["run"]["generations"] == 3
