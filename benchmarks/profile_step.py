@@ -165,7 +165,7 @@ def measure(v: Variant, sc, bodies, terrains, E: int, steps: int, device) -> dic
 
 
 def kernel_breakdown(sc, bodies, terrains, E: int, device, top: int = 40, variant: str = "base") -> list[dict]:
-    """GPU time per kernel name over 5 uncaptured steps of `base` (after warm-up)."""
+    """GPU time per kernel name over 5 uncaptured steps of `variant` (after warm-up)."""
     import warp as wp
 
     pm, mw, dw, step, info = setup(VARIANTS[variant], sc, bodies, terrains, E, device)
@@ -184,7 +184,7 @@ def kernel_breakdown(sc, bodies, terrains, E: int, device, top: int = 40, varian
     total = sum(a[1] for a in agg.values()) or 1.0  # no CUDA activity on the CPU device
     rows = [dict(kernel=k, calls_per_step=c / n, ms_per_step=e / n, share=e / total)
             for k, (c, e) in sorted(agg.items(), key=lambda kv: -kv[1][1])]
-    print(f"\nper-kernel GPU time, base, {E} worlds: {total / n:.2f} ms per step in {sum(a[0] for a in agg.values()) / n:.0f} launches")
+    print(f"\nper-kernel GPU time, {variant}, {E} worlds: {total / n:.2f} ms per step in {sum(a[0] for a in agg.values()) / n:.0f} launches")
     for r in rows[:top]:
         print(f"  {r['ms_per_step']:8.3f} ms {100 * r['share']:5.1f}%  x{r['calls_per_step']:5.1f}  {r['kernel']}")
     return rows
@@ -195,7 +195,7 @@ def main() -> None:
     ap.add_argument("--episodes", nargs="+", type=int, default=[1024])
     ap.add_argument("--variants", nargs="+", default=["base"], choices=sorted(VARIANTS))
     ap.add_argument("--steps", type=int, default=350)
-    ap.add_argument("--kernels", action="store_true", help="per-kernel GPU time of base")
+    ap.add_argument("--kernels", action="store_true", help="per-kernel GPU time of the last variant named")
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()

@@ -99,10 +99,6 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         raise MorphologyError(msg)
 
 
-def _finite(where: str, v) -> float:
-    return _number(where, v)
-
-
 def _contract_fast_ok(body: Morphology) -> bool:
     """Quick pass of `_check_contract` for well-formed bodies (False: run the full check)."""
     if type(body) is not Morphology or body.scenario not in SCENARIOS or not body.nodes:
@@ -161,10 +157,10 @@ def _check_contract(body: Morphology) -> None:
         if e.shape != (3,) or e.dtype.kind not in "fiu":
             raise MorphologyError(f"{w}.extent: expected 3 numbers, got {_show(node.extent)}")
         for k in range(3):
-            _finite(f"{w}.extent[{k}]", e[k])
-        if _finite(f"{w}.radius", node.radius) <= 0:
+            _number(f"{w}.extent[{k}]", e[k])
+        if _number(f"{w}.radius", node.radius) <= 0:
             raise MorphologyError(f"{w}.radius: must be > 0, got {node.radius}")
-        if not 0.0 <= _finite(f"{w}.attachment", node.attachment) <= 1.0:
+        if not 0.0 <= _number(f"{w}.attachment", node.attachment) <= 1.0:
             raise MorphologyError(f"{w}.attachment: must be in [0, 1], got {node.attachment}")
         j = node.joint
         if j is None:
@@ -175,8 +171,8 @@ def _check_contract(body: Morphology) -> None:
             raise MorphologyError(f"{w}.joint: expected a Joint or None, got {type(j).__name__}")
         if j.type not in JOINT_TYPES:
             raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not one of {', '.join(JOINT_TYPES)}")
-        _finite(f"{w}.joint.limit", j.limit)
-        _finite(f"{w}.joint.gear", j.gear)
+        _number(f"{w}.joint.limit", j.limit)
+        _number(f"{w}.joint.gear", j.gear)
 
 
 def _check_structure(body: Morphology, scenario: Scenario) -> None:
