@@ -3,23 +3,21 @@ name: 2d
 kind: locomotion
 morphology:
   extent_max: [0.75, 0.0, 0.75]   # per axis; extents are sampled in [-max, max]
-  extent_sign: symmetric          # symmetric: [-max, max]; positive: [min_length, max] (arms)
-  min_length: 0.1                 # ours: a capsule shorter than this degenerates (not in the release)
+  extent_sign: symmetric          # symmetric: U(-max, max) per axis; positive: x = abs(U(-max, max)) (arms)
   radius: [0.04, 0.07]
   limit: [30.0, 70.0]             # symmetric joint range, degrees
-  gear: [50.0, 90.0]
+  gear: [50, 89]                  # integers: int(U(50, 90)) (SPEC 2)
   root: planar                    # slide x, slide z, hinge y to the world
   hinge_axes: [hinge_y]
   allow_fixed: false
-  max_children: 2
+  max_children: 3                 # sampling: 3 trials per node (SPEC 2)
   child_tries: 3
   child_prob: 0.3
   min_nodes: 3
   max_nodes: 10
-  min_joints: 3
+  min_joints: 3                   # sampling redraws until >= 3 joints; mutation may leave 2
   chain: false
   fixed_attachment: null
-  sample_by_mutation: false
   fixed_structure: false
   sample_retries: 200
 mutation:
@@ -34,6 +32,7 @@ mutation:
   axis_change_prob: 0.0
   leaf_remove_prob: 0.08
   grow_prob: 0.1
+  grow_max_children: 2            # mutation grows only nodes with fewer children (sampling allows 3)
   node_retries: 100
   grow_retries: 250
 physics:
@@ -59,7 +58,7 @@ terrain:
   mean_range: [-4.0, 4.0]
   std_range: [0.2, 0.8]
   max_height: 0.2
-  half_size: [10.0, 0.5]          # x, y half extents of the height field (m)
-  resolution: [200, 2]            # columns (x), rows (y)
+  half_size: [4.0, 0.25]          # points x_i = linspace(-4, 4, 60); columns 0.25 deep in y (SPEC 3)
+  resolution: [60, 2]             # 60 points in x; its box columns: half-size 4/60 = 1/15
 fitness:
   lam: 0.25

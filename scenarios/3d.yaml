@@ -3,23 +3,21 @@ name: 3d
 kind: locomotion
 morphology:
   extent_max: [0.75, 0.75, 0.75]
-  extent_sign: symmetric          # symmetric: [-max, max]; positive: [min_length, max] (arms)
-  min_length: 0.1
+  extent_sign: symmetric          # symmetric: U(-max, max) per axis; positive: x = abs(U(-max, max)) (arms)
   radius: [0.035, 0.07]
   limit: [30.0, 70.0]
-  gear: [50.0, 100.0]
+  gear: [50, 99]                  # integers: int(U(50, 100)) (SPEC 2)
   root: free
   hinge_axes: [hinge_y, hinge_z]
   allow_fixed: false
-  max_children: 2
+  max_children: 3                 # sampling: 3 trials per node (SPEC 2)
   child_tries: 3
   child_prob: 0.32
   min_nodes: 3
   max_nodes: 10
-  min_joints: 3
+  min_joints: 3                   # sampling redraws until >= 3 joints; mutation may leave 2
   chain: false
   fixed_attachment: null
-  sample_by_mutation: false
   fixed_structure: false
   sample_retries: 200
 mutation:
@@ -34,6 +32,7 @@ mutation:
   axis_change_prob: 0.33
   leaf_remove_prob: 0.08
   grow_prob: 0.1
+  grow_max_children: 2            # mutation grows only nodes with fewer children (sampling allows 3)
   node_retries: 100
   grow_retries: 250
 physics:
@@ -59,7 +58,7 @@ terrain:
   mean_range: [-4.0, 4.0]
   std_range: [0.3, 1.2]           # variances of the 2-D Gaussians
   max_height: 0.25
-  half_size: [8.0, 8.0]
-  resolution: [64, 64]
+  half_size: [4.0, 4.0]           # the release's 30 x 30 points over [-4, 4]^2 (SPEC 3 Terrain)
+  resolution: [30, 30]            # points in x, y; its box columns: half-size 4/30 = 2/15
 fitness:
   lam: 0.2

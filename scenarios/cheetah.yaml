@@ -3,11 +3,10 @@ name: cheetah
 kind: locomotion
 morphology:
   extent_max: [1.0, 0.0, 1.0]     # the cheetah's torso is 1.0 long (DM Control); 2d uses 0.75
-  extent_sign: symmetric          # symmetric: [-max, max]; positive: [min_length, max] (arms)
-  min_length: 0.05
+  extent_sign: symmetric          # symmetric: U(-max, max) per axis; positive: x = abs(U(-max, max)) (arms)
   radius: [0.025, 0.06]
   limit: [30.0, 100.0]
-  gear: [50.0, 110.0]
+  gear: [50, 109]                 # integers: int(U(50, 110)) (SPEC 2)
   root: planar
   hinge_axes: [hinge_y]
   allow_fixed: true
@@ -19,7 +18,6 @@ morphology:
   min_joints: 6
   chain: false
   fixed_attachment: null
-  sample_by_mutation: false
   fixed_structure: true
   sample_retries: 200
 mutation:
@@ -34,6 +32,7 @@ mutation:
   axis_change_prob: 0.0
   leaf_remove_prob: 0.0
   grow_prob: 0.0
+  grow_max_children: 3
   node_retries: 100
   grow_retries: 250
 physics:
@@ -42,7 +41,7 @@ physics:
   condim: 3
   friction: 0.4
   damping: 3.75
-  armature: 0.2
+  armature: 0.1
   stiffness: 160.0
   start_clearance: 0.16
   total_mass: 14.0
@@ -59,7 +58,7 @@ terrain:
   mean_range: [-4.0, 4.0]
   std_range: [0.2, 0.8]
   max_height: 0.2
-  half_size: [10.0, 0.5]
-  resolution: [200, 2]
+  half_size: [4.0, 0.25]          # points x_i = linspace(-4, 4, 60); columns 0.25 deep in y (SPEC 3)
+  resolution: [60, 2]             # 60 points in x; its box columns: half-size 4/60 = 1/15
 fitness:
   lam: 0.25

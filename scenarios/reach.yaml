@@ -3,23 +3,21 @@ name: reach
 kind: arm
 morphology:
   extent_max: [0.75, 0.0, 0.0]
-  extent_sign: positive
-  min_length: 0.1
+  extent_sign: positive          # positive: x = abs(U(-max, max)), so arms start straight (SPEC 2)
   radius: [0.04, 0.07]
   limit: [90.0, 175.0]
-  gear: [70.0, 80.0]
+  gear: [70, 79]                  # integers: int(U(70, 80)) (SPEC 2)
   root: fixed_base
   hinge_axes: [hinge_z]
   allow_fixed: false
   max_children: 1
   child_tries: 1
   child_prob: 1.0
-  min_nodes: 3
+  min_nodes: 3                    # nodes counting the base (SPEC 2 "Arm base")
   max_nodes: 6
-  min_joints: 3
+  min_joints: 2                   # the base has no joint: 3-6 nodes = 2-5 links
   chain: true
   fixed_attachment: 1.0
-  sample_by_mutation: true
   fixed_structure: false
   sample_retries: 200
 mutation:
@@ -33,7 +31,8 @@ mutation:
   gear_std: 10.0
   axis_change_prob: 0.0
   leaf_remove_prob: 0.2
-  grow_prob: 0.2
+  grow_prob: 0.2                  # unused by chains: the tip grows with 1 - 0.8^n
+  grow_max_children: 1
   node_retries: 100
   grow_retries: 250
 physics:

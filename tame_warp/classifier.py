@@ -5,22 +5,28 @@ Everything runs on fixed-shape, padded, dense tensors so that a minibatch is a h
 
 - `ClassifierBuffer` holds every (body, episode) sample ever collected. Per body (static): the
   line-graph node features padded to ``Jmax`` joints, a node mask, the dense adjacency
-  ``(Jmax, Jmax)`` (edge counts, ``adj[i, j]`` = edges j -> i) and, per joint, the rows of the
+  ``(Jmax, Jmax)`` (edge counts, ``adj[i, j]`` = edges j -> i: 2 for a neighbour, since the
+  line graph lists every edge twice) and, per joint, the rows of the
   final state to read (parent body, child body). Per sample: the final state ``(Kmax, 3)``,
   labels ``(Jmax,)`` with -100 padding, and the validity flag. Samples point to their body by
   index, so a body's graph is stored once and shared by its episodes.
 - `GraphClassifier`: 3 x GraphConv (Morris et al. 2019) width 192, ReLU after each, Linear to 4
   classes. The dense forward is exactly torch_geometric's GraphConv
   (``out = lin_root(x) + lin_rel(aggr_{j in N(i)} x_j)``); `GraphClassifier.to_pyg` copies the
-  weights into a PyG model for the equivalence test.
+  weights into a PyG model for the equivalence test. Aggregation (SPEC sections 4 and 8): sum
+  (``add``, GraphConv's default) over the line graph's doubled edge list, so each neighbour
+  counts twice, as in the release that produced Table 1; ``aggr="mean"`` (the paper's wording,
+  "averaged") stays available as a key, off by default, and is unchanged by the doubling.
 - `MLPClassifier`: the cheetah variant (fixed structure): flat body features + the whole final
   state -> per-joint 4-way logits.
 - `train`: Adam, shuffled minibatches over all valid samples, fresh state noise per batch.
 
 Per-joint input (SPEC section 4): ``[line-graph node features | state of the joint's two
-bodies]``: ``bodies`` state: parent xyz then child xyz (centres of mass relative to the body's
-origin); the world parent of an arm's root joint reads a constant (0, 0, 0) (the fixed arm base
-at the body origin; it is not part of s_T and gets no noise). ``boxes`` state (push): the 6 box
+bodies]``: ``bodies`` state: parent xyz then child xyz, the rows of s_T as the rollout records
+them (SPEC section 3), gathered by `morphology.joint_bodies`. A joint whose parent is the world
+(an arm root that carries a joint) reads a constant (0, 0, 0), not part of s_T and without
+noise; a root without a joint (locomotion, an arm's base capsule, SPEC section 2) has no row and
+its children read its s_T row like any other parent. ``boxes`` state (push): the 6 box
 coordinates for every joint.
 
 State noise is added to s_T, before it is given to the joints (SPEC: "noise added when the
@@ -59,13 +65,16 @@ IGNORE_INDEX = -100
 STATE_DIM = 6  # per joint: two xyz
 BUFFER_VERSION = 1
 MODELS = ("auto", "gnn", "mlp")
-AGGRS = ("mean", "add")
+AGGRS = ("add", "sum", "mean")  # "sum" is another name for "add" (PyG accepts both)
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
 # ---- sizes ---------------------------------------------------------------------------------
 def max_joints(sc: Scenario) -> int:
-    """Jmax: actuated joints of the largest body: one per non-root node, plus an arm's root joint."""
+    """Jmax: actuated joints of the largest body: one per non-root node, plus an arm's root joint.
+
+    An upper bound either way: with the arm base (SPEC section 2: a jointless root, so joints =
+    nodes - 1) an arm's last slot is padding."""
     return sc.morphology.max_nodes - 1 + (1 if sc.kind == "arm" else 0)
 
 
@@ -115,7 +124,9 @@ class ClassifierConfig:
     model: str = "auto"  # auto (mlp for fixed-structure scenarios, else gnn) | gnn | mlp
     hidden: int = 192
     layers: int = 3
-    aggr: str = "mean"  # paper Appendix G: each node averages its incoming messages
+    # SPEC 4: GraphConv's sum over the doubled line-graph edges (the release); "mean" = the paper's
+    # "averaged" (Appendix G), kept as an option
+    aggr: str = "add"
     precision: str = "auto"
     fused: bool = True  # widening layer: one matmul [x, Ax] @ [W_root; W_rel]; others: A (x W_rel)
     lr: float = 1e-3
@@ -167,7 +178,7 @@ class ClassifierBuffer:
 
     Body tensors (B = bodies): ``body_ids (B,)``, ``num_joints (B,)``, ``num_nodes (B,)``,
     ``node_feats (B, Jmax, F)`` (gnn) or ``flat (B, flat_dim)`` (mlp), ``node_mask (B, Jmax)``,
-    ``adj (B, Jmax, Jmax)`` edge counts (``adj[b, i, j]`` = edges j -> i), ``joint_src (B, Jmax, 2)``
+    ``adj (B, Jmax, Jmax)`` edge counts (``adj[b, i, j]`` = edges j -> i, duplicates accumulated), ``joint_src (B, Jmax, 2)``
     rows of the padded state (index Kmax is a constant zero row: the world / padding).
     Sample tensors (N = samples): ``sample_body (N,)``, ``states (N, Kmax, 3)``,
     ``labels (N, Jmax)`` (-100 = no label), ``valid (N,)``.
@@ -466,11 +477,12 @@ class GraphClassifier(nn.Module):
 
     kind = "gnn"
 
-    def __init__(self, in_dim: int, hidden: int = 192, layers: int = 3, aggr: str = "mean",
+    def __init__(self, in_dim: int, hidden: int = 192, layers: int = 3, aggr: str = "add",
                  precision: str = "fp32", fused: bool = True):
         super().__init__()
         if aggr not in AGGRS:
             raise ValueError(f"aggr: {aggr!r} is not one of {', '.join(AGGRS)}")
+        aggr = "add" if aggr == "sum" else aggr
         self.in_dim, self.hidden, self.aggr, self.fused = in_dim, hidden, aggr, fused
         self.precision = resolve_precision(precision)
         dims = [in_dim] + [hidden] * layers
@@ -483,7 +495,10 @@ class GraphClassifier(nn.Module):
         self.head.reset_parameters()
 
     def forward(self, x: torch.Tensor, adj: torch.Tensor) -> torch.Tensor:
-        """x (n, J, in_dim), adj (n, J, J) edge counts -> logits (n, J, 4) float32."""
+        """x (n, J, in_dim), adj (n, J, J) edge counts -> logits (n, J, 4) float32.
+
+        ``add``: adj is used as is (a doubled edge weighs 2); ``mean``: rows divided by their
+        edge count, so doubling every edge changes nothing."""
         if self.aggr == "mean":
             adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
         dtype = _dtype_of(self.precision)

@@ -40,8 +40,10 @@ class RunConfig:
     batch_size: int = 128
     lr: float = 1e-3
     hidden: int = 192
-    aggr: str = "mean"
-    reset_every: int = 12  # re-initialise q_phi every N generations; 0 = never (ablation)
+    aggr: str = "add"  # SPEC 4: sum over the doubled line-graph edges (the release); "mean" = option
+    # re-initialise q_phi (and Adam) after generation N's, 2N's, ... children: N+1, 2N+1, ... train
+    # from scratch (SPEC 4; evolve.fresh_classifier); 0 = never (ablation)
+    reset_every: int = 12
     precision: str = "auto"  # auto | fp32 | bf16
     # torch threads for q_phi; None = torch's default (all cores). With OMP_WAIT_POLICY=ACTIVE the
     # idle OpenMP workers spin and slowed MuJoCo's rollout threads ~1.7x; the default policy does not
@@ -103,7 +105,7 @@ _CHOICES = {
     "algo": ALGOS,
     "backend": ("auto", "native", "mjwarp"),
     "preset": PRESETS,
-    "aggr": ("mean", "add"),
+    "aggr": ("add", "sum", "mean"),
     "precision": ("auto", "fp32", "bf16"),
     "primitive": (None, "cosine", "constant"),
 }

@@ -56,6 +56,17 @@ class BodyRecord:
         }
 
 
+def fresh_classifier(generation: int, reset_every: int) -> bool:
+    """Whether q_phi (and Adam) is re-initialised before training in `generation` (SPEC section 4).
+
+    Generations are numbered from 0 (the one that trains on the initial population, always on a
+    new model). The release re-initialises right after generation k's children are made, for k =
+    reset_every, 2 reset_every, ... (k > 0), so the next generation, k + 1, trains from scratch:
+    with reset_every = 12, generations 13, 25, 37 and 49. 0 = never (the no-resets ablation).
+    """
+    return bool(reset_every) and generation > reset_every and (generation - 1) % reset_every == 0
+
+
 def select_parents(ranking: Sequence[int], population: int, elite: int, top_fraction: float, rng) -> list[int]:
     """SPEC 5: children 0..elite-1 mutate ranks 0..elite-1; the rest mutate bodies drawn
     uniformly from the top `top_fraction` of all bodies once that set has more than 5 members
@@ -166,7 +177,7 @@ class Evolution:
         if cfg.algo == "varea":
             res = variance_fitness(self.buffer)
         else:
-            if self.model is None or (cfg.reset_every and generation % cfg.reset_every == 0):
+            if self.model is None or fresh_classifier(generation, cfg.reset_every):
                 self.model = make_model(self.buffer, self.ccfg, seed=int(self.rng.integers(0, 2**31 - 1)),
                                         device=self.torch_device)
             seed = int(self.rng.integers(0, 2**62))

@@ -29,7 +29,7 @@ started by an earlier policy.)
 NGE-Pruning (``nge_prune``): the same, except that from generation ``nge_prune_from`` (2) each of
 the 9 mutated children is the best of ``nge_candidates`` (4) candidate mutations of parents drawn
 by the same rule, ranked by a GraphConv value network on the body's line graph (static features,
-3 x GraphConv 192, mean pool, Linear): one dropout mask (p 0.5) is drawn per generation and kept
+3 x GraphConv 192 summing over the doubled line-graph edges like the policy's, mean pool, Linear): one dropout mask (p 0.5) is drawn per generation and kept
 for every candidate, a Thompson sample of the value function. The network is trained after each
 generation, MSE on the z-scored fitness of the last 72 (body, fitness) pairs, batch 36, 2 epochs,
 Adam lr 0.025.
@@ -200,7 +200,7 @@ class ValueNet(nn.Module):
         self.p, self.hidden = p, hidden
 
     def forward(self, x, adj, mask, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
-        """x (B, J, F), adj (B, J, J) mean-normalised, mask (B, J) real joints. masks: one fixed
+        """x (B, J, F), adj (B, J, J) edge counts (`graph_batch`), mask (B, J) real joints. masks: one fixed
         dropout mask per layer (hidden,) (Thompson sampling); None = ordinary dropout in train mode."""
         h = x
         for i, conv in enumerate(self.convs):
@@ -218,8 +218,11 @@ class ValueNet(nn.Module):
         return [(torch.rand(self.hidden, generator=gen) < keep).float() / keep for _ in self.convs]
 
 
-def graph_batch(bodies: list[M.Morphology], sc) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Padded (x, mean-normalised adj, mask) of the bodies' line graphs (static features)."""
+def graph_batch(bodies: list[M.Morphology], sc, aggr: str = "add") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Padded (x, adj, mask) of the bodies' line graphs (static features).
+
+    adj counts edges (2 per neighbour: the line graph's doubled edge list), so the GraphConvs sum
+    as PyG's GraphConv does (SPEC 4, 8); ``aggr="mean"`` divides each row by its count."""
     graphs = [M.line_graph(b, sc) for b in bodies]
     J = max(1, max(g[0].shape[0] for g in graphs))
     Fd = M.feature_dim(sc)
@@ -231,8 +234,12 @@ def graph_batch(bodies: list[M.Morphology], sc) -> tuple[torch.Tensor, torch.Ten
         x[i, :n] = torch.from_numpy(f)
         mask[i, :n] = True
         if e.size:
-            adj[i, torch.from_numpy(e[1]), torch.from_numpy(e[0])] = 1.0
-    adj = adj / adj.sum(-1, keepdim=True).clamp_min(1.0)
+            ei = torch.from_numpy(e)
+            adj[i].index_put_((ei[1], ei[0]), torch.ones(ei.shape[1]), accumulate=True)
+    if aggr == "mean":
+        adj = adj / adj.sum(-1, keepdim=True).clamp_min(1.0)
+    elif aggr not in ("add", "sum"):
+        raise ValueError(f"aggr: {aggr!r} is not add, sum or mean")
     return x, adj, mask
 
 

@@ -1,6 +1,6 @@
 """Batched primitive rollouts: every episode of every body of a generation at once.
 
-One entry point, `collect`, over two backends that take the same padded population model:
+One entry point, `collect`, over two backends:
 
 - ``mjwarp``: mujoco_warp on ``nworld = episodes`` worlds (any Warp device). Labels are drawn on
   the device, each step's controls are written by a Warp kernel, and the episode replays a
@@ -8,8 +8,15 @@ One entry point, `collect`, over two backends that take the same padded populati
 - ``native``: MuJoCo's multithreaded C ``mujoco.rollout`` with the open-loop controls precomputed.
 - ``auto``: mjwarp on CUDA, native on CPU (the C rollout is ~14x faster than Warp-on-CPU).
 
-Final states are read after forward kinematics on the last state: the centre of mass (MuJoCo
-``xipos``) of every limb, relative to its slot's origin, or the two boxes' centres (push).
+Primitive episodes start exactly at rest (SPEC 3: reset noise belongs to task environments).
+Final states are read after forward kinematics on the last state: MuJoCo's ``xpos`` of every
+limb (its start point, the body frame origin: SPEC 3), relative to its slot's origin, or the two
+boxes' body frames, their bottom centres (push).
+
+The native backend runs every body in a model of its own, unpadded, exactly as one MJCF of that
+body alone would be (so that it reproduces the release's episodes to rounding); mjwarp runs the
+population in one padded model (parked limbs of 1e-9 kg), whose differences to that stay within
+the physics' own chaos (docs/rollouts.md).
 Episodes whose state is non-finite or explodes are marked invalid per (episode, body); contact or
 constraint buffer overflow grows the buffers and re-runs the batch, and never passes silently.
 """
@@ -107,7 +114,7 @@ def collect(
     slots: int | None = None,
     terrains: list[np.ndarray | None] | None = None,
     labels: list[np.ndarray] | None = None,
-    reset_noise: bool = True,
+    reset_noise: bool = False,
     same_primitive: bool = False,
     flat: bool = False,
     nthread: int | None = None,
@@ -119,7 +126,9 @@ def collect(
     slots: bodies per population model (default min(len(bodies), 30)); bodies are run in batches
     of that many, each batch in a model of the same padded sizes. terrains: per-body height maps
     (default: one sampled per body from `rng`). labels: per-body (episodes, num_joints) labels to
-    use instead of random ones (tests, parity). same_primitive: one label per episode for every
+    use instead of random ones (tests, parity). reset_noise: add the task environments'
+    N(0, rollout.reset_noise^2) to hinge/slide qpos and qvel (off: primitive episodes start at
+    rest, as in the release). same_primitive: one label per episode for every
     joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
     contact/constraint capacities (default sized from the model); on overflow they double and the
     batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError.
@@ -132,13 +141,6 @@ def collect(
     slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}]")
-    if backend == "native" and sc.kind == "locomotion":
-        # MuJoCo C solves each world's contacts as one problem whose cost grows faster than
-        # linearly with its size: for contact-heavy locomotion one body per (padded, equal-size)
-        # world measured ~25% less CPU per body-step than 24 per world. Arms barely touch
-        # anything, so there the per-call overhead wins and the population shares a world
-        # (reach: 162k vs 83k body-steps/s). The physics is the same (bodies never interact).
-        slots = 1
     if terrains is None:
         terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]
     out = Rollouts([], [], [], backend=backend, device=dev)
@@ -147,46 +149,67 @@ def collect(
 
         pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
         try:
-            return _collect(bodies, sc, episodes, rng, out, _run_native, pool, dev, slots, terrains, labels,
-                            reset_noise, same_primitive, flat, buffers, max_overflow_retries)
+            return _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise,
+                                   same_primitive, flat)
         finally:
             pool.close()
     return _collect(bodies, sc, episodes, rng, out, _run_mjwarp, None, dev, slots, terrains, labels,
                     reset_noise, same_primitive, flat, buffers, max_overflow_retries)
 
 
+def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
+                    flat) -> Rollouts:
+    """Each body in its own unpadded model: the episodes MuJoCo gives for that body's MJCF."""
+    for b, body in enumerate(bodies):
+        t0 = time.perf_counter()
+        pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None,
+                              pad=False)
+        out.setup_seconds += time.perf_counter() - t0
+        given = [labels[b]] if labels is not None else None
+        lab = labels_for_batch(pm, episodes, rng, given, same_primitive)
+        init_qpos, init_qvel = initial_state(pm, episodes, rng if reset_noise else None)
+        states, valid, lab = _run_native(pm, lab, init_qpos, init_qvel, out, pool=pool)
+        _append(out, pm, [body], lab, states, valid, episodes)
+        out.batches += 1
+    return out
+
+
+def _append(out: Rollouts, pm: PopulationModel, batch, lab, states, valid, episodes: int) -> None:
+    sc = pm.scenario
+    for s, body in enumerate(batch):
+        ja = pm.joint_actuator[s, : body.num_joints]
+        out.labels.append(lab[:, ja].astype(np.int64))
+        k = body.num_nodes if sc.rollout.state == "bodies" else states.shape[2]
+        out.states.append(states[:, s, :k])
+        out.valid.append(valid[:, s])
+        out.body_steps += episodes * sc.rollout.steps
+
+
 def _collect(bodies, sc, episodes, rng, out, runner, pool, dev, slots, terrains, labels, reset_noise, same_primitive,
              flat, buffers, max_overflow_retries) -> Rollouts:
-    backend = out.backend
+    """mjwarp: batches of `slots` bodies, each batch one padded population model."""
     for lo in range(0, len(bodies), slots):
         batch = bodies[lo : lo + slots]
         t0 = time.perf_counter()
         pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat)
         out.setup_seconds += time.perf_counter() - t0
         given = labels[lo : lo + slots] if labels is not None else None
-        # mjwarp draws its labels on the device; the host draws them for native (and when given)
-        on_device = backend == "mjwarp" and given is None
-        lab = None if on_device else _labels_for_batch(pm, episodes, rng, given, same_primitive)
+        # labels are drawn on the device unless given
+        lab = None if given is None else labels_for_batch(pm, episodes, rng, given, same_primitive)
         seed = int(rng.integers(0, 2**31 - 1))
-        init_qpos, init_qvel = _initial_state(pm, episodes, rng if reset_noise else None)
+        init_qpos, init_qvel = initial_state(pm, episodes, rng if reset_noise else None)
         states, valid, lab = runner(
             pm, lab, init_qpos, init_qvel, out, device=dev, pool=pool, seed=seed, same_primitive=same_primitive,
             buffers=buffers, max_retries=max_overflow_retries,
         )
-        for s, body in enumerate(batch):
-            ja = pm.joint_actuator[s, : body.num_joints]
-            out.labels.append(lab[:, ja].astype(np.int64))
-            k = body.num_nodes if sc.rollout.state == "bodies" else states.shape[2]
-            out.states.append(states[:, s, :k])
-            out.valid.append(valid[:, s])
-            out.body_steps += episodes * sc.rollout.steps
+        _append(out, pm, batch, lab, states, valid, episodes)
         out.batches += 1
     return out
 
 
 # ---- shared pieces -------------------------------------------------------------------------
-def _labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive) -> np.ndarray:
-    """(episodes, nu) int32 labels; padded actuators get -1."""
+def labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive) -> np.ndarray:
+    """(episodes, nu) int32 labels, `given` per slot or uniform from `rng`; padded actuators get -1."""
     from .kernels import PAD_LABEL
 
     nu = pm.model.nu
@@ -207,7 +230,8 @@ def _labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive)
     return lab
 
 
-def _initial_state(pm: PopulationModel, episodes: int, rng) -> tuple[np.ndarray, np.ndarray]:
+def initial_state(pm: PopulationModel, episodes: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, qvel) per episode: the model's rest pose, plus reset noise when `rng` is given."""
     m = pm.model
     qpos = np.tile(m.qpos0, (episodes, 1))
     qvel = np.zeros((episodes, m.nv))
@@ -218,12 +242,12 @@ def _initial_state(pm: PopulationModel, episodes: int, rng) -> tuple[np.ndarray,
     return qpos, qvel
 
 
-def _gather_ids(pm: PopulationModel) -> np.ndarray:
+def gather_ids(pm: PopulationModel) -> np.ndarray:
     """(slots, K) body ids whose positions form the final state."""
     return pm.box_body if pm.scenario.rollout.state == "boxes" else pm.limb_body
 
 
-def _slot_flags(pm: PopulationModel, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+def slot_flags(pm: PopulationModel, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     """(episodes, slots) True where the slot's state is finite and bounded."""
     bad_q = ~np.isfinite(qpos) | (np.abs(qpos) > UNSTABLE_THRESHOLD)
     bad_v = ~np.isfinite(qvel) | (np.abs(qvel) > UNSTABLE_THRESHOLD)
@@ -233,7 +257,7 @@ def _slot_flags(pm: PopulationModel, qpos: np.ndarray, qvel: np.ndarray) -> np.n
     return ok
 
 
-def _mask_states(pm: PopulationModel, states: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def mask_states(pm: PopulationModel, states: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Relative to slot origins; invalid entries zeroed so nothing non-finite leaves this module."""
     states = states - pm.slot_origin[None, :, None, :]
     states[~valid] = 0.0
@@ -249,7 +273,9 @@ def native_trajectories(pm: PopulationModel, labels, qpos0, qvel0, pool, datas=N
 
     labels (E, nu) int (-1 on padded actuators), qpos0 (E, nq), qvel0 (E, nv) -> (E, steps, nstate)
     ``mjSTATE_FULLPHYSICS`` states after each of the episode's `rollout.steps` steps (time, qpos,
-    qvel, ...). The native backend keeps the last one; `tame_warp.trajectory` keeps them all.
+    qvel, ...). Every episode starts from a reset `MjData` (zero warm start), as a fresh
+    simulation of the body would. The native backend keeps the last state;
+    `tame_warp.trajectory` keeps them all.
     """
     from .kernels import primitive_controls_np
 
@@ -268,45 +294,37 @@ def native_trajectories(pm: PopulationModel, labels, qpos0, qvel0, pool, datas=N
         mujoco.mj_getState(m, scratch, init[e], spec)
     sc = pm.scenario
     ctrl = primitive_controls_np(labels, sc.rollout.steps, sc.rollout.primitive, pm.actuator_active)
-    traj, _ = pool.rollout([m] * E, datas, init, ctrl)
+    traj, _ = pool.rollout([m] * E, datas, init, ctrl, initial_warmstart=np.zeros((E, m.nv)))
     return traj
 
 
-def _run_native(
-    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, pool, seed, same_primitive, buffers, max_retries
-):
+def _run_native(pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, pool):
     m = pm.model
-    sc = pm.scenario
-    steps = sc.rollout.steps
+    steps = pm.scenario.rollout.steps
     nthread = max(1, pool.nthread)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    ids = _gather_ids(pm)
+    ids = gather_ids(pm)
     E = labels.shape[0]
     states = np.zeros((E, pm.slots, ids.shape[1], 3))
     valid = np.zeros((E, pm.slots), dtype=bool)
     datas = [mujoco.MjData(m) for _ in range(nthread)]
     scratch = mujoco.MjData(m)
     t0 = time.perf_counter()
-    runner = pool
     for lo in range(0, E, _CHUNK):
         hi = min(E, lo + _CHUNK)
-        traj = native_trajectories(pm, labels[lo:hi], qpos0[lo:hi], qvel0[lo:hi], runner, datas, scratch)
+        traj = native_trajectories(pm, labels[lo:hi], qpos0[lo:hi], qvel0[lo:hi], pool, datas, scratch)
         final = traj[:, -1]
         for k, e in enumerate(range(lo, hi)):
             mujoco.mj_setState(m, scratch, final[k], spec)
             mujoco.mj_kinematics(m, scratch)
-            states[e] = scratch.xipos[ids]
+            states[e] = scratch.xpos[ids]
         qpos = final[:, 1 : 1 + m.nq]
         qvel = final[:, 1 + m.nq : 1 + m.nq + m.nv]
-        ok = _slot_flags(pm, qpos, qvel)
-        # MuJoCo resets a world whose accelerations blow up (time jumps back to 0): such an
-        # episode is corrupt for every body in it, so all of its slots are marked invalid.
-        reset = ~np.isclose(final[:, 0], steps * m.opt.timestep)
-        ok[reset] = False
+        ok = slot_flags(pm, qpos, qvel)
+        # MuJoCo resets a world whose accelerations blow up (time jumps back to 0): the episode
+        # is corrupt (each body has a world of its own here, so only that body's episode is lost)
+        ok[~np.isclose(final[:, 0], steps * m.opt.timestep)] = False
         valid[lo:hi] = ok
-        for k in np.flatnonzero(reset) if pm.slots > 1 else ():
-            # re-run each body of that episode alone, so only the one that blew up is lost
-            _rerun_isolated(pm, lo + k, labels, qpos0, qvel0, states, valid, runner, spec)
     rec.sim_seconds += time.perf_counter() - t0
     for d in datas:
         full = d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number + d.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number
@@ -314,37 +332,7 @@ def _run_native(
             raise PhysicsOverflowError(
                 "native backend: MuJoCo's contact/constraint arena overflowed; raise the model's memory (spec.memory)"
             )
-    return _mask_states(pm, states, valid), valid, labels
-
-
-def _rerun_isolated(pm: PopulationModel, e, labels, qpos0, qvel0, states, valid, runner, spec):
-    from .kernels import primitive_controls_np
-
-    sc = pm.scenario
-    m = pm.model
-    steps = sc.rollout.steps
-    for s, body in enumerate(pm.bodies):
-        if body is None:
-            continue
-        solo = build_population([body], sc, slots=1, terrains=[pm.terrains[s]], flat=pm.terrains[s] is None)
-        sm = solo.model
-        # the slot's coordinates keep their order in a one-slot model; carry over the reset noise
-        q = sm.qpos0 + (qpos0[e][pm.qpos_slot == s] - m.qpos0[pm.qpos_slot == s])
-        v = qvel0[e][pm.dof_slot == s]
-        d = mujoco.MjData(sm)
-        d.qpos[:] = q
-        d.qvel[:] = v
-        init = np.zeros(mujoco.mj_stateSize(sm, spec))
-        mujoco.mj_getState(sm, d, init, spec)
-        lab = np.full((1, sm.nu), -1, dtype=np.int32)
-        lab[0, solo.joint_actuator[0, : body.num_joints]] = labels[e, pm.joint_actuator[s, : body.num_joints]]
-        ctrl = primitive_controls_np(lab, steps, sc.rollout.primitive, solo.actuator_active)
-        traj, _ = runner.rollout([sm], [mujoco.MjData(sm) for _ in range(max(1, runner.nthread))], init[None], ctrl)
-        mujoco.mj_setState(sm, d, traj[0, -1], spec)
-        mujoco.mj_kinematics(sm, d)
-        ok = _slot_flags(solo, d.qpos[None], d.qvel[None])[0, 0] and np.isclose(d.time, steps * sm.opt.timestep)
-        valid[e, s] = ok
-        states[e, s] = d.xipos[_gather_ids(solo)[0]] + pm.slot_origin[s]
+    return mask_states(pm, states, valid), valid, labels
 
 
 # ---- mjwarp backend ------------------------------------------------------------------------
@@ -395,7 +383,7 @@ def _run_mjwarp(
     steps = sc.rollout.steps
     E = qpos0.shape[0]
     sizes = buffers or BufferSizes.for_model(pm)
-    ids = _gather_ids(pm)
+    ids = gather_ids(pm)
     for attempt in range(max_retries + 1):
         t0 = time.perf_counter()
         with wp.ScopedDevice(device):
@@ -444,7 +432,7 @@ def _run_mjwarp(
                 else:
                     episode()
             mjw.kinematics(mw, dw)
-            out = K.gather_body_xyz(dw.xipos, body_ids)
+            out = K.gather_body_xyz(dw.xpos, body_ids)
             wp.synchronize_device(device)
             rec.sim_seconds += time.perf_counter() - t1
             overflow = dw.overflow.numpy()
@@ -454,7 +442,7 @@ def _run_mjwarp(
             states = out.numpy().reshape(E, pm.slots, ids.shape[1], 3).astype(np.float64)
             valid = flags.numpy() == 0
             valid &= np.isfinite(states).all(axis=(2, 3))
-            return _mask_states(pm, states, valid), valid, lab.numpy()
+            return mask_states(pm, states, valid), valid, lab.numpy()
         labels = lab.numpy()  # a re-run keeps the episode's labels
         if attempt == max_retries:
             break

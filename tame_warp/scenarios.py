@@ -26,23 +26,21 @@ class ConfigError(ValueError):
 @dataclass(frozen=True)
 class MorphologyConfig:
     extent_max: tuple[float, float, float]
-    extent_sign: str  # symmetric | positive
-    min_length: float
+    extent_sign: str  # symmetric: U(-max, max) per axis | positive: x = abs(U(-max, max)) (arms)
     radius: tuple[float, float]
     limit: tuple[float, float]
     gear: tuple[float, float]
     root: str  # planar | free | fixed_base
     hinge_axes: tuple[str, ...]
     allow_fixed: bool
-    max_children: int
+    max_children: int  # children a node may have (sampling: one per trial)
     child_tries: int
     child_prob: float
     min_nodes: int
     max_nodes: int
-    min_joints: int
+    min_joints: int  # sampling redraws a tree until it has this many joints (mutation may leave fewer)
     chain: bool
     fixed_attachment: float | None
-    sample_by_mutation: bool
     fixed_structure: bool
     sample_retries: int
 
@@ -60,6 +58,7 @@ class MutationConfig:
     axis_change_prob: float
     leaf_remove_prob: float
     grow_prob: float
+    grow_max_children: int  # mutation grows only nodes with fewer children than this
     node_retries: int
     grow_retries: int
 
@@ -81,7 +80,7 @@ class PhysicsConfig:
 class RolloutConfig:
     steps: int
     primitive: str  # cosine | constant
-    reset_noise: float
+    reset_noise: float  # task environments only (evaluation, NGE); primitive episodes start at rest
     state: str  # bodies | boxes
     state_noise: float
     state_noise_mode: str  # per_value | shared_offset
@@ -120,7 +119,6 @@ class Scenario:
 
 # (key, low, high) inclusive numeric ranges, and the allowed values of string keys.
 _RANGES: dict[str, tuple[float, float]] = {
-    "morphology.min_length": (1e-3, 1.0),
     "morphology.child_prob": (0.0, 1.0),
     "morphology.max_children": (1, 8),
     "morphology.child_tries": (1, 16),
@@ -139,6 +137,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "mutation.axis_change_prob": (0.0, 1.0),
     "mutation.leaf_remove_prob": (0.0, 1.0),
     "mutation.grow_prob": (0.0, 1.0),
+    "mutation.grow_max_children": (0, 8),
     "mutation.node_retries": (1, 100000),
     "mutation.grow_retries": (1, 100000),
     "physics.timestep": (1e-5, 0.1),

@@ -21,15 +21,17 @@ import mujoco
 import numpy as np
 
 from .morphology import Morphology
+from .morphology.predefined import structural_excludes
 from .scenarios import Scenario
 
 MAX_SLOTS = 30
 ALL_BITS = (1 << 31) - 1
 PARKED_MASS = 1e-9
-BOX_HALF = 0.1  # push: 0.2 m boxes
-BOX_MASS = 1.0  # not in the SPEC; MuJoCo's default density would make them 8 kg
+BOX_HALF = 0.1  # push: 0.2 m boxes, 8 kg each (MuJoCo's default density 1000)
 BOX_XY = ((0.9, 0.65), (0.9, -0.65))
+BOX_Z_RANGE = 0.02  # the boxes' slide z is limited to +-0.02 m (SPEC 3 "Push scenario")
 ARM_BASE_Z = 0.1
+START_Z = 0.1  # the lowest centre-line point of a body at rest starts this high (SPEC 2)
 
 
 @dataclass
@@ -48,8 +50,8 @@ class PopulationModel:
     box_body: np.ndarray  # (slots, 2) box body ids (push) or empty (slots, 0)
     qpos_slot: np.ndarray  # (nq,) slot of each qpos coordinate
     dof_slot: np.ndarray  # (nv,) slot of each dof
-    noise_qpos_adr: np.ndarray  # qpos addresses of active hinge/slide joints (reset noise)
-    noise_dof_adr: np.ndarray  # dof addresses of active bodies (reset noise on qvel)
+    noise_qpos_adr: np.ndarray  # qpos addresses of active hinge joints (task environments' reset noise)
+    noise_dof_adr: np.ndarray  # dof addresses of the same hinges (reset noise on qvel)
     slot_origin: np.ndarray  # (slots, 3) world position of each slot's body frame origin
     terrains: list[np.ndarray | None] = field(default_factory=list)
 
@@ -67,9 +69,8 @@ SIZE_KEYS = ("nbody", "ngeom", "njnt", "nq", "nv", "nu", "nhfield", "nhfielddata
 
 
 def max_joints(sc: Scenario) -> int:
-    """Actuated joints per slot: one per non-root node, plus the arm's root hinge to the world."""
-    m = sc.morphology
-    return m.max_nodes - 1 + (1 if m.root == "fixed_base" else 0)
+    """Actuated joints per slot: one per non-root node (an arm's base has none)."""
+    return sc.morphology.max_nodes - 1
 
 
 def slot_spacing(sc: Scenario) -> float:
@@ -80,46 +81,70 @@ def slot_spacing(sc: Scenario) -> float:
     return 1.5 if sc.morphology.root == "planar" else 12.0
 
 
-def start_height(body: Morphology, sc: Scenario) -> float:
-    """SPEC: max(0.1, 0.1 - min_z) + clearance, min_z the lowest capsule surface point at rest."""
+def start_height(body: Morphology, sc: Scenario, on_terrain: bool = False) -> float:
+    """Height of the root's start (SPEC 2 "Start height"): 0.1 - min_z, min_z (<= 0) the lowest
+    limb centre-line end point at rest relative to the root's start (radii ignored), plus
+    ``physics.start_clearance`` (2d 0.16, 3d 0.18) exactly when the body stands on a terrain.
+    An arm's base is welded at ARM_BASE_Z."""
     if sc.morphology.root == "fixed_base":
         return ARM_BASE_Z
-    pts = np.concatenate([body.starts(), body.ends()])
-    radii = np.array([n.radius for n in body.nodes] * 2)
-    min_z = float(np.min(pts[:, 2] - radii))
-    return max(0.1, 0.1 - min_z) + sc.physics.start_clearance
+    min_z = min(0.0, float(np.min(body.starts()[:, 2])), float(np.min(body.ends()[:, 2])))
+    return START_Z - min_z + (sc.physics.start_clearance if on_terrain else 0.0)
 
 
 # ---- terrain ------------------------------------------------------------------------------
+def terrain_points(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The release's sample points: x = linspace(-hx, hx, ncol), y = linspace(-hy, hy, nrow)."""
+    t = sc.terrain
+    ncol, nrow = t.resolution
+    return np.linspace(-t.half_size[0], t.half_size[0], ncol), np.linspace(-t.half_size[1], t.half_size[1], nrow)
+
+
 def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
-    """Gaussian-mixture height map (nrow=y, ncol=x), heights in [0, max_height]."""
+    """Terrain heights at the release's points (SPEC 3 "Terrain"), (nrow=y, ncol=x).
+
+    2d: h_i = max_height * S(x_i) / max_i S(x_i), S a sum of `count` normalised normal pdfs with
+    means U(mean_range) and standard deviations U(std_range), equal along y. 3d: S sums
+    normalised bivariate pdfs, means U(mean_range)^2, covariance [[v1, c], [c, v2]] with v1, v2
+    ~ U(std_range) and c = (U(0, 1) - 0.5) * U(std_range), c redrawn until |c| <= min(v1, v2).
+    A narrow bump is taller than a wide one. Heights are absolute (the lowest is above 0).
+    """
     t = sc.terrain
     if t.kind == "none":
         return None
-    ncol, nrow = t.resolution
-    xs = np.linspace(-t.half_size[0], t.half_size[0], ncol)
-    ys = np.linspace(-t.half_size[1], t.half_size[1], nrow)
-    h = np.zeros((nrow, ncol))
+    xs, ys = terrain_points(sc)
     if t.kind == "gauss1d":
+        s = np.zeros_like(xs)
         for _ in range(t.count):
             mu, sd = rng.uniform(*t.mean_range), rng.uniform(*t.std_range)
-            h += np.exp(-0.5 * ((xs - mu) / sd) ** 2)[None, :]
+            s += np.exp(-0.5 * ((xs - mu) / sd) ** 2) / (sd * math.sqrt(2.0 * math.pi))
+        s = np.tile(s[None, :], (len(ys), 1))
     else:
         gx, gy = np.meshgrid(xs, ys)
-        pts = np.stack([gx, gy], -1)
+        d_all = np.stack([gx, gy], -1)
+        s = np.zeros_like(gx)
         for _ in range(t.count):
             mu = rng.uniform(*t.mean_range, size=2)
-            var = rng.uniform(*t.std_range, size=2)
-            a = rng.uniform(0, math.pi)
-            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-            cov = rot @ np.diag(var) @ rot.T
-            d = pts - mu
-            h += np.exp(-0.5 * np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov), d))
-    # MuJoCo normalises height-field data to [0, 1] (min to max), so the stored terrain is the
-    # mixture shifted to a zero minimum and scaled to max_height; keep ours identical to it.
-    h -= h.min()
-    peak = h.max()
-    return (h / peak if peak > 0 else h) * t.max_height
+            v1, v2 = rng.uniform(*t.std_range, size=2)
+            while True:
+                c = (rng.uniform(0.0, 1.0) - 0.5) * rng.uniform(*t.std_range)
+                if abs(c) <= min(v1, v2):
+                    break
+            cov = np.array([[v1, c], [c, v2]])
+            det = float(np.linalg.det(cov))
+            d = d_all - mu
+            q = np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov), d)
+            s += np.exp(-0.5 * q) / (2.0 * math.pi * math.sqrt(det))
+    return t.max_height * s / s.max()
+
+
+def hfield_layout(h: np.ndarray) -> tuple[float, float]:
+    """(geom z, elevation) that make a MuJoCo height field show the absolute heights `h`.
+
+    MuJoCo rescales height-field data to [0, 1] (min to max), so the field stands at z = min(h)
+    and spans max(h) - min(h): the surface is then h at every sample point."""
+    lo, hi = float(h.min()), float(h.max())
+    return lo, max(hi - lo, 1e-6)
 
 
 # ---- building ----------------------------------------------------------------------------
@@ -166,7 +191,7 @@ def _cheetah_density(body: Morphology, total_mass: float) -> float:
     return total_mass / vol
 
 
-def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool):
+def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool, on_terrain: bool):
     """Add one slot's body (or a fully parked placeholder). Returns index records for the slot."""
     mcfg = sc.morphology
     bit = _bit(slot)
@@ -178,7 +203,10 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
 
     root_pos = origin.copy()
     if body is not None:
-        root_pos[2] = start_height(body, sc) if mcfg.root != "fixed_base" else ARM_BASE_Z
+        root_pos[2] = start_height(body, sc, on_terrain)
+    elif mcfg.root == "fixed_base":
+        root_pos[2] = ARM_BASE_Z
+    # an arm's base has no joint: a child of the world body, welded to it
     root = spec.worldbody.add_body(name=f"{p}n0", pos=[float(v) for v in root_pos])
     if mcfg.root == "planar":
         for name, typ, axis in (("rootx", "slide", (1, 0, 0)), ("rootz", "slide", (0, 0, 1)), ("rooty", "hinge", (0, 1, 0))):
@@ -190,16 +218,11 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
             )
     elif mcfg.root == "free":
         root.add_freejoint(name=p + "root")
-
     limb_names = [f"{p}n0"]
     joint_names: list[str] = []  # actuated joints in node order
     active_joint = []
     if nodes:
         _add_limb_geom(root, nodes[0], sc, bit, density, f"{p}g0")
-        if nodes[0].joint is not None and nodes[0].joint.actuated:  # arm root: hinge to the world
-            _hinge(root, f"{p}j0", body.joint_axis(0), nodes[0].joint.limit, sc)
-            joint_names.append(f"{p}j0")
-            active_joint.append(True)
         specs = [root]
         for i in range(1, len(nodes)):
             n = nodes[i]
@@ -215,10 +238,6 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
     else:
         # an empty slot: the root is parked too (massless ball, no contacts)
         root.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0, mass=PARKED_MASS)
-        if mcfg.root == "fixed_base":
-            root.add_joint(name=f"{p}j0", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], armature=1.0)
-            joint_names.append(f"{p}j0")
-            active_joint.append(False)
 
     # parked limbs and joints, so every slot has the same bodies, joints and actuators
     parked_axis = [0, 1, 0] if mcfg.root == "planar" else [0, 0, 1]
@@ -266,20 +285,34 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
 
     box_names = []
     if sc.rollout.state == "boxes":
+        # SPEC 3 "Push scenario": body frame on the floor, geom centre 0.1 up, slides x, y, z
         for bi, (bx, by) in enumerate(BOX_XY):
-            bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, BOX_HALF])
-            bb.add_freejoint(name=f"{p}box{bi}_free")
+            bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, 0.0])
+            for axis_name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
+                limited = axis_name == "z"
+                bb.add_joint(
+                    name=f"{p}box{bi}_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis),
+                    limited=mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE,
+                    range=[-BOX_Z_RANGE, BOX_Z_RANGE] if limited else [0.0, 0.0],
+                )
             bb.add_geom(
                 name=f"{p}boxg{bi}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[BOX_HALF] * 3,
-                mass=BOX_MASS,
+                pos=[0.0, 0.0, BOX_HALF],
                 contype=bit,
                 conaffinity=bit,
                 condim=sc.physics.condim,
                 friction=[sc.physics.friction, 0.005, 0.0001],
             )
             box_names.append(f"{p}box{bi}")
+    # limb pairs that never collide: an arm's base and link 1 (Decision, SPEC 2 "Arm base"),
+    # and a fixed structure's limbs that share a start point by design
+    pairs = list(structural_excludes(sc.name))
+    if mcfg.root == "fixed_base":
+        pairs.append((0, 1))
+    for a, b in pairs:
+        spec.add_exclude(bodyname1=f"{p}n{a}", bodyname2=f"{p}n{b}")
     return limb_names, joint_names, active_joint, box_names
 
 
@@ -316,11 +349,13 @@ def build_population(
         terrains = list(terrains) if terrains is not None else [None] * slots
         if len(terrains) < slots:
             terrains += [None] * (slots - len(terrains))
-        # an empty slot still gets a (flat) height field so nhfield/nhfielddata stay constant
+        on_terrain = [t is not None for t in terrains[:slots]]
+        # a slot without one still gets a (flat) height field so nhfield/nhfielddata stay constant
         ncol, nrow = sc.terrain.resolution
         terrains = [t if t is not None else np.zeros((nrow, ncol)) for t in terrains[:slots]]
     else:
         terrains = [None] * slots
+        on_terrain = [False] * slots
 
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
@@ -329,30 +364,31 @@ def build_population(
     spacing = slot_spacing(sc)
     origins = np.array([[0.0, s * spacing, 0.0] for s in range(slots)])
 
-    if not use_terrain:
-        spec.worldbody.add_geom(
-            name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
-            condim=sc.physics.condim,
-        )
-    else:
+    # the plane is everywhere (outside a terrain's [-4, 4] too); each slot's terrain is a height
+    # field on it with the release's heights at the release's points (SPEC 3 Decision)
+    spec.worldbody.add_geom(
+        name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
+        condim=sc.physics.condim,
+    )
+    if use_terrain:
         t = sc.terrain
         for s in range(slots):
             ncol, nrow = t.resolution
             h = terrains[s]
             if h.shape != (nrow, ncol):
                 raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
-            peak = float(h.max())
-            # MuJoCo normalises the data to [0, 1]; a flat field (peak 0) stays at 0.
+            z, elevation = hfield_layout(h)
             spec.add_hfield(
-                name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], max(peak, 1e-6), 0.1], nrow=nrow, ncol=ncol,
+                name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], elevation, 0.1], nrow=nrow, ncol=ncol,
                 userdata=[float(v) for v in h.ravel()],
             )
             spec.worldbody.add_geom(
                 name=f"s{s}_ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=f"s{s}_terrain",
-                pos=[float(v) for v in origins[s]], contype=_bit(s), conaffinity=_bit(s), condim=sc.physics.condim,
+                pos=[float(origins[s][0]), float(origins[s][1]), z], contype=_bit(s), conaffinity=_bit(s),
+                condim=sc.physics.condim,
             )
 
-    records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad) for s in range(slots)]
+    records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad, on_terrain[s]) for s in range(slots)]
     if collision == "pairs":
         _explicit_pairs(spec, sc, bodies, use_terrain, pad)
     model = spec.compile()
@@ -398,10 +434,9 @@ def build_population(
         ndof = {0: 6, 1: 3, 2: 1, 3: 1}[int(model.jnt_type[j])]
         qpos_slot[qa : qa + nq] = s
         dof_slot[da : da + ndof] = s
-        if b in active_bodies and model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+        if b in active_bodies and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:  # SPEC 3: hinges only
             noise_q.append(qa)
-        if b in active_bodies:
-            noise_d.extend(range(da, da + ndof))
+            noise_d.append(da)
     return PopulationModel(
         model=model,
         spec=spec,
@@ -424,14 +459,16 @@ def build_population(
 
 def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) -> None:
     """Replace the per-slot bits by explicit pairs: a slot's limbs with each other (not parent-
-    child), each limb and box with the slot's ground, boxes with each other. Padded to the most
-    pairs a slot can have with pairs between two far-apart inert geoms, so npair is constant."""
+    child, not excluded), each limb and box with the ground plane and the slot's terrain, boxes
+    with each other. Padded to the most pairs a slot can have with pairs between two far-apart
+    inert geoms, so npair is constant."""
     for g in spec.geoms:
         g.contype, g.conaffinity = 0, 0
     mfr = max(sc.physics.friction, 1.0)  # MuJoCo mixes frictions by max; ground keeps 1.0
     nmax = sc.morphology.max_nodes
     nbox = 2 if sc.rollout.state == "boxes" else 0
-    most = nmax * (nmax - 1) // 2 - (nmax - 1) + nmax + nbox * (nmax + 1) + (1 if nbox else 0)
+    grounds = 2 if use_terrain else 1
+    most = nmax * (nmax - 1) // 2 - (nmax - 1) + grounds * nmax + nbox * (nmax + grounds) + (1 if nbox else 0)
     if pad:
         far = spec.worldbody.add_body(name="pair_pad", pos=[0.0, 0.0, -1000.0])
         far.add_geom(name="pair_pad_a", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0,
@@ -443,21 +480,25 @@ def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) ->
         spec.add_pair(geomname1=a, geomname2=b, condim=sc.physics.condim,
                       friction=[friction, friction, 0.005, 0.0001, 0.0001])
 
+    excluded = set(structural_excludes(sc.name)) | ({(0, 1)} if sc.morphology.root == "fixed_base" else set())
+    static_root = sc.morphology.root == "fixed_base"  # a welded base never touches the static ground
     for s, body in enumerate(bodies):
         p = f"s{s}_"
-        ground = f"{p}ground" if use_terrain else "ground"
+        ground = ["ground"] + ([f"{p}ground"] if use_terrain else [])
         count = 0
         n = body.num_nodes if body is not None else 0
         for i in range(n):
             for j in range(i + 1, n):
-                if body.nodes[j].parent != i and body.nodes[i].parent != j:
+                if body.nodes[j].parent != i and body.nodes[i].parent != j and (i, j) not in excluded:
                     pair(f"{p}g{i}", f"{p}g{j}", sc.physics.friction)
                     count += 1
-            pair(f"{p}g{i}", ground, mfr)
-            count += 1
+            for gname in ground if not (static_root and i == 0) else ():
+                pair(f"{p}g{i}", gname, mfr)
+                count += 1
         for bi in range(nbox):
-            pair(f"{p}boxg{bi}", ground, mfr)
-            count += 1
+            for gname in ground:
+                pair(f"{p}boxg{bi}", gname, mfr)
+                count += 1
             for i in range(n):
                 pair(f"{p}boxg{bi}", f"{p}g{i}", sc.physics.friction)
                 count += 1

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from .morphology import Morphology
-from .rollout import _initial_state, _labels_for_batch, native_trajectories
+from .rollout import initial_state, labels_for_batch, native_trajectories
 from .scenarios import Scenario
 from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain
 
@@ -75,7 +75,7 @@ def record(
     terrains: list[np.ndarray | None] | None = None,
     flat: bool = False,
     labels: list[np.ndarray] | None = None,
-    reset_noise: bool = True,
+    reset_noise: bool = False,
     same_primitive: bool = False,
     every: int = 1,
     pad: bool = False,
@@ -97,8 +97,8 @@ def record(
     if terrains is None:
         terrains = [None if flat else sample_terrain(sc, rng) for _ in bodies]
     pm = build_population(list(bodies), sc, terrains=terrains, flat=flat, pad=pad)
-    lab = _labels_for_batch(pm, episodes, rng, labels, same_primitive)
-    qpos0, qvel0 = _initial_state(pm, episodes, rng if reset_noise else None)
+    lab = labels_for_batch(pm, episodes, rng, labels, same_primitive)
+    qpos0, qvel0 = initial_state(pm, episodes, rng if reset_noise else None)
     m = pm.model
     pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)
     try:

@@ -3,6 +3,7 @@
 import numpy as np
 
 from tame_warp.morphology import Joint, Morphology, Node
+from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
 
 
 def walker(scenario: str = "2d") -> Morphology:
@@ -19,12 +20,13 @@ def walker(scenario: str = "2d") -> Morphology:
 
 
 def arm(scenario: str = "reach") -> Morphology:
-    """A 3-link planar arm, every joint a z hinge (the root's to the world base)."""
+    """A 3-link planar arm on the welded base (node 0, SPEC 2 "Arm base"), every link a z hinge."""
     return Morphology(
         scenario,
         [
-            Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, Joint("hinge_z", 150.0, 75.0)),
+            Node(-1, np.array(ARM_BASE_EXTENT), ARM_BASE_RADIUS, 0.0, None),
             Node(0, np.array([0.5, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
-            Node(1, np.array([0.4, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
+            Node(1, np.array([0.5, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
+            Node(2, np.array([0.4, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
         ],
     )

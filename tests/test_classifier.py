@@ -27,7 +27,7 @@ from tame_warp.classifier import (
     train,
 )
 from tame_warp.fitness import LOG_CLASSES, fitness, tame_fitness_formula, variance_fitness
-from tame_warp.morphology import joint_bodies, line_graph, sample
+from tame_warp.morphology import Joint, Morphology, Node, joint_bodies, line_graph, sample
 from tame_warp.scenarios import load_scenario
 
 SC2D = load_scenario("2d")
@@ -103,6 +103,137 @@ def test_fused_equals_unfused():
     torch.testing.assert_close(a(x, adj), b(x, adj), rtol=1e-5, atol=1e-5)
 
 
+# ---- doubled line-graph edges under sum aggregation (SPEC sections 4 and 8) -----------------
+def _four_joint_2d_body():
+    """0 root; 1 (end of 0) and 2 (start of 0) children of 0; 3 and 4 children of 1.
+    Joints 0-3 are nodes 1-4; bodies {0,1}, {0,2}, {1,3}, {1,4}: pairs 0-1 (root), 0-2, 0-3, 2-3
+    (node 1); joint 1 shares nothing with 2 or 3."""
+    return Morphology("2d", [
+        Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
+        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.0, Joint("hinge_y", 40.0, 60.0)),
+        Node(1, np.array([0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+        Node(1, np.array([-0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+    ])
+
+
+FOUR_JOINT_EDGES = [  # every directed edge twice, sorted by (source, target)
+    [0, 0, 0, 0, 0, 0, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3],
+    [1, 1, 2, 2, 3, 3, 0, 0, 0, 0, 3, 3, 0, 0, 2, 2],
+]
+
+
+def _single_adj(J, pairs):
+    a = torch.zeros(J, J)
+    for s, t in pairs:
+        a[t, s] = 1.0
+    return a
+
+
+def test_line_graph_lists_every_edge_twice():
+    b = _four_joint_2d_body()
+    feats, ei = line_graph(b, SC2D)
+    assert b.num_joints == 4 and feats.shape[0] == 4
+    assert ei.tolist() == FOUR_JOINT_EDGES
+    assert joint_bodies(b).tolist() == [[0, 1], [0, 2], [1, 3], [1, 4]]
+
+
+def test_buffer_adjacency_counts_doubled_edges():
+    b = _four_joint_2d_body()
+    buf = ClassifierBuffer(SC2D)
+    buf.add_body(0, b, SC2D, np.zeros((1, 4), int), np.zeros((1, 5, 3), np.float32), np.ones(1, bool))
+    want = torch.zeros(buf.jmax, buf.jmax)
+    want[:4, :4] = 2.0 * _single_adj(4, {(0, 1), (0, 2), (0, 3), (1, 0), (2, 0), (2, 3), (3, 0), (3, 2)})
+    torch.testing.assert_close(buf.adj[0], want)  # adj[i, j] = edges j -> i: 2 per neighbour
+
+
+def test_sum_over_doubled_edges_is_twice_the_single_sum_and_mean_is_unchanged():
+    b = _four_joint_2d_body()
+    buf = ClassifierBuffer(SC2D)
+    rng = np.random.default_rng(0)
+    buf.add_body(0, b, SC2D, rng.integers(0, 4, (3, 4)), rng.normal(size=(3, 5, 3)).astype(np.float32),
+                 np.ones(3, bool))
+    x, adj2, _, _ = buf.batch(torch.arange(3), torch.Generator().manual_seed(0))
+    adj1 = (adj2 > 0).float()
+    assert adj2.max() == 2.0
+    torch.manual_seed(0)
+    model = GraphClassifier(buf.input_dim(), precision="fp32")
+    assert model.aggr == "add"
+    conv = model.convs[0]
+    base = conv(x, torch.zeros_like(adj2))  # W_root x + b
+    torch.testing.assert_close(conv(x, adj2) - base, 2.0 * (conv(x, adj1) - base), rtol=1e-5, atol=1e-5)
+    assert not torch.allclose(model(x, adj2), model(x, adj1), atol=1e-4)
+    mean = GraphClassifier(buf.input_dim(), aggr="mean", precision="fp32")
+    mean.load_state_dict(model.state_dict())
+    torch.testing.assert_close(mean(x, adj2), mean(x, adj1), rtol=1e-6, atol=1e-6)
+    # PyG's GraphConv (default aggr: add) on the doubled edge list agrees with the dense default
+    pyg = model.to_pyg()
+    ei = torch.from_numpy(line_graph(b, SC2D)[1])
+    for s in range(3):
+        torch.testing.assert_close(model(x, adj2)[s, :4], pyg(x[s, :4], ei), rtol=1e-5, atol=1e-5)
+
+
+def test_default_aggregation_is_sum_and_mean_is_a_key():
+    assert ClassifierConfig().aggr == "add"
+    assert make_model(SC2D, ClassifierConfig(precision="fp32"), seed=0).aggr == "add"
+    assert make_model(SC2D, ClassifierConfig(precision="fp32", aggr="mean"), seed=0).aggr == "mean"
+    assert GraphClassifier(10, aggr="sum").aggr == "add"
+    with pytest.raises(ValueError, match="aggr"):
+        ClassifierConfig.from_dict({"aggr": "max"})
+    from tame_warp.config import RunConfig, build
+    assert RunConfig().aggr == "add"
+    assert build([("aggr", "mean")])[0].aggr == "mean"
+
+
+def _arm_with_base(n_links=3):
+    """SPEC section 2: node 0 a base capsule (no joint, extent (0.001, 0, 0), radius 0.0699),
+    links 1..n each a z hinge at the end of the previous node (attachment 1)."""
+    nodes = [Node(-1, np.array([0.001, 0.0, 0.0]), 0.0699, 0.0, None)]
+    for i in range(n_links):
+        nodes.append(Node(i, np.array([0.4 + 0.1 * i, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 120.0, 75.0)))
+    return Morphology("reach", nodes)
+
+
+def test_arm_with_base_has_nodes_minus_one_joints_and_reads_the_base():
+    sc = load_scenario("reach", ["rollout.state_noise=0"])
+    b = _arm_with_base(3)
+    assert b.num_joints == b.num_nodes - 1 == 3 and b.joint_nodes() == [1, 2, 3]
+    assert joint_bodies(b).tolist() == [[0, 1], [1, 2], [2, 3]]
+    feats, ei = line_graph(b, sc)
+    assert ei.tolist() == [[0, 0, 1, 1, 1, 1, 2, 2], [1, 1, 0, 0, 2, 2, 1, 1]]
+    lo, hi = sc.morphology.radius
+    # joint 0's parent limb is the base: extent / max, radius normalised, attachment 0
+    np.testing.assert_allclose(feats[0, :5], [0.001 / 0.75, 0, 0, (0.0699 - lo) / (hi - lo), 0], atol=1e-6)
+    np.testing.assert_allclose(feats[0, 5:10], [0.4 / 0.75, 0, 0, (0.05 - lo) / (hi - lo), 1], atol=1e-6)
+    buf = ClassifierBuffer(sc)
+    st = np.arange(2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)
+    buf.add_body(0, b, sc, np.zeros((2, 3), int), st, np.ones(2, bool))
+    x, _, labels, _ = buf.batch(torch.arange(2), None)
+    F_ = buf.feat_dim
+    for e in range(2):
+        for j, (p, c) in enumerate(joint_bodies(b).tolist()):
+            torch.testing.assert_close(x[e, j, F_: F_ + 3], torch.from_numpy(st[e, p]))  # base xpos for j = 0
+            torch.testing.assert_close(x[e, j, F_ + 3:], torch.from_numpy(st[e, c]))
+    assert (labels[:, 3:] == IGNORE_INDEX).all() and (labels[:, :3] == 0).all()
+
+
+def test_segment_features_are_relative_to_the_root_start():
+    """SPEC 4: limb start / end points at rest relative to the root's start (the root at 0)."""
+    sc = load_scenario("3d")
+    b = Morphology("3d", [
+        Node(-1, np.array([0.4, 0.2, 0.0]), 0.05, 0.0, None),
+        Node(0, np.array([0.0, 0.3, -0.2]), 0.05, 0.5, Joint("hinge_y", 40.0, 60.0)),
+        Node(1, np.array([0.1, 0.0, 0.3]), 0.05, 1.0, Joint("hinge_z", 40.0, 60.0)),
+    ])
+    feats, _ = line_graph(b, sc)
+    ld = 11
+    root, n1, n2 = feats[0, :ld], feats[0, ld:2 * ld], feats[1, ld:2 * ld]
+    np.testing.assert_allclose(root[5:], [0, 0, 0, 0.4, 0.2, 0.0], atol=1e-6)
+    np.testing.assert_allclose(n1[5:], [0.2, 0.1, 0.0, 0.2, 0.4, -0.2], atol=1e-6)
+    np.testing.assert_allclose(n2[5:], [0.2, 0.4, -0.2, 0.3, 0.4, 0.1], atol=1e-6)
+    np.testing.assert_allclose(feats[1, :ld], n1, atol=1e-6)  # joint 1's parent limb is node 1
+
+
 # ---- buffer layout -------------------------------------------------------------------------
 def test_buffer_layout_and_joint_inputs():
     sc = SC2D.__class__(**{**SC2D.__dict__})  # same scenario
@@ -137,9 +268,13 @@ def test_arm_root_joint_reads_world_zero_and_boxes_for_push():
             b = bodies[int(body[s])]
             st = buf.states[s]
             if name == "reach":
-                assert b.nodes[0].joint is not None and b.joint_nodes()[0] == 0
-                assert (x[s, 0, F_ : F_ + 3] == 0).all()  # world parent of the root joint
-                torch.testing.assert_close(x[s, 0, F_ + 3 :], st[0])
+                # a root joint to the world reads zeros; with the base (SPEC 2, a jointless
+                # root) joint 0 is link 1's and reads the base's row like any parent
+                for j, (p, c) in enumerate(joint_bodies(b).tolist()):
+                    want_p = torch.zeros(3) if p < 0 else st[p]
+                    torch.testing.assert_close(x[s, j, F_ : F_ + 3], want_p)
+                    torch.testing.assert_close(x[s, j, F_ + 3 :], st[c])
+                assert (joint_bodies(b)[:, 0] < 0).sum() == (b.nodes[0].joint is not None)
             else:
                 for j in range(b.num_joints):
                     torch.testing.assert_close(x[s, j, F_:], st[:2].reshape(6))
@@ -209,9 +344,11 @@ def test_learns_separable_toy_problem():
     buf = _buffer(SC2D, _bodies(SC2D, 16, seed=5), episodes=32)
     model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
     before = fitness(model, buf, noise_seed=0)
-    stats = train(model, buf, epochs=12, generator=0)
+    # 30 epochs: under the default sum over doubled edges (SPEC 4) the neighbours' messages
+    # outweigh a joint's own signal at first, so this toy needs ~2x the epochs mean needs (12)
+    stats = train(model, buf, epochs=30, generator=0)
     after = fitness(model, buf, noise_seed=1)
-    assert stats.batches == 12 * math.ceil(buf.n_valid / 128) and stats.samples == buf.n_valid
+    assert stats.batches == 30 * math.ceil(buf.n_valid / 128) and stats.samples == buf.n_valid
     assert stats.seconds > 0 and stats.samples_per_s > 0
     assert stats.last_epoch_accuracy > 0.9, stats
     assert np.nanmean(after.accuracy) > 0.9
@@ -466,3 +603,54 @@ def test_cuda_graph_training_equals_eager():
         buf.add_body(500 + i, b, sc, lab, _signal_states(b, lab, rng), np.ones(30, bool))
     train(graphed, buf, epochs=1, generator=5)
     assert graphed._tame_graph.key != key
+
+
+# ---- re-initialisation timing (SPEC section 4) ----------------------------------------------
+def test_fresh_classifier_generations_are_the_releases():
+    from tame_warp.evolve import fresh_classifier
+
+    # generation 0 trains on a new model anyway (the model is None); the resets come right after
+    # generation 12's (24's, 36's, 48's) children, so 13, 25, 37 and 49 train from scratch
+    assert [g for g in range(60) if fresh_classifier(g, 12)] == [13, 25, 37, 49]
+    assert [g for g in range(8) if fresh_classifier(g, 3)] == [4, 7]
+    assert [g for g in range(5) if fresh_classifier(g, 1)] == [2, 3, 4]
+    assert not any(fresh_classifier(g, 0) for g in range(100))  # the no-resets ablation
+
+
+def test_tiny_run_trains_from_a_fresh_model_at_the_releases_generations(tmp_path, monkeypatch):
+    """A real (tiny) TAME loop: which generations start from a new q_phi and a new Adam."""
+    import tame_warp.classifier as C
+    from tame_warp import evolve
+    from tame_warp.config import build
+
+    cfg, sc, ov = build([("scenario", "2d"), ("backend", "native"), ("progress", False), ("generations", 10),
+                         ("population", 2), ("episodes", 2), ("epochs", 1), ("reset_every", 4),
+                         ("precision", "fp32"), ("rollout.steps", 5), ("out", str(tmp_path / "run"))])
+    evo = evolve.make_evolution(cfg, sc, ov, tmp_path / "run", log=lambda *a: None)
+    monkeypatch.setattr(evo, "write_outputs", lambda: None)
+    monkeypatch.setattr(evo, "checkpoint", lambda: None)
+    made, fresh = [], []
+    real_make, real_train_and_score = C.make_model, evo._train_and_score
+    current = {}
+
+    def make_model(*a, **k):
+        made.append(current["g"])
+        return real_make(*a, **k)
+
+    def train_and_score(generation, epochs):
+        current["g"] = generation
+        before = evo.model
+        opt_before = None if before is None else before.__dict__.get("_tame_opt")
+        out = real_train_and_score(generation, epochs)
+        if evo.model is not before:
+            fresh.append(generation)
+            assert opt_before is None or evo.model.__dict__.get("_tame_opt") is not opt_before
+        else:
+            assert evo.model.__dict__.get("_tame_opt") is opt_before  # Adam carries over
+        return out
+
+    monkeypatch.setattr(C, "make_model", make_model)
+    monkeypatch.setattr(evo, "_train_and_score", train_and_score)
+    evo.run(progress=False)
+    # reset_every = 4: new models after generation 4's and 8's children -> generations 5 and 9
+    assert made == fresh == [0, 5, 9]

@@ -688,8 +688,9 @@ def test_line_graph_hand_made_2d(scenarios):
     feats, edges = line_graph(b, sc)
     assert feats.dtype == np.float32 and edges.dtype == np.int64
     assert feats.shape == (3, feature_dim(sc)) == (3, 27)
-    # joints (rows) 0, 1, 2 are nodes 1, 2, 3: joints 0-1 share the root, 1-2 share node 2
-    assert edges.tolist() == [[0, 1, 1, 2], [1, 0, 2, 1]]
+    # joints (rows) 0, 1, 2 are nodes 1, 2, 3: joints 0-1 share the root, 1-2 share node 2;
+    # every directed edge twice (SPEC 4: the release's doubled edge list under GraphConv's sum)
+    assert edges.tolist() == [[0, 0, 1, 1, 1, 1, 2, 2], [1, 1, 0, 0, 2, 2, 1, 1]]
     assert joint_bodies(b).tolist() == [[0, 1], [0, 2], [2, 3]]
     row = feats[2]  # node 3 (parent node 2)
     parent, child, joint = row[:11], row[11:22], row[22:]
@@ -706,7 +707,7 @@ def test_line_graph_arm_and_cheetah(scenarios):
     assert feats.shape == (3, feature_dim(sc)) == (3, 15)
     assert np.all(feats[0, :5] == 0)  # the root joint's parent is the world
     np.testing.assert_allclose(feats[0, 5:10], [0.6 / 0.75, 0, 0, 1 / 3, 0], atol=1e-6)
-    assert edges.tolist() == [[0, 1, 1, 2], [1, 0, 2, 1]]
+    assert edges.tolist() == [[0, 0, 1, 1, 1, 1, 2, 2], [1, 1, 0, 0, 2, 2, 1, 1]]
     assert joint_bodies(reacher()).tolist() == [[-1, 0], [0, 1], [1, 2]]
     sc = scenarios["cheetah"]
     feats, edges = line_graph(cheetah(), sc)
@@ -714,7 +715,7 @@ def test_line_graph_arm_and_cheetah(scenarios):
     # joints: bthigh(2) bshin(3) bfoot(4) fthigh(5) fshin(6) ffoot(7)
     pairs = sorted(map(tuple, edges.T.tolist()))
     want = sorted({(0, 1), (1, 2), (0, 3), (3, 4), (4, 5)} | {(1, 0), (2, 1), (3, 0), (4, 3), (5, 4)})
-    assert pairs == want
+    assert pairs == sorted(want * 2)  # each directed edge twice
     assert flat_features(cheetah(), sc).shape == (flat_dim(sc),) == (8 * 17,)
 
 
@@ -728,7 +729,7 @@ def test_line_graph_fixed_link_counts_as_one_body(scenarios):
     ])
     feats, edges = line_graph(b, scenarios["cheetah"])
     assert feats.shape[0] == 2
-    assert edges.tolist() == [[0, 1], [1, 0]]
+    assert edges.tolist() == [[0, 0, 1, 1], [1, 1, 0, 0]]
     assert joint_bodies(b).tolist() == [[0, 1], [2, 3]]
 
 

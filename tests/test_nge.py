@@ -134,6 +134,15 @@ def test_node_inputs_gather_the_right_observations(scenario, body):
     assert nh == (3 if scenario == "2d" else 6 if scenario == "push" else 0)
     if nh:
         torch.testing.assert_close(full[:, 0, x.shape[2]: x.shape[2] + nh], obs[:, h0: h0 + nh])
+    # SPEC 4, 5, 8: GraphConv's sum over the doubled line-graph edges, 2 per neighbour
+    _, ei = M.line_graph(body, sc)
+    row = {n: i for i, n in enumerate(body.joint_nodes())}
+    want = torch.zeros(len(lay["joint_nodes"]), len(lay["joint_nodes"]))
+    env_k = {row[n]: k for k, n in enumerate(lay["joint_nodes"])}
+    for s_, t_ in ei.T.tolist():
+        want[env_k[t_], env_k[s_]] = 2.0
+    torch.testing.assert_close(actor.adj, want)
+    torch.testing.assert_close(alg.critic.adj, want)
     act = alg.act(env.get_observations())
     assert act.shape == (env.num_envs, env.num_actions)
     assert alg.critic(env.get_observations()).shape == (env.num_envs, 1)
@@ -205,6 +214,19 @@ def test_value_net_learns_and_thompson_masks_are_fixed():
     np.testing.assert_array_equal(a, b)  # one mask: the same ranking for every candidate
     c = nge.value_scores(net, bodies[:5], sc, net.thompson_masks(torch.Generator().manual_seed(2)))
     assert not np.array_equal(a, c)
+
+
+def test_value_net_graph_batch_sums_doubled_edges():
+    sc = load_scenario("2d")
+    body = walker()  # joints 0, 1, 2 at nodes 1, 2, 3: pairs 0-1 (root) and 0-2 (node 1)
+    x, adj, mask = nge.graph_batch([body, body], sc)
+    want = torch.zeros(3, 3)
+    for s_, t_ in [(0, 1), (1, 0), (0, 2), (2, 0)]:
+        want[t_, s_] = 2.0
+    torch.testing.assert_close(adj[0], want)
+    assert mask.all() and x.shape == (2, 3, M.feature_dim(sc))
+    _, mean, _ = nge.graph_batch([body], sc, aggr="mean")
+    torch.testing.assert_close(mean[0], want / want.sum(-1, keepdim=True))
 
 
 # ---- the loop -----------------------------------------------------------------------------------

@@ -36,10 +36,10 @@ def test_batches():
     sc = load_scenario("reach")
     bodies = [arm() for _ in range(5)]
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native", slots=2)
-    assert r.batches == 3 and len(r.states) == 5  # arms share a world on native too
+    assert r.batches == 5 and len(r.states) == 5  # native: every body in a model of its own
     r = rollout.collect([walker() for _ in range(3)], load_scenario("2d"), E, np.random.default_rng(0),
                         backend="native", slots=2)
-    assert r.batches == 3  # native locomotion: one body per world
+    assert r.batches == 3
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="mjwarp", device="cpu", slots=2)
     assert r.batches == 3 and len(r.states) == 5 and all(v.all() for v in r.valid)
 
@@ -49,7 +49,7 @@ def test_push_state_is_two_boxes():
     r = rollout.collect([arm("push")], sc, E, np.random.default_rng(0), backend="native")
     assert r.states[0].shape == (E, 2, 3)
     z = r.states[0][:, :, 2]
-    assert ((z > 0.08) & (z < 0.2)).all()  # boxes stay on the floor (pushed, maybe tipped)
+    assert (np.abs(z) <= 0.02 + 1e-6).all()  # body frames on the floor; slide z limited to +-0.02
 
 
 # Parity: float32 mujoco_warp vs float64 MuJoCo C on the same model, labels and noise-free start.
@@ -90,8 +90,9 @@ def _parity(name, overrides, make, tol):
         a, b = res["native"].states[i], res["mjwarp"].states[i]
         assert res["native"].valid[i].all() and res["mjwarp"].valid[i].all()
         assert np.array_equal(res["native"].labels[i], res["mjwarp"].labels[i])
-        # push: most box coordinates never move (z; the box not hit), so compare means there
-        stat = np.mean if name == "push" else np.median
+        # arms: most coordinates never move (z; the base and link 1's start; the box not hit),
+        # so compare means there
+        stat = np.mean if name in ("push", "reach") else np.median
         motion = stat(np.abs(a - a.mean(0)))
         diff = stat(np.abs(a - b))
         assert motion > 1e-3, (name, motion)  # the bodies moved, so the comparison means something

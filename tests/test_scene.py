@@ -97,9 +97,22 @@ def test_arm_base_and_boxes():
     mujoco.mj_forward(pm.model, d)
     root = pm.limb_body[0, 0]
     assert np.allclose(d.xpos[root], [0.0, 0.0, scene.ARM_BASE_Z])
-    boxes = d.xipos[pm.box_body[0]]
-    assert np.allclose(boxes[:, :2], [[0.9, 0.65], [0.9, -0.65]])
-    assert pm.model.jnt_type[pm.model.body_jntadr[root]] == mujoco.mjtJoint.mjJNT_HINGE
+    # SPEC 3 "Push scenario": body frames on the floor, geom centres 0.1 up, 8 kg, slides x, y, z
+    assert np.allclose(d.xpos[pm.box_body[0]], [[0.9, 0.65, 0.0], [0.9, -0.65, 0.0]])
+    assert np.allclose(d.xipos[pm.box_body[0]], [[0.9, 0.65, 0.1], [0.9, -0.65, 0.1]])
+    m = pm.model
+    for b in pm.box_body[0]:
+        assert m.body_mass[b] == pytest.approx(8.0)
+        types = m.jnt_type[m.body_jntadr[b] : m.body_jntadr[b] + m.body_jntnum[b]]
+        assert list(types) == [mujoco.mjtJoint.mjJNT_SLIDE] * 3
+        z = m.body_jntadr[b] + 2
+        assert m.jnt_limited[z] and np.allclose(m.jnt_range[z], [-0.02, 0.02])
+    # the base is welded (no joint); link 1 hinges about z at the base's end, (0.001, 0, 0.1)
+    assert m.body_jntnum[root] == 0 and m.body_weldid[root] == 0
+    link1 = pm.limb_body[0, 1]
+    assert np.allclose(d.xpos[link1], [0.001, 0.0, 0.1])
+    assert m.jnt_type[m.body_jntadr[link1]] == mujoco.mjtJoint.mjJNT_HINGE
+    assert np.allclose(m.jnt_axis[m.body_jntadr[link1]], [0, 0, 1])
 
 
 def test_single_body_mjcf_loads():
@@ -116,7 +129,7 @@ def test_terrain_heights():
         h = scene.sample_terrain(sc, np.random.default_rng(0))
         ncol, nrow = sc.terrain.resolution
         assert h.shape == (nrow, ncol)
-        assert h.min() == pytest.approx(0.0) and h.max() == pytest.approx(peak)
+        assert h.min() > 0.0 and h.max() == pytest.approx(peak)  # absolute heights, SPEC 3
         if name == "2d":
             assert np.allclose(h[0], h[-1])  # 1-D terrain: constant across y
     assert scene.sample_terrain(load_scenario("reach"), np.random.default_rng(0)) is None

@@ -58,8 +58,8 @@ class BodyVecEnv(_VecEnvBase):
     """
 
     def __init__(self, body: Morphology, sc: Scenario, tasks: list[Task], num_envs: int, *, device: str | None = None,
-                 seed: int = 0, reset_noise: float = 0.1, cycle: bool = False, onehot: bool = False,
-                 capture: bool = True):
+                 seed: int = 0, reset_noise: float | None = None, cycle: bool = False, onehot: bool = False,
+                 capture: bool = True, terrain: np.ndarray | None = None):
         import mujoco_warp as mjw
 
         if not tasks:
@@ -75,6 +75,8 @@ class BodyVecEnv(_VecEnvBase):
         self.body, self.scenario, self.tasks = body, sc, list(tasks)
         self.num_envs = int(num_envs)
         self.max_episode_length = max(t.episode_length for t in tasks)
+        # SPEC 3: task environments add N(0, rollout.reset_noise^2) (0.001) to hinge qpos and qvel
+        reset_noise = sc.rollout.reset_noise if reset_noise is None else float(reset_noise)
         self.cfg = {"scenario": sc.name, "tasks": [t.name for t in tasks], "num_envs": num_envs, "cycle": cycle,
                     "onehot": onehot, "reset_noise": reset_noise}
         self.stats = EnvStats()
@@ -82,7 +84,8 @@ class BodyVecEnv(_VecEnvBase):
         self._reset_noise = float(reset_noise)
         self._onehot = bool(onehot)
 
-        pm = body_model(body, sc, flat=True)
+        # evaluation is on flat ground (SPEC 6); NGE-like evolves on the body's terrain (SPEC 2)
+        pm = body_model(body, sc, terrain=terrain, flat=terrain is None)
         self.pm, m = pm, pm.model
         self._layout = _layout(pm, body, sc)
         self.num_actions = len(self._layout["actuator"])

@@ -14,7 +14,10 @@ unchanged. The normaliser is per feature column, shared by every node, so its st
 depend on the body and carry over to a mutated child unchanged.
 
 Network: ``layers`` x GraphConv(``hidden``) + ReLU (`classifier.DenseGraphConv`, tested equal to
-PyG's GraphConv), then
+PyG's GraphConv), aggregation ``add`` (GraphConv's default sum) over the line graph's doubled edge
+list, each neighbour counted twice: the release's NGE-like used PyG's GraphConv on the same
+doubled line graph as its classifier (SPEC sections 4, 5 and 8; docs/baselines.md). ``aggr="mean"``
+is an option. Then
 
 - actor (``head="node"``): a Linear(hidden, 1) on every node = the mean action of that joint,
   with rsl-rl's `GaussianDistribution` (one std per joint: the only per-joint parameter);
@@ -65,7 +68,7 @@ def graph_spec(body: Morphology, sc: Scenario, layout: dict) -> dict:
     J = len(env_nodes)
     adj = np.zeros((J, J), dtype=np.float32)
     for s, t in edges.T.tolist():
-        adj[inv[t], inv[s]] += 1.0  # message s -> t: row t aggregates column s (PyG's flow)
+        adj[inv[t], inv[s]] += 1.0  # message s -> t: row t aggregates column s (PyG's flow); doubled edges count 2
     l0, n_limbs, lw = layout["limb"]
     j0, n_joints, jw = layout["joint"]
     e0, ne = layout["extra"]
@@ -100,7 +103,7 @@ class GraphPolicyModel(MLPModel):
     is_recurrent = False
 
     def __init__(self, obs, obs_groups, obs_set: str, output_dim: int, graph: dict, hidden: int = 192,
-                 layers: int = 3, aggr: str = "mean", head: str = "node", obs_normalization: bool = True,
+                 layers: int = 3, aggr: str = "add", head: str = "node", obs_normalization: bool = True,
                  distribution_cfg: dict | None = None) -> None:
         nn.Module.__init__(self)
         self.obs_groups, self.obs_dim = self._get_obs_dim(obs, obs_groups, obs_set)
@@ -111,6 +114,8 @@ class GraphPolicyModel(MLPModel):
         J = len(graph["joint_nodes"])
         if head == "node" and output_dim != J:
             raise ValueError(f"a per-joint head outputs one value per joint ({J}), not {output_dim}")
+        if aggr not in ("add", "sum", "mean"):
+            raise ValueError(f"aggr: {aggr!r} is not add, sum or mean")
         adj = torch.tensor(graph["adj"], dtype=torch.float32).reshape(J, J)
         if aggr == "mean":
             adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
@@ -193,7 +198,7 @@ class GraphPolicyModel(MLPModel):
         raise NotImplementedError("GraphPolicyModel has no ONNX export")
 
 
-def rsl_cfg(ppo, graph: dict, hidden: int = 192, layers: int = 3, aggr: str = "mean") -> dict:
+def rsl_cfg(ppo, graph: dict, hidden: int = 192, layers: int = 3, aggr: str = "add") -> dict:
     """rsl-rl's config (`PPOConfig.rsl_cfg` layout) with graph actor and critic for one body."""
     cfg = ppo.rsl_cfg()
     common = {"class_name": CLASS_NAME, "graph": graph, "hidden": hidden, "layers": layers, "aggr": aggr,

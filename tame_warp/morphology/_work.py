@@ -9,7 +9,8 @@ import numpy as np
 
 from ..scenarios import MorphologyConfig, Scenario
 from .tree import Joint, Morphology, MorphologyError, Node
-from .validity import body_geoms, leaf_ok, limb_geom
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
+from .validity import body_geoms, limb_geom, new_limb_ok
 
 Vec = tuple[float, float, float]
 
@@ -98,31 +99,24 @@ class Work:
 # ---- random parameters (uniform in the scenario's ranges) ---------------------------------------
 
 
-def extent_bounds(m: MorphologyConfig) -> tuple[list[float], list[float]]:
-    """Per-axis (low, high) of a limb extent: [-max, max], and x in [min_length, max] if positive."""
-    hi = [float(v) for v in m.extent_max]
-    lo = [-v for v in hi]
-    if m.extent_sign == "positive":
-        lo[0] = min(m.min_length, hi[0])
-    return lo, hi
-
-
 def random_extent(m: MorphologyConfig, rng: np.random.Generator) -> Vec:
-    """Uniform per axis in `extent_bounds` (exactly 0 on axes with max 0); redrawn while shorter
-    than min_length."""
-    lo, hi = extent_bounds(m)
-    return _extent_from(lo, hi, m.min_length * m.min_length, rng, rng.random(3).tolist())
+    """U(-max, max) per axis (exactly 0 on axes with max 0); x = abs(U(-max, max)) for
+    extent_sign positive (arms: links start straight along +x). No minimum length (SPEC 2)."""
+    return extent_from(m, rng.random(3).tolist())
 
 
-def _extent_from(lo, hi, min2: float, rng: np.random.Generator, u: list[float]) -> Vec:
-    for _ in range(1_000_000):
-        e0 = 0.0 if hi[0] == 0.0 else lo[0] + (hi[0] - lo[0]) * u[0]
-        e1 = 0.0 if hi[1] == 0.0 else lo[1] + (hi[1] - lo[1]) * u[1]
-        e2 = 0.0 if hi[2] == 0.0 else lo[2] + (hi[2] - lo[2]) * u[2]
-        if e0 * e0 + e1 * e1 + e2 * e2 >= min2:
-            return (e0, e1, e2)
-        u = rng.random(3).tolist()
-    raise MorphologyError(f"sampling: no limb of length >= min_length {min2 ** 0.5} can be drawn")
+def extent_from(m: MorphologyConfig, u: list[float]) -> Vec:
+    hi = m.extent_max
+    e = [0.0 if hi[k] == 0.0 else -hi[k] + 2.0 * hi[k] * u[k] for k in range(3)]
+    if m.extent_sign == "positive":
+        e[0] = abs(e[0])
+    return (e[0], e[1], e[2])
+
+
+def random_gear(m: MorphologyConfig, u: float) -> float:
+    """int(U(lo, hi + 1)): gears are integers in [lo, hi] (SPEC 2: int(U(50, 90)) in 2d)."""
+    lo, hi = m.gear
+    return float(min(int(lo + (hi + 1.0 - lo) * u), int(hi)))
 
 
 def random_joint(m: MorphologyConfig, rng: np.random.Generator) -> tuple[str, float, float]:
@@ -130,20 +124,19 @@ def random_joint(m: MorphologyConfig, rng: np.random.Generator) -> tuple[str, fl
     axes = m.hinge_axes
     jtype = axes[min(int(u[0] * len(axes)), len(axes) - 1)]
     lo, hi = m.limit
-    glo, ghi = m.gear
-    return jtype, lo + (hi - lo) * u[1], glo + (ghi - glo) * u[2]
+    return jtype, lo + (hi - lo) * u[1], random_gear(m, u[2])
 
 
 def random_root(sc: Scenario, rng: np.random.Generator) -> Work:
-    """A one-node body: the root uniform in ranges; an arm's root gets its hinge to the world."""
+    """A one-node body: an arm's welded base (SPEC 2 "Arm base"), else a root uniform in ranges."""
     m = sc.morphology
     w = Work(sc.name)
+    if m.root == "fixed_base":
+        w.add(-1, ARM_BASE_EXTENT, ARM_BASE_RADIUS, 0.0, None, 0.0, 0.0)
+        return w
     ext = random_extent(m, rng)
     rad = float(rng.uniform(*m.radius))
-    if m.root == "fixed_base":
-        w.add(-1, ext, rad, 0.0, *random_joint(m, rng))
-    else:
-        w.add(-1, ext, rad, 0.0, None, 0.0, 0.0)
+    w.add(-1, ext, rad, 0.0, None, 0.0, 0.0)
     return w
 
 
@@ -151,12 +144,11 @@ def grow_limb(m: MorphologyConfig, rng: np.random.Generator, geoms: list[tuple],
     """The first valid of up to `retries` random child limbs of `parent`, or None.
 
     A child limb: extent as `random_extent`, radius uniform, attachment uniform in [0, 1] (or the
-    scenario's fixed one), joint as `random_joint` (drawn for the accepted limb only). Returns
-    (limb_geom, extent, radius, attachment, joint type, limit, gear).
+    scenario's fixed one), checked by `validity.new_limb_ok`; its joint (`random_joint`) is drawn
+    for the accepted limb only. Returns (limb_geom, extent, radius, attachment, joint type,
+    limit, gear).
     """
     pg = geoms[parent]
-    lo, hi = extent_bounds(m)
-    min2 = m.min_length * m.min_length
     r_lo, r_hi = m.radius
     fixed = m.fixed_attachment
     u: list = []
@@ -164,11 +156,11 @@ def grow_limb(m: MorphologyConfig, rng: np.random.Generator, geoms: list[tuple],
         if k % _CHUNK == 0:
             u = rng.random((_CHUNK, 5)).tolist()  # one call per chunk of candidates
         c = u[k % _CHUNK]
-        ext = _extent_from(lo, hi, min2, rng, c)
+        ext = extent_from(m, c)
         rad = r_lo + (r_hi - r_lo) * c[3]
         att = c[4] if fixed is None else float(fixed)
         g = limb_geom(pg[0] + att * pg[3], pg[1] + att * pg[4], pg[2] + att * pg[5], ext[0], ext[1], ext[2], rad)
-        if leaf_ok(geoms, parent, g):
+        if new_limb_ok(geoms, parent, g):
             return (g, ext, rad, att, *random_joint(m, rng))
     return None
 

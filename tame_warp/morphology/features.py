@@ -8,20 +8,29 @@ limb features (``limb_dim``: 5 for arms, 11 for locomotion):
     0-2   extent / extent_max per axis (0 on an axis whose max is 0)
     3     (radius - lo) / (hi - lo)
     4     attachment
-    5-7   (locomotion only) the limb's start point, body frame at rest (root start = origin), m
-    8-10  (locomotion only) the limb's end point
+    5-7   (locomotion only) the limb's start point at rest, relative to the root's start (the
+          root starts at the origin; SPEC sections 4 and 8: "segment features relative to the
+          root's start"), m; independent of the start height and of where the body is placed
+    8-10  (locomotion only) the limb's end point at rest, relative to the root's start
 joint features (5):
     0     (limit - lo) / (hi - lo)
     1     (gear - lo) / (hi - lo)
     2-4   one-hot of the joint type over JOINT_TYPES = (fixed, hinge_y, hinge_z)
 
-An arm's root joint connects to the world: its parent limb features are zeros. A range with
-hi == lo normalises to 0.
+A root without a joint (locomotion roots; an arm's base capsule, SPEC section 2) has no row: the
+rows are the actuated joints only, so a body of n nodes whose non-root nodes all hinge has n - 1
+rows (an arm with its base: links 1..n-1, each hinged to the previous node). A joint whose
+parent is the world (an arm root that carries a joint, as before the base) has zero parent limb
+features. A range with hi == lo normalises to 0.
 
-Edges: joints j1 != j2 are connected (both directions) when they share a body: the child of one
-is the parent or child of the other, or both have the same parent. Limbs joined by a *fixed*
-joint count as one body (a fixed child is welded to its parent), so two hinges on either side of
-a fixed link share it. No self loops; edges sorted by (source, target).
+Edges (SPEC sections 4 and 8): joints j1 != j2 are connected, in both directions, when they share
+a body: the child of one is the parent or child of the other, or both have the same parent.
+Limbs joined by a *fixed* joint count as one body (a fixed child is welded to its parent), so two
+hinges on either side of a fixed link share it. No self loops. Every directed edge is listed
+**twice**, as the release's edge list does: under GraphConv's sum aggregation (the classifier's
+default) each neighbour then counts twice, which is what produced the paper's Table 1; mean
+aggregation is unchanged by the doubling. Edges are sorted by (source, target), so each pair's
+two copies are adjacent: E = 4 x (number of joint pairs that share a body).
 
 The classifier concatenates each row with its state (SPEC section 4): `joint_bodies(body)` gives,
 per joint, (parent node index, or -1 for the world, child node index), so that the final xyz of
@@ -37,6 +46,7 @@ from .tree import Morphology
 from .validity import body_arrays
 
 JOINT_FEATURES = 2 + len(JOINT_TYPES)
+EDGE_MULTIPLICITY = 2  # copies of each directed line-graph edge (SPEC section 4: the release lists each twice)
 
 
 def limb_dim(scenario: Scenario) -> int:
@@ -83,7 +93,11 @@ def joint_features(body: Morphology, scenario: Scenario, nodes: list[int] | None
 
 
 def joint_bodies(body: Morphology) -> np.ndarray:
-    """(J, 2) int64: per actuated joint (joint_nodes order), (parent node or -1 for the world, child node)."""
+    """(J, 2) int64: per actuated joint (joint_nodes order), (parent node or -1 for the world, child node).
+
+    A root without a joint (locomotion, an arm's base) has no row; its children's rows name it
+    as their parent (node 0), so their parent state is the root's (the base's) xpos.
+    """
     js = body.joint_nodes()
     return np.array([[body.nodes[i].parent, i] for i in js], dtype=np.int64).reshape(-1, 2)
 
@@ -98,7 +112,10 @@ def _rigid_groups(body: Morphology) -> list[int]:
 
 
 def line_graph(body: Morphology, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """(node_feats (J, feature_dim) float32, edge_index (2, E) int64) of the body's line graph."""
+    """(node_feats (J, feature_dim) float32, edge_index (2, E) int64) of the body's line graph.
+
+    edge_index lists every directed edge `EDGE_MULTIPLICITY` (2) times (module docstring).
+    """
     limbs = limb_features(body, scenario)
     jb = joint_bodies(body)
     ld = limbs.shape[1]
@@ -108,7 +125,9 @@ def line_graph(body: Morphology, scenario: Scenario) -> tuple[np.ndarray, np.nda
     feats = np.concatenate([parent_feats, limbs[jb[:, 1]], joint_features(body, scenario)], axis=1)
     g = _rigid_groups(body)
     bodies = [{g[c]} | ({g[p]} if p >= 0 else set()) for p, c in jb]
-    edges = [(a, b) for a in range(len(jb)) for b in range(len(jb)) if a != b and bodies[a] & bodies[b]]
+    # every directed edge twice (SPEC section 4: the release's doubled edge list)
+    edges = [(a, b) for a in range(len(jb)) for b in range(len(jb)) if a != b and bodies[a] & bodies[b]
+             for _ in range(EDGE_MULTIPLICITY)]
     edge_index = np.array(edges, dtype=np.int64).reshape(-1, 2).T.copy()
     return feats.astype(np.float32), edge_index
 

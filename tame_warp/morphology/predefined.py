@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .tree import Joint, Morphology, Node
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, Node
 
 _R = 0.046  # DM Control cheetah capsule radius
 
@@ -23,7 +23,7 @@ def cheetah() -> Morphology:
     ends (feet, head). All hinges are hinge_y. Joint limits are the largest magnitude of DM's
     asymmetric ranges (bthigh -30..60 deg -> 60, bshin 45, bfoot -23..45 -> 45, fthigh -57..40 ->
     57, fshin -69..50 -> 69, ffoot 29 -> 30), clipped to the cheetah scenario's [30, 100]; gears
-    120/90/60/120/60/30 clipped to [50, 110]. The fixed head's limit and gear are unused
+    120/90/60/120/60/30 clipped to the integer range [50, 109]. The fixed head's limit and gear are unused
     placeholders at the range minimum. Radius 0.046 everywhere. 8 nodes, 6 actuated joints.
     """
     def hinge(limit: float, gear: float) -> Joint:
@@ -33,10 +33,10 @@ def cheetah() -> Morphology:
         # parent, extent (x, y, z), attachment, joint
         (-1, (1.0, 0.0, 0.0), 0.0, None),  # 0 torso
         (0, (0.215, 0.0, 0.197), 1.0, Joint("fixed", 30.0, 50.0)),  # 1 head
-        (0, (0.16, 0.0, -0.25), 0.0, hinge(60.0, 110.0)),  # 2 back thigh
+        (0, (0.16, 0.0, -0.25), 0.0, hinge(60.0, 109.0)),  # 2 back thigh
         (2, (-0.28, 0.0, -0.14), 1.0, hinge(45.0, 90.0)),  # 3 back shin
         (3, (0.06, 0.0, -0.19), 1.0, hinge(45.0, 60.0)),  # 4 back foot
-        (0, (-0.14, 0.0, -0.24), 1.0, hinge(57.0, 110.0)),  # 5 front thigh
+        (0, (-0.14, 0.0, -0.24), 1.0, hinge(57.0, 109.0)),  # 5 front thigh
         (5, (0.13, 0.0, -0.18), 1.0, hinge(69.0, 60.0)),  # 6 front shin
         (6, (0.09, 0.0, -0.14), 1.0, hinge(30.0, 50.0)),  # 7 front foot
     ]
@@ -44,21 +44,23 @@ def cheetah() -> Morphology:
 
 
 def reacher(scenario: str = "reach") -> Morphology:
-    """A Gym-reacher-like arm, scaled up: three links along x of 0.6, 0.6 and 0.5 m.
+    """A Gym-reacher-like arm, scaled up: the welded base, then three links along x of 0.6, 0.6
+    and 0.5 m.
 
-    Gym's reacher has two links (0.1, 0.11 m) and a root hinge to the world; the arm scenarios
-    need at least 3 nodes and 3 joints, so this one has three links reaching 1.7 m, the farthest
-    reach goal (x 1.5, y 0.8) away. Root hinge_z to the world base, then hinge_z joints, chained
-    at attachment 1. Limits: 175 deg for the root (Gym's is unlimited; 175 is the range maximum)
-    and 172 deg (Gym's 3.0 rad) for the others; gear 80 (Gym's 200, clipped to [70, 80]);
-    radius 0.05. `scenario` is "reach" or "push" (same morphology ranges).
+    Gym's reacher has two links (0.1, 0.11 m) hinged to a fixed base; this one has three links
+    reaching 1.7 m, the farthest reach goal (x 1.5, y 0.8) away. Node 0 is the arm base of every
+    arm (SPEC 2 "Arm base"); links hinge about z, chained at attachment 1. Limits: 175 deg for
+    link 1 (Gym's is unlimited; 175 is the range maximum) and 172 deg (Gym's 3.0 rad) for the
+    others; gear 79 (Gym's 200, clipped to the integer range [70, 79]); radius 0.05. `scenario`
+    is "reach" or "push" (same morphology ranges).
     """
     spec = [
-        (-1, 0.6, 0.0, Joint("hinge_z", 175.0, 80.0)),
-        (0, 0.6, 1.0, Joint("hinge_z", 172.0, 80.0)),
-        (1, 0.5, 1.0, Joint("hinge_z", 172.0, 80.0)),
+        (0, 0.6, Joint("hinge_z", 175.0, 79.0)),
+        (1, 0.6, Joint("hinge_z", 172.0, 79.0)),
+        (2, 0.5, Joint("hinge_z", 172.0, 79.0)),
     ]
-    return Morphology(scenario, [Node(p, np.array([x, 0.0, 0.0]), 0.05, a, j) for p, x, a, j in spec])
+    base = Node(-1, np.array(ARM_BASE_EXTENT, dtype=np.float64), ARM_BASE_RADIUS, 0.0, None)
+    return Morphology(scenario, [base] + [Node(p, np.array([x, 0.0, 0.0]), 0.05, 1.0, j) for p, x, j in spec])
 
 
 def fixed_structure_body(scenario: str) -> Morphology:
@@ -66,3 +68,15 @@ def fixed_structure_body(scenario: str) -> Morphology:
     if scenario == "cheetah":
         return cheetah()
     raise ValueError(f"scenario {scenario!r}: no predefined fixed structure")
+
+
+# Limb pairs of a fixed structure that start at the same point by design (the cheetah's head and
+# front thigh both hang on the torso's front end). Their centre lines touch for every parameter
+# set, which is a degenerate capsule contact (SPEC 2 Decision), so the scene excludes these pairs
+# from collision and the crossing check skips them.
+STRUCTURAL_EXCLUDES: dict[str, tuple[tuple[int, int], ...]] = {"cheetah": ((1, 5),)}
+
+
+def structural_excludes(scenario: str) -> tuple[tuple[int, int], ...]:
+    """Node pairs that never collide in `scenario` (empty for evolved structures)."""
+    return STRUCTURAL_EXCLUDES.get(scenario, ())

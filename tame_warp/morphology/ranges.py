@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
-from .tree import _number, Joint, Morphology, MorphologyError, Node, _show
-from .validity import first_violation
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, _number, Joint, Morphology, MorphologyError, Node, _show
+from .validity import first_crossing
 
 
 def _range(where: str, v: float, lo: float, hi: float) -> None:
@@ -26,13 +26,15 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
 
     Checks, in order: structure (the rules `Morphology.from_dict` enforces, on the objects); the
     scenario name; node count in [min_nodes, max_nodes]; per node: |extent[k]| <= extent_max[k]
-    (exactly 0 where the max is 0; x >= min_length if extent_sign is positive), length >=
-    min_length, radius in range, root attachment 0 (a root has no parent), fixed attachment where
-    the scenario has one, the joint (root: an actuated hinge to the world for root=fixed_base,
-    else null; others: a type from hinge_axes, or fixed if allow_fixed; limit and gear in range,
-    also for fixed joints); children per node <= max_children; chains (node i's parent is i-1);
-    fixed structure (parents and joint types of the predefined body); num_joints >= min_joints;
-    and finally self-intersection (`validity.first_violation`).
+    (exactly 0 where the max is 0), length > 0 (no minimum limb length: SPEC 2), radius in
+    range, root attachment 0 (a root has no parent), fixed attachment where the scenario has
+    one; an arm's root is its base (extent (0.001, 0, 0), radius 0.0699); the joint (the root:
+    null; others: a type from hinge_axes, or fixed if allow_fixed; limit in range; gear an
+    integer in range, also for fixed joints); children per node <= max_children; chains (node
+    i's parent is i-1); fixed structure (parents and joint types of the predefined body); and
+    finally the crossing Decision (`validity.first_crossing`). The release's limb rule is a
+    placement-time rule that mutation does not re-check on moved subtrees, so it is not
+    required of a finished body here; `validity.first_violation` checks it (order-free) too.
     """
     _check_contract(body)
     m = scenario.morphology
@@ -45,40 +47,39 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
     for i, node in enumerate(body.nodes):
         w = f"node {i}"
         e = node.extent
-        for k, axis in enumerate("xyz"):
-            if emax[k] == 0.0:
-                if e[k] != 0.0:
-                    raise MorphologyError(f"{w}.extent[{k}]: {e[k]:g} must be 0 (no limb extent along {axis} here)")
-            elif k == 0 and m.extent_sign == "positive":
-                _range(f"{w}.extent[0]", float(e[0]), min(m.min_length, emax[0]), emax[0])
-            else:
-                _range(f"{w}.extent[{k}]", float(e[k]), -emax[k], emax[k])
-        length = math.sqrt(float(e[0]) ** 2 + float(e[1]) ** 2 + float(e[2]) ** 2)
-        if length < m.min_length:
-            raise MorphologyError(f"{w}.extent: length {length:g} is below min_length {m.min_length:g}")
-        _range(f"{w}.radius", node.radius, *m.radius)
+        if i == 0 and m.root == "fixed_base":
+            if tuple(float(v) for v in e) != ARM_BASE_EXTENT or node.radius != ARM_BASE_RADIUS:
+                raise MorphologyError(
+                    f"{w}: an arm's root is its base, extent {list(ARM_BASE_EXTENT)} and radius {ARM_BASE_RADIUS}, "
+                    f"got extent {[float(v) for v in e]} and radius {node.radius:g}"
+                )
+        else:
+            for k, axis in enumerate("xyz"):
+                if emax[k] == 0.0:
+                    if e[k] != 0.0:
+                        raise MorphologyError(f"{w}.extent[{k}]: {e[k]:g} must be 0 (no limb extent along {axis} here)")
+                else:
+                    _range(f"{w}.extent[{k}]", float(e[k]), -emax[k], emax[k])
+            if not (float(e[0]) ** 2 + float(e[1]) ** 2 + float(e[2]) ** 2) > 0.0:
+                raise MorphologyError(f"{w}.extent: a limb needs a length > 0")
+            _range(f"{w}.radius", node.radius, *m.radius)
         if i == 0:
             if node.attachment != 0.0:
                 raise MorphologyError(f"{w}.attachment: the root has no parent, must be 0, got {node.attachment:g}")
         elif m.fixed_attachment is not None and node.attachment != m.fixed_attachment:
             raise MorphologyError(f"{w}.attachment: must be {m.fixed_attachment:g} here, got {node.attachment:g}")
         j = node.joint
-        if i == 0:
-            if m.root == "fixed_base":
-                if j is None or j.type not in m.hinge_axes:
-                    got = "null" if j is None else repr(j.type)
-                    raise MorphologyError(
-                        f"{w}.joint: an arm's root needs its hinge to the world base "
-                        f"(type {' or '.join(m.hinge_axes)}), got {got}"
-                    )
-            elif j is not None:
-                raise MorphologyError(f"{w}.joint: must be null (the root's link to the world is the {m.root} root)")
+        if i == 0 and j is not None:
+            link = "the welded base" if m.root == "fixed_base" else f"the {m.root} root"
+            raise MorphologyError(f"{w}.joint: must be null (the root's link to the world is {link})")
         if j is not None:
             allowed = tuple(m.hinge_axes) + (("fixed",) if m.allow_fixed and i > 0 else ())
             if j.type not in allowed:
                 raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not allowed here; allowed: {', '.join(allowed)}")
             _range(f"{w}.joint.limit", j.limit, *m.limit)
             _range(f"{w}.joint.gear", j.gear, *m.gear)
+            if j.gear != int(j.gear):
+                raise MorphologyError(f"{w}.joint.gear: {j.gear:g} must be an integer in [{m.gear[0]:g}, {m.gear[1]:g}]")
     if m.fixed_structure:
         _check_structure(body, scenario)
     else:
@@ -92,9 +93,9 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         for i, node in enumerate(body.nodes[1:], start=1):
             if node.parent != i - 1:
                 raise MorphologyError(f"node {i}.parent: bodies here are chains, must be {i - 1}, got {node.parent}")
-    if body.num_joints < m.min_joints:
-        raise MorphologyError(f"body.nodes: {body.num_joints} actuated joints, at least {m.min_joints} needed")
-    msg = first_violation(body)
+    from .predefined import structural_excludes
+
+    msg = first_crossing(body, structural_excludes(scenario.name))
     if msg is not None:
         raise MorphologyError(msg)
 

@@ -1,23 +1,29 @@
 """Random bodies (SPEC section 2 "Sampling").
 
-Trees (2d, 3d): the root is uniform in the ranges (extent per axis uniform in [-max, max], a limb
-shorter than min_length redrawn; radius uniform). Nodes are expanded depth-first: a node gets
-``child_tries`` tries, each growing a child with probability ``child_prob`` while it has fewer
-than ``max_children`` children and the body fewer than ``max_nodes`` nodes; a new child is
-expanded completely before its parent's next try. A child has attachment uniform in [0, 1] (or
-the scenario's fixed attachment), a hinge axis uniform from ``hinge_axes``, limit and gear
-uniform in range. An invalid new limb is redrawn up to ``sample_retries`` times, else that try
-grows nothing. The whole body is redrawn until min_nodes <= size and num_joints >= min_joints.
+Trees (2d, 3d): the root is uniform in the ranges (extent per axis U(-max, max), radius
+uniform). Nodes are expanded from a LIFO stack (depth-first; the paper says BFS, the release
+does this): a popped node gets ``child_tries`` (3) trials, each growing a child with
+probability ``child_prob`` while the body has fewer than ``max_nodes`` (10) nodes; a grown child
+is pushed, so the last child grown is expanded next. A child has extent as the root, radius and
+attachment uniform, a hinge axis uniform from ``hinge_axes``, limit uniform and gear
+int(U(lo, hi + 1)); its geometry is redrawn up to ``sample_retries`` (200) times until the
+limb is valid (`validity.new_limb_ok`: the release's rule against every limb placed so far, and
+the crossing Decision), else that trial grows nothing. The whole body is redrawn until it has
+at least ``min_joints`` (3) joints, so 4-10 nodes.
 
-Arms (``sample_by_mutation``): a one-node root (its hinge to the world base drawn like any joint)
-is mutated (`mutation.mutation_pass`, repeated until something changes, i.e. `mutate`) until its
-size equals ``rng.integers(min_nodes, max_nodes + 1)`` (the release: randint(3, max_nodes)).
+Arms (``chain``): start from the welded base (`ARM_BASE_*`) and add links at the tip until the
+node count, base included, reaches ``rng.integers(min_nodes, max_nodes + 1)`` (randint(3, 6)
+inclusive, so 2-5 actuated links). A link: x = abs(U(-max, max)) (straight along +x), radius
+uniform, attachment 1, hinge about z, limit uniform, integer gear; up to ``sample_retries``
+draws for a valid one.
 
 Fixed structure (cheetah): `predefined.cheetah` with new parameters: every limb keeps the
-cheetah's direction with its length scaled by U(0.75, 1.25) (per axis clipped to +-extent_max,
-redrawn while shorter than min_length), radius, limit and gear uniform in range; joint types and
-attachments are the cheetah's. An invalid body is redrawn whole (rejection sampling: uniform over
-the valid parameter sets).
+cheetah's direction with its length scaled by U(0.75, 1.25) (per axis clipped to +-extent_max),
+radius, limit and gear uniform in range; joint types and attachments are the cheetah's. Only
+parameters change, so the release's limb rule (which the hand design itself breaks: its head
+leaves the torso at 42 degrees) is not applied; a body whose centre lines touch (the crossing
+Decision, bar the head and front thigh, which share the torso's front end by design and never
+collide: `predefined.structural_excludes`) is redrawn whole.
 """
 
 from __future__ import annotations
@@ -25,10 +31,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenarios import Scenario
-from ._work import Work, grow_limb, random_root
-from .mutation import MAX_PASSES, mutation_pass
+from ._work import Work, grow_limb, random_gear, random_root
 from .tree import Morphology, MorphologyError
-from .validity import limbs_valid
+from .validity import crossing_free
 
 MAX_BODY_DRAWS = 100_000  # whole-body redraws before giving up (a misconfigured scenario)
 CHEETAH_SCALE = (0.75, 1.25)
@@ -39,75 +44,72 @@ def sample(scenario: Scenario, rng: np.random.Generator) -> Morphology:
     m = scenario.morphology
     if m.fixed_structure:
         return _sample_fixed(scenario, rng)
-    if m.sample_by_mutation:
-        return _sample_by_mutation(scenario, rng).to_body()
+    if m.chain:
+        return sample_chain(scenario, rng).to_body()
     for _ in range(MAX_BODY_DRAWS):
         w = _sample_tree(scenario, rng)
         if w.n >= m.min_nodes and w.num_joints() >= m.min_joints:
             return w.to_body()
-    raise MorphologyError(f"sampling: no body of {m.min_nodes}+ nodes in {MAX_BODY_DRAWS} draws ({scenario.name})")
+    raise MorphologyError(f"sampling: no body of {m.min_joints}+ joints in {MAX_BODY_DRAWS} draws ({scenario.name})")
 
 
 def _sample_tree(sc: Scenario, rng: np.random.Generator) -> Work:
     m = sc.morphology
     w = random_root(sc, rng)
     geoms = w.geoms()
-    counts = [0] * m.max_nodes
-
-    def expand(i: int) -> None:
+    stack = [0]
+    while stack and w.n < m.max_nodes:
+        i = stack.pop()
+        grown = 0
         for _ in range(m.child_tries):
-            if counts[i] >= m.max_children or len(geoms) >= m.max_nodes:
-                return
+            if w.n >= m.max_nodes or grown >= m.max_children:
+                break
             if rng.random() >= m.child_prob:
                 continue
             limb = grow_limb(m, rng, geoms, i, m.sample_retries)
             if limb is not None:
                 g, e, r, a, jtype, limit, gear = limb
-                j = w.add(i, e, r, a, jtype, limit, gear)
+                stack.append(w.add(i, e, r, a, jtype, limit, gear))
                 geoms.append(g)
-                counts[i] += 1
-                expand(j)
-
-    expand(0)
+                grown += 1
     return w
 
 
-def _sample_by_mutation(sc: Scenario, rng: np.random.Generator) -> Work:
+def sample_chain(sc: Scenario, rng: np.random.Generator) -> Work:
+    """An arm: the base plus links at the tip up to randint(min_nodes, max_nodes) nodes."""
     m = sc.morphology
     w = random_root(sc, rng)
     target = int(rng.integers(m.min_nodes, m.max_nodes + 1))
-    while w.n != target:
-        for _ in range(MAX_PASSES):
-            if mutation_pass(w, sc, rng):
-                break
-        else:
-            raise MorphologyError(f"sampling: mutation changes nothing ({sc.name}); check the probabilities")
-    return w
+    geoms = w.geoms()
+    for _ in range(MAX_BODY_DRAWS):
+        if w.n >= target:
+            return w
+        limb = grow_limb(m, rng, geoms, w.n - 1, m.sample_retries)
+        if limb is not None:
+            g, e, r, a, jtype, limit, gear = limb
+            w.add(w.n - 1, e, r, a, jtype, limit, gear)
+            geoms.append(g)
+    raise MorphologyError(f"sampling: no valid {target}-node chain in {MAX_BODY_DRAWS} draws ({sc.name})")
 
 
 def _sample_fixed(sc: Scenario, rng: np.random.Generator) -> Morphology:
-    from .predefined import fixed_structure_body
+    from .predefined import fixed_structure_body, structural_excludes
 
     m = sc.morphology
     base = Work.from_body(fixed_structure_body(sc.name))
     emax = [float(v) for v in m.extent_max]
-    min2 = m.min_length * m.min_length
     n = base.n
     for _ in range(MAX_BODY_DRAWS):
         w = base.copy()
         w.scenario = sc.name
         u = rng.random((n, 4)).tolist()
         for i in range(n):
-            while True:
-                scale = CHEETAH_SCALE[0] + (CHEETAH_SCALE[1] - CHEETAH_SCALE[0]) * u[i][0]
-                e = [min(max(v * scale, -emax[k]), emax[k]) for k, v in enumerate(base.ext[i])]
-                if e[0] * e[0] + e[1] * e[1] + e[2] * e[2] >= min2:
-                    break
-                u[i][0] = float(rng.random())
+            scale = CHEETAH_SCALE[0] + (CHEETAH_SCALE[1] - CHEETAH_SCALE[0]) * u[i][0]
+            e = [min(max(v * scale, -emax[k]), emax[k]) for k, v in enumerate(base.ext[i])]
             w.ext[i] = (e[0], e[1], e[2])
             w.rad[i] = m.radius[0] + (m.radius[1] - m.radius[0]) * u[i][1]
             w.limit[i] = m.limit[0] + (m.limit[1] - m.limit[0]) * u[i][2]
-            w.gear[i] = m.gear[0] + (m.gear[1] - m.gear[0]) * u[i][3]
-        if limbs_valid(w.geoms(), w.parent):
+            w.gear[i] = random_gear(m, u[i][3])
+        if crossing_free(w.geoms(), w.parent, structural_excludes(sc.name)):
             return w.to_body()
     raise MorphologyError(f"sampling: no valid {sc.name} body in {MAX_BODY_DRAWS} draws")

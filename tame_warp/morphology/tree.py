@@ -16,6 +16,12 @@ import numpy as np
 from ..scenarios import JOINT_TYPES, SCENARIOS
 
 
+# An arm's root node is its base (SPEC 2 "Arm base"): a capsule welded to the world at
+# (0, 0, 0.1), never mutated; link 1 hinges about z at its end.
+ARM_BASE_EXTENT = (0.001, 0.0, 0.0)
+ARM_BASE_RADIUS = 0.0699
+
+
 class MorphologyError(ValueError):
     """A malformed or out-of-range body; the message names the node and the field."""
 
@@ -93,12 +99,19 @@ class Morphology:
         return self.starts() + np.array([n.extent for n in self.nodes]).reshape(-1, 3)
 
     def joint_axis(self, i: int) -> np.ndarray:
-        """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint)."""
+        """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint).
+
+        `hinge_y` / `hinge_z` are the y / z axes of the parent limb's basis (`limb_basis`), except
+        for the root's children, which use the identity basis: world y / world z (SPEC 2; the
+        release does this, whether or not the axis is perpendicular to the root limb). Arms
+        hinge about world z everywhere (their links lie along x).
+        """
         n = self.nodes[i]
         if n.joint is None or not n.joint.actuated:
             return np.zeros(3)
-        ref = self.nodes[n.parent].extent if n.parent >= 0 else np.array([1.0, 0.0, 0.0])
-        _, y, z = limb_basis(ref)
+        if n.parent <= 0 or self.scenario in ("reach", "push"):
+            return np.array([0.0, 1.0, 0.0]) if n.joint.type == "hinge_y" else np.array([0.0, 0.0, 1.0])
+        _, y, z = limb_basis(self.nodes[n.parent].extent)
         return y if n.joint.type == "hinge_y" else z
 
     # ---- JSON contract ---------------------------------------------------------------------

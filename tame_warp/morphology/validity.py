@@ -1,20 +1,33 @@
-"""Self-intersection check of a body (SPEC section 2), with exact segment-segment distances.
+"""Validity of limbs (SPEC section 2 "Limbs collide with each other"), with exact segment distances.
 
-Rule: limb ``i`` is invalid if its segment, *without* its first ``min(1.4 * r_i, length_i)``
-(the part next to its attachment point), comes closer than ``r_i`` (its own radius) to the
-segment of any other limb ``k`` of the tree. Every ordered pair ``(i, k)`` is checked except
-``k`` a child of ``i``: a child starts on its parent's segment by construction, so that pair is
-checked from the child's side only (the child's trimmed segment against the parent's full one).
-Parent, siblings, grandparents and unrelated limbs are all checked, both ways.
+The release's rule is one-sided and checked only at the moment a limb is placed: a new limb (at
+sampling or growth) or a node whose parameters were redrawn (mutation) is invalid if any point of
+its centre line from ``min(1.4 r, L - 1e-5)`` past its start to its end comes closer than its own
+radius ``r`` to another limb's centre line. The other limbs are the ones already placed: every
+limb of the body so far at sampling and growth; every limb except the node's own children at a
+redraw (they start on it by construction). Nothing else is re-checked: not a redrawn root, not
+the redrawn node's subtree, not nodes moved by their parent. The release samples 100 x 100
+points per pair; distances here are exact closed forms (Ericson, *Real-Time Collision Detection*
+5.1.9), robust for parallel, collinear and zero-length segments.
 
-What is left of a limb no longer than ``1.4 * r`` is the single point at its end (still
-checked). Distances are exact closed forms (Ericson, *Real-Time Collision Detection* 5.1.9),
-robust for parallel, collinear and zero-length segments.
+**Decision** (SPEC section 2): a limb whose centre line touches or crosses another limb's centre
+line (distance below ``CROSS_TOL`` = 1e-6) is rejected too, at the same moments, with the whole
+body re-checked after a redraw (its subtree moved). The pairs are the ones MuJoCo collides: every
+pair of limbs except a parent and its child. MuJoCo C and mujoco_warp pick different contact
+normals for such degenerate capsule pairs, so both backends agree on every accepted body.
+
+Checking a finished body (`first_violation`, `is_valid`, `are_valid`) uses the order-free form of
+the release's rule: a pair of limbs is a violation only if it fails in both directions (a child
+against its parent: from the child's side only), so every body the release's incremental rule
+accepts passes, whatever order its nodes are listed in; plus the crossing Decision over all
+colliding pairs. `first_crossing` is the Decision alone: the one geometric property that every
+body of a run has, mutated ones included (a moved subtree is never re-checked by the release's
+rule), and the one `check_ranges` enforces.
 
 Two implementations of the same arithmetic: numpy (`is_valid`, `segment_distance`, ...) and
-plain floats (`seg_dist2`, `limbs_valid`, `leaf_ok`: faster for the few pairs that sampling and
-mutation check at a time, with early exit). Both evaluate the identical sequence of IEEE
-operations, so they agree bit for bit (tested).
+plain floats (`seg_dist2`, `limb_geom`, `placed_ok`, `crossing_free`, ...: faster for the few
+pairs that sampling and mutation check at a time, with early exit). Both evaluate the identical
+sequence of IEEE operations, so they agree bit for bit (tested).
 """
 
 from __future__ import annotations
@@ -25,7 +38,9 @@ import numpy as np
 
 from .tree import Morphology
 
-TRIM_FACTOR = 1.4  # the ignored prefix is min(TRIM_FACTOR * radius, length)
+TRIM_FACTOR = 1.4  # the ignored prefix is min(TRIM_FACTOR * radius, length - TRIM_EPS)
+TRIM_EPS = 1e-5
+CROSS_TOL = 1e-6  # Decision: centre lines closer than this touch or cross
 _TINY = 1e-200  # floor of the denominators: point-like or parallel pairs never divide by 0
 
 
@@ -107,46 +122,88 @@ def compute_starts(parents, ext: np.ndarray, att) -> np.ndarray:
 
 
 def trim_fractions(ext: np.ndarray, rad: np.ndarray) -> np.ndarray:
-    """Ignored fraction of each limb: min(1.4 r / length, 1) (1 for a zero-length limb)."""
-    return np.minimum(TRIM_FACTOR * rad / np.maximum(np.sqrt(_dot(ext, ext)), _TINY), 1.0)
+    """Ignored fraction of each limb: min(1.4 r, L - 1e-5) / L, at least 0 (0 for a zero-length limb)."""
+    length = np.sqrt(_dot(ext, ext))
+    skip = np.minimum(TRIM_FACTOR * rad, length - TRIM_EPS)
+    return np.maximum(skip / np.maximum(length, _TINY), 0.0)
 
 
 def distance2_matrix(starts: np.ndarray, ext: np.ndarray, rad: np.ndarray) -> np.ndarray:
-    """D2[i, k] = squared distance from limb i's trimmed segment to limb k's full segment."""
-    frac = trim_fractions(ext, rad)[:, None]
+    """D2[i, k] = squared distance from limb i's checked (trimmed) part to limb k's centre line."""
+    frac = trim_fractions(ext, rad)[..., None]
     ts = starts + frac * ext
     td = (1.0 - frac) * ext
-    return seg_dist2_np(ts[:, None, :], td[:, None, :], starts[None, :, :], ext[None, :, :])
+    return seg_dist2_np(ts[..., :, None, :], td[..., :, None, :], starts[..., None, :, :], ext[..., None, :, :])
 
 
-def pair_mask(parents) -> np.ndarray:
-    """M[i, k] = the ordered pair (i, k) is checked: k != i and k is not a child of i."""
+def centre_distance2_matrix(starts: np.ndarray, ext: np.ndarray) -> np.ndarray:
+    """C2[i, k] = squared distance between the whole centre lines of limbs i and k."""
+    return seg_dist2_np(starts[..., :, None, :], ext[..., :, None, :], starts[..., None, :, :], ext[..., None, :, :])
+
+
+def collision_mask(parents) -> np.ndarray:
+    """M[..., i, k]: limbs i and k collide in MuJoCo (i != k and neither is the other's parent)."""
     parents = np.asarray(parents)
-    idx = np.arange(len(parents))
-    return (idx[:, None] != idx[None, :]) & (parents[None, :] != idx[:, None])
+    idx = np.arange(parents.shape[-1])
+    child_of = parents[..., None, :] == idx[:, None]  # [i, k]: k is a child of i
+    return (idx[:, None] != idx[None, :]) & ~child_of & ~np.swapaxes(child_of, -1, -2)
 
 
 def violations(starts: np.ndarray, ext: np.ndarray, rad: np.ndarray, parents) -> np.ndarray:
-    """Boolean (n, n): limb i comes closer than its radius to limb k (checked pairs only)."""
-    return pair_mask(parents) & (distance2_matrix(starts, ext, rad) < (rad * rad)[:, None])
+    """Boolean (..., n, n), symmetric: the pair (i, k) breaks the order-free release rule or
+    the crossing Decision (module docstring)."""
+    parents = np.asarray(parents)
+    hits = distance2_matrix(starts, ext, rad) < (rad * rad)[..., :, None]
+    idx = np.arange(parents.shape[-1])
+    child_of = parents[..., None, :] == idx[:, None]  # [i, k]: k is a child of i
+    collide = collision_mask(parents)
+    both = hits & np.swapaxes(hits, -1, -2) & collide
+    child_side = np.swapaxes(hits, -1, -2) & child_of  # [i, k]: child k's part hits parent i
+    release = both | child_side | np.swapaxes(child_side, -1, -2)
+    cross = collide & (centre_distance2_matrix(starts, ext) < CROSS_TOL * CROSS_TOL)
+    return release | cross
+
+
+def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] = ()) -> str | None:
+    """None, or a one-line message naming the first pair of limbs whose centre lines touch.
+
+    exempt: node pairs that do not collide (`predefined.structural_excludes`)."""
+    starts, ext, _, parents = body_arrays(body)
+    c2 = centre_distance2_matrix(starts, ext)
+    bad = collision_mask(parents) & (c2 < CROSS_TOL * CROSS_TOL)
+    for i, k in exempt:
+        if max(i, k) < len(ext):
+            bad[i, k] = bad[k, i] = False
+    if not bad.any():
+        return None
+    i, k = (int(v) for v in np.argwhere(bad)[0])
+    return (
+        f"node {i}: its centre line touches node {k}'s (distance {sqrt(float(c2[i, k])):.2e} < {CROSS_TOL:g}); "
+        "such degenerate capsule contacts are refused (SPEC section 2 Decision)"
+    )
 
 
 def first_violation(body: Morphology) -> str | None:
-    """None if the body is valid, else a one-line message naming the first offending limb."""
+    """None if the body is valid (crossing Decision and the order-free release rule), else a
+    one-line message naming the first offending limb."""
+    msg = first_crossing(body)
+    if msg is not None:
+        return msg
     starts, ext, rad, parents = body_arrays(body)
     bad = violations(starts, ext, rad, parents)
     if not bad.any():
         return None
     i, k = (int(v) for v in np.argwhere(bad)[0])
-    d = sqrt(float(distance2_matrix(starts, ext, rad)[i, k]))
+    a, b = (k, i) if body.nodes[k].parent == i else (i, k)  # a child is checked from its side
+    d2 = distance2_matrix(starts, ext, rad)
     return (
-        f"node {i}: limb comes within {d:.4f} of node {k}'s segment, closer than its radius "
-        f"{rad[i]:.4f} (self-intersection; its first min({TRIM_FACTOR} * radius, length) is ignored)"
+        f"node {a}: limb comes within {sqrt(float(d2[a, b])):.4f} of node {b}'s centre line, closer than its "
+        f"radius {rad[a]:.4f} (self-intersection; its first min({TRIM_FACTOR} * radius, length - {TRIM_EPS:g}) is ignored)"
     )
 
 
 def is_valid(body: Morphology) -> bool:
-    """True if no limb comes closer than its radius to another limb (the rule above)."""
+    """True if the body breaks neither the order-free release rule nor the crossing Decision."""
     return not violations(*body_arrays(body)).any()
 
 
@@ -176,34 +233,27 @@ def are_valid(bodies, chunk: int = 1024) -> np.ndarray:
         for i in range(1, size):
             p = np.maximum(parents[:, i], 0)
             starts[:, i] = starts[rows, p] + att[:, i, None] * ext[rows, p]
-        frac = trim_fractions(ext, rad)[..., None]
-        ts = starts + frac * ext
-        td = (1.0 - frac) * ext
-        d2 = seg_dist2_np(ts[:, :, None, :], td[:, :, None, :], starts[:, None, :, :], ext[:, None, :, :])
         real = parents > -2
-        idx = np.arange(size)
-        mask = (
-            real[:, :, None]
-            & real[:, None, :]
-            & (idx[:, None] != idx[None, :])[None]
-            & (parents[:, None, :] != idx[None, :, None])
-        )
-        out[lo : lo + nb] = ~np.any(mask & (d2 < (rad * rad)[:, :, None]), axis=(1, 2))
+        bad = violations(starts, ext, rad, parents) & real[:, :, None] & real[:, None, :]
+        out[lo : lo + nb] = ~bad.any(axis=(1, 2))
     return out
 
 
 def limb_is_valid(body: Morphology, i: int) -> bool:
-    """Check only the pairs involving limb i (both directions) against the rest of the tree.
-
-    Exact for a new or changed *leaf*. If limb i has descendants, changing it moves them too, so
-    the whole body must be checked with `is_valid`.
-    """
+    """The check made when node i is placed or redrawn: the release's rule for limb i against
+    every limb but its own children, and the crossing Decision for the whole body (i = 0, a
+    root, gets the Decision only: the release checks no redrawn root)."""
     starts, ext, rad, parents = body_arrays(body)
     n = len(ext)
     if not 0 <= i < n:
         raise IndexError(f"node {i}: no such node (body has {n})")
-    bad = violations(starts, ext, rad, parents)
-    return not (bad[i].any() or bad[:, i].any())
+    if first_crossing(body) is not None:
+        return False
+    if i == 0:
+        return True
+    d2 = distance2_matrix(starts, ext, rad)[i]
+    others = (np.arange(n) != i) & (parents != i)
+    return not (others & (d2 < rad[i] * rad[i])).any()
 
 
 # ---- plain floats (same arithmetic) ---------------------------------------------------------------
@@ -233,11 +283,14 @@ def seg_dist2(px, py, pz, ux, uy, uz, qx, qy, qz, vx, vy, vz) -> float:
 
 
 def limb_geom(sx: float, sy: float, sz: float, ex: float, ey: float, ez: float, r: float) -> tuple:
-    """(start 3, extent 3, trimmed start 3, trimmed extent 3, r^2) of one limb, as floats."""
+    """(start 3, extent 3, checked start 3, checked extent 3, r^2) of one limb, as floats."""
     length = sqrt(ex * ex + ey * ey + ez * ez)
-    frac = TRIM_FACTOR * r / (length if length > _TINY else _TINY)
-    if frac > 1.0:
-        frac = 1.0
+    skip = TRIM_FACTOR * r
+    if length - TRIM_EPS < skip:
+        skip = length - TRIM_EPS
+    frac = skip / (length if length > _TINY else _TINY)
+    if frac < 0.0:
+        frac = 0.0
     keep = 1.0 - frac
     return (sx, sy, sz, ex, ey, ez, sx + frac * ex, sy + frac * ey, sz + frac * ez,
             keep * ex, keep * ey, keep * ez, r * r)
@@ -260,31 +313,57 @@ def body_geoms(parents, ext, att, rad) -> list[tuple]:
     return geoms
 
 
-def _hits(g: tuple, h: tuple) -> bool:
-    """Does g's trimmed segment come closer than g's radius to h's full segment?"""
+def hits(g: tuple, h: tuple) -> bool:
+    """The release's test: does g's checked part come closer than g's radius to h's centre line?"""
     return seg_dist2(g[6], g[7], g[8], g[9], g[10], g[11], h[0], h[1], h[2], h[3], h[4], h[5]) < g[12]
 
 
-def limbs_valid(geoms: list[tuple], parents) -> bool:
-    """The whole-body rule on `body_geoms` output (early exit at the first violation)."""
+def touches(g: tuple, h: tuple) -> bool:
+    """The Decision's test: are the two centre lines closer than CROSS_TOL?"""
+    return seg_dist2(g[0], g[1], g[2], g[3], g[4], g[5], h[0], h[1], h[2], h[3], h[4], h[5]) < CROSS_TOL * CROSS_TOL
+
+
+def new_limb_ok(geoms: list[tuple], parent: int, new: tuple) -> bool:
+    """Sampling and growth: may `new` (a `limb_geom`) be placed as a child of `parent`?
+
+    The release's rule against every limb placed so far (the parent first: the likeliest hit),
+    and the crossing Decision against every one but the parent.
+    """
+    if hits(new, geoms[parent]):
+        return False
+    for k, g in enumerate(geoms):
+        if k != parent and (hits(new, g) or touches(new, g)):
+            return False
+    return True
+
+
+def redrawn_limb_ok(geoms: list[tuple], parents, i: int, exempt: tuple[tuple[int, int], ...] = ()) -> bool:
+    """Mutation: after node i's parameters were redrawn (`geoms` = the whole body with them,
+    its subtree moved along), the release's rule for limb i against every limb but its own
+    children (none for a root), then the crossing Decision for the whole body. Fixed structures
+    (the cheetah: `exempt` non-empty) get the Decision only: only their parameters evolve."""
+    if i > 0 and not exempt:
+        g = geoms[i]
+        for k, h in enumerate(geoms):
+            if k != i and parents[k] != i and hits(g, h):
+                return False
+    return crossing_free(geoms, parents, exempt)
+
+
+def crossing_free(geoms: list[tuple], parents, exempt: tuple[tuple[int, int], ...] = ()) -> bool:
+    """No two colliding limbs (all pairs but parent-child and `exempt`) have touching centre lines."""
     n = len(geoms)
     for i in range(n):
-        g = geoms[i]
-        for k in range(n):
-            if k != i and parents[k] != i and _hits(g, geoms[k]):
+        for k in range(i + 1, n):
+            if parents[k] != i and parents[i] != k and (i, k) not in exempt and touches(geoms[i], geoms[k]):
                 return False
     return True
 
 
-def leaf_ok(geoms: list[tuple], parent: int, new: tuple) -> bool:
-    """Would `new` (a `limb_geom`), a new leaf child of `parent`, keep the body valid?
-
-    Its trimmed segment against every existing limb (the parent first: the likeliest hit), and
-    every existing limb's trimmed segment against it, except the parent's.
-    """
-    if _hits(new, geoms[parent]):
-        return False
-    for k, g in enumerate(geoms):
-        if k != parent and (_hits(new, g) or _hits(g, new)):
+def placed_in_order_ok(geoms: list[tuple], parents) -> bool:
+    """A whole body as the release's sampler would accept it built in listing order: each limb
+    against every earlier one (release rule; crossing against all but its parent)."""
+    for i in range(1, len(geoms)):
+        if not new_limb_ok(geoms[:i], parents[i], geoms[i]):
             return False
     return True
