@@ -35,8 +35,8 @@ joints that share a body see the same noisy xyz); with ``shared_offset`` one N(0
 per sample is added to every xyz of that sample (push: both boxes get the same offset).
 
 Labels of the graph models are in ``body.joint_nodes()`` order (joint j = graph node j); the MLP
-uses node slots (slot s = the joint of node ``s + root_offset``, where ``root_offset`` is 0 for
-arms and 1 for locomotion), so an MLP output unit always means the same limb.
+uses node slots (slot s = the joint of node ``s + 1``: no root has a joint, an arm's base
+included), so an MLP output unit always means the same limb.
 
 Precision: ``fp32`` or ``bf16``. bf16 keeps fp32 master weights and Adam state; the forward casts
 weights and activations to bfloat16 explicitly (AMX/avx512-bf16 matmuls through oneDNN) and the
@@ -58,7 +58,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .morphology import Morphology, feature_dim, flat_dim, flat_features, joint_bodies, line_graph
-from .scenarios import Scenario
+from .scenarios import Scenario, max_joints
 
 NUM_CLASSES = 4
 IGNORE_INDEX = -100
@@ -70,19 +70,6 @@ PRECISIONS = ("auto", "fp32", "bf16")
 
 
 # ---- sizes ---------------------------------------------------------------------------------
-def max_joints(sc: Scenario) -> int:
-    """Jmax: actuated joints of the largest body: one per non-root node, plus an arm's root joint.
-
-    An upper bound either way: with the arm base (SPEC section 2: a jointless root, so joints =
-    nodes - 1) an arm's last slot is padding."""
-    return sc.morphology.max_nodes - 1 + (1 if sc.kind == "arm" else 0)
-
-
-def root_offset(sc: Scenario) -> int:
-    """Node index of MLP slot 0: arms' root has a joint (to the world), locomotion roots do not."""
-    return 0 if sc.kind == "arm" else 1
-
-
 def state_slots(sc: Scenario) -> int:
     """Kmax: rows of a stored final state (every limb, or the two boxes)."""
     return sc.morphology.max_nodes if sc.rollout.state == "bodies" else 2
@@ -313,7 +300,7 @@ class ClassifierBuffer:
         if self.kind == "gnn":
             lab[:, :J] = torch.from_numpy(labels.astype(np.int64))
         else:
-            slots = torch.as_tensor(body.joint_nodes(), dtype=torch.int64) - root_offset(sc)
+            slots = torch.as_tensor(body.joint_nodes(), dtype=torch.int64) - 1
             lab[:, slots] = torch.from_numpy(labels.astype(np.int64))
         t["labels"][sl] = lab
         t["valid"][sl] = torch.from_numpy(valid)

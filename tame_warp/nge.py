@@ -103,22 +103,27 @@ class PPOStats:
 
 def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: int, steps_per_env: int, seed: int,
              ppo=None, hidden: int = 192, device: str | None = None, last: int = LAST_EPISODES,
-             mixed_precision: bool = False) -> tuple[dict, PPOStats]:
+             mixed_precision: bool = False, on_terrain: bool = True) -> tuple[dict, PPOStats]:
     """PPO fine-tuning of one body's graph policy for at least `steps` env steps on the
     multi-task env. state: {"actor", "critic", "lr"} to start from (None: a fresh policy).
     mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
+    on_terrain: the body stands on a terrain of its own (flat ground for scenarios without one).
     -> (the new state, stats); stats.fitness = mean return of the last `last` finished episodes."""
     from rsl_rl.algorithms import PPO
 
     from .evaluate.env import BodyVecEnv
     from .evaluate.graph_policy import graph_spec, rsl_cfg
     from .evaluate.ppo import PPOConfig
+    from .scene import sample_terrain
 
     st = PPOStats()
     t0 = time.perf_counter()
     tasks = tasks_for(sc)
     multi = len(tasks) > 1
-    env = BodyVecEnv(body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi)
+    # NGE-like evolves on terrain, as the paper says every method did (SPEC 2 "Start height"): a
+    # terrain per fine-tuning drawn from its seed, so the loop's random stream is unchanged
+    terrain = sample_terrain(sc, np.random.default_rng([seed, 11])) if on_terrain else None
+    env = BodyVecEnv(body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi, terrain=terrain)
     ppo = replace(ppo or PPOConfig(), envs=envs, steps_per_env=steps_per_env)
     torch.manual_seed(seed)
     cfg = rsl_cfg(ppo, graph_spec(body, sc, env.obs_layout()), hidden=hidden)

@@ -120,6 +120,7 @@ def collect(
     nthread: int | None = None,
     buffers: "BufferSizes | None" = None,
     max_overflow_retries: int = 5,
+    terrain_form: str = "hfield",
 ) -> Rollouts:
     """Run `episodes` primitive episodes for every body; return per-body labels and final states.
 
@@ -131,13 +132,17 @@ def collect(
     rest, as in the release). same_primitive: one label per episode for every
     joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
     contact/constraint capacities (default sized from the model); on overflow they double and the
-    batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError.
+    batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError. terrain_form:
+    "boxes" builds the release's box columns instead of height fields (native only; for
+    measuring the SPEC 3 Decision).
     """
     if episodes < 1:
         raise ValueError(f"episodes: {episodes} is out of range [1, 1000000]")
     if not bodies:
         raise ValueError("bodies: need at least one body")
     backend, dev = resolve_backend(backend, device)
+    if terrain_form != "hfield" and backend != "native":
+        raise ValueError(f"terrain_form: {terrain_form!r} runs on the native backend only")
     slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}]")
@@ -150,7 +155,7 @@ def collect(
         pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
         try:
             return _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise,
-                                   same_primitive, flat)
+                                   same_primitive, flat, terrain_form)
         finally:
             pool.close()
     return _collect(bodies, sc, episodes, rng, out, _run_mjwarp, None, dev, slots, terrains, labels,
@@ -158,12 +163,12 @@ def collect(
 
 
 def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
-                    flat) -> Rollouts:
+                    flat, terrain_form="hfield") -> Rollouts:
     """Each body in its own unpadded model: the episodes MuJoCo gives for that body's MJCF."""
     for b, body in enumerate(bodies):
         t0 = time.perf_counter()
         pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None,
-                              pad=False)
+                              pad=False, terrain_form=terrain_form)
         out.setup_seconds += time.perf_counter() - t0
         given = [labels[b]] if labels is not None else None
         lab = labels_for_batch(pm, episodes, rng, given, same_primitive)

@@ -117,6 +117,12 @@ class Scenario:
         return _plain(dataclasses.asdict(self))
 
 
+def max_joints(sc: Scenario) -> int:
+    """Actuated joints of the largest body: one per non-root node (no root has a joint; an
+    arm's root is its welded base). Sizes the padded models and the classifier's label slots."""
+    return sc.morphology.max_nodes - 1
+
+
 # (key, low, high) inclusive numeric ranges, and the allowed values of string keys.
 _RANGES: dict[str, tuple[float, float]] = {
     "morphology.child_prob": (0.0, 1.0),

@@ -22,7 +22,7 @@ import numpy as np
 
 from .morphology import Morphology
 from .morphology.predefined import structural_excludes
-from .scenarios import Scenario
+from .scenarios import Scenario, max_joints
 
 MAX_SLOTS = 30
 ALL_BITS = (1 << 31) - 1
@@ -66,11 +66,6 @@ class PopulationModel:
 
 
 SIZE_KEYS = ("nbody", "ngeom", "njnt", "nq", "nv", "nu", "nhfield", "nhfielddata", "npair", "nexclude", "nmocap", "nsensor")
-
-
-def max_joints(sc: Scenario) -> int:
-    """Actuated joints per slot: one per non-root node (an arm's base has none)."""
-    return sc.morphology.max_nodes - 1
 
 
 def slot_spacing(sc: Scenario) -> float:
@@ -325,6 +320,7 @@ def build_population(
     flat: bool = False,
     pad: bool = True,
     collision: str = "bits",
+    terrain_form: str = "hfield",
 ) -> PopulationModel:
     """Build one model holding `bodies` side by side.
 
@@ -334,10 +330,16 @@ def build_population(
     an unpadded model (for exporting a single body as MJCF). collision: "bits" (one
     contype/conaffinity bit per slot, the default) or "pairs" (every geom's bits cleared and
     one explicit <pair> per allowed geom pair, padded to a constant count; see docs/rollouts.md
-    for which is faster).
+    for which is faster). terrain_form: "hfield" (one height field per slot, the Decision of
+    SPEC 3) or "boxes" (the release's static box columns, one per sample point, standing on
+    z = 0; for measuring what the Decision changes, docs/rollouts.md).
     """
     if collision not in ("bits", "pairs"):
         raise ValueError(f"collision: {collision!r} is not one of bits, pairs")
+    if terrain_form not in TERRAIN_FORMS:
+        raise ValueError(f"terrain_form: {terrain_form!r} is not one of {', '.join(TERRAIN_FORMS)}")
+    if terrain_form == "boxes" and collision == "pairs":
+        raise ValueError("terrain_form: boxes works with collision=bits only")
     slots = len(bodies) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}] (one collision bit per body)")
@@ -377,6 +379,9 @@ def build_population(
             h = terrains[s]
             if h.shape != (nrow, ncol):
                 raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
+            if terrain_form == "boxes":
+                _add_box_columns(spec, sc, s, h, origins[s])
+                continue
             z, elevation = hfield_layout(h)
             spec.add_hfield(
                 name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], elevation, 0.1], nrow=nrow, ncol=ncol,
@@ -455,6 +460,29 @@ def build_population(
         slot_origin=origins,
         terrains=terrains,
     )
+
+
+TERRAIN_FORMS = ("hfield", "boxes")
+
+
+def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.ndarray) -> None:
+    """The release's terrain: a static box column per sample point, half-size (hx / ncol,
+    hy / nrow, h / 2) (2d: 1/15 x 0.25, 3d: 2/15 x 2/15), standing on z = 0."""
+    t = sc.terrain
+    xs, ys = terrain_points(sc)
+    ncol, nrow = t.resolution
+    hx = t.half_size[0] / ncol
+    hy = t.half_size[1] if nrow == 2 and t.kind == "gauss1d" else t.half_size[1] / nrow
+    rows = [0] if t.kind == "gauss1d" else range(nrow)
+    for r in rows:
+        y = 0.0 if t.kind == "gauss1d" else ys[r]
+        for c in range(ncol):
+            half_h = max(float(h[r, c]) / 2.0, 1e-9)
+            spec.worldbody.add_geom(
+                name=f"s{slot}_col{r}_{c}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, half_h],
+                pos=[float(origin[0] + xs[c]), float(origin[1] + y), half_h],
+                contype=_bit(slot), conaffinity=_bit(slot), condim=sc.physics.condim,
+            )
 
 
 def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) -> None:
