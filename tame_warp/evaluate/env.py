@@ -320,7 +320,6 @@ def _layout(pm, body: Morphology, sc: Scenario) -> dict:
     jnt = m.actuator_trnid[acts, 0]
     hinge = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
              and int(m.jnt_bodyid[j]) in set(limbs.tolist())]
-    body_dofs = [d for d in range(m.nv) if int(m.dof_bodyid[d]) in set(limbs.tolist())]
     if sc.kind == "arm":  # the arm is a chain: the tip is the end of its last node
         tip_node = body.num_nodes - 1
         tip_body, tip_local = int(limbs[tip_node]), [float(v) for v in body.nodes[tip_node].extent]
@@ -337,7 +336,7 @@ def _layout(pm, body: Morphology, sc: Scenario) -> dict:
         "tip_local": np.array(tip_local, dtype=np.float32),
         "box_ids": boxes,
         "noise_qpos": m.jnt_qposadr[hinge].astype(np.int32),
-        "noise_dof": np.array(body_dofs, dtype=np.int32),
+        "noise_dof": m.jnt_dofadr[hinge].astype(np.int32),  # SPEC 3: hinge qpos and qvel only
     }
 
 
