@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .config import Sweep, parse_overrides
+from .experiment import note_if_old
 from .scenarios import ConfigError, Scenario, _coerce, load_scenario
 
 
@@ -141,9 +142,11 @@ def _run_scenario(run_dir: Path) -> Scenario | None:
         return None
     try:
         data = json.loads(cfg.read_text())
-        return load_scenario(data["scenario"]["name"], data.get("scenario_overrides", []))
+        sc = load_scenario(data["scenario"]["name"], data.get("scenario_overrides", []))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(f"body: {cfg} is not a run's config.json ({type(exc).__name__}: {exc})") from None
+    note_if_old(run_dir, data)  # an old run is still shown, with a note on stderr
+    return sc
 
 
 def _entry(rec: dict, scenario: Scenario | None, where: str) -> BodyEntry:

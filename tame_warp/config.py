@@ -226,5 +226,11 @@ def config_from_words(words: Sequence[str]) -> tuple[RunConfig, Scenario, list[s
     return build(combo)
 
 
-def to_dict(cfg: RunConfig, sc: Scenario, sc_overrides: list[str]) -> dict[str, Any]:
-    return {"run": dataclasses.asdict(cfg), "scenario": sc.to_dict(), "scenario_overrides": list(sc_overrides)}
+def to_dict(cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
+            experiment: dict[str, Any] | None = None) -> dict[str, Any]:
+    """config.json: the run keys, the scenario, its overrides and `experiment`, the environment the
+    run was made with (`experiment.environment()`: the experiment version, Python, packages)."""
+    from .experiment import environment
+
+    return {"run": dataclasses.asdict(cfg), "scenario": sc.to_dict(), "scenario_overrides": list(sc_overrides),
+            "experiment": experiment if experiment is not None else environment()}

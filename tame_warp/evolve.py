@@ -11,7 +11,8 @@ classifier buffer -> q_phi training -> fitness of every stored body -> parents -
 Every generation rewrites the run directory's files atomically and saves a checkpoint (model,
 optimiser, buffer, RNG state); a killed run loses at most the generation in progress.
 Exit codes: 0 done; 2 refused before the run directory was touched (bad input, unusable or full
-out); 1 the run failed mid-way (disk full, physics buffers), its last checkpoint intact.
+out, a resume of a run made with another experiment version: `experiment.EXPERIMENT_VERSION`);
+1 the run failed mid-way (disk full, physics buffers), its last checkpoint intact.
 docs/reliability.md lists what is guaranteed.
 """
 
@@ -27,7 +28,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import faults, runs
+from . import experiment, faults, runs
 from . import morphology as M
 from .config import ConfigError, RunConfig, Sweep, build, expand_sweeps, parse_overrides, to_dict
 from .rollout import PhysicsOverflowError, Rollouts, collect
@@ -99,6 +100,7 @@ class Evolution:
         self.next_generation = -1  # -1: the initial population has not been collected yet
         self.initial_sim_seconds = 0.0
         self.initial_faults: dict[str, Any] = {}  # the initial population's physics-fault counts
+        self.made_with = experiment.environment()  # config.json's `experiment`: kept across resumes
         self.tb = None
 
     # ---- state -------------------------------------------------------------------------------
@@ -108,7 +110,7 @@ class Evolution:
         opt = optimizer(self.model, self.cfg.lr).state_dict() if self.model is not None else None
         return {
             "format": 1,
-            "config": to_dict(self.cfg, self.sc, self.sc_overrides),
+            "config": to_dict(self.cfg, self.sc, self.sc_overrides, self.made_with),
             "next_generation": self.next_generation,
             "initial_sim_seconds": self.initial_sim_seconds,
             "initial_faults": self.initial_faults,
@@ -124,6 +126,7 @@ class Evolution:
         from .classifier import ClassifierBuffer, make_model, optimizer
 
         self.next_generation = state["next_generation"]
+        self.made_with = state["config"].get("experiment") or self.made_with
         self.initial_sim_seconds = state.get("initial_sim_seconds", 0.0)
         self.initial_faults = state.get("initial_faults", {})
         self.rng.bit_generator.state = state["rng"]
@@ -499,11 +502,16 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         raise runs.RunDirError(f"out: {out} has no checkpoint to resume from (resume=true)")
     state = None
     if cfg.resume:
+        # a run made under other rules (or before they were versioned) is never continued
+        made = experiment.read_record(out / "config.json")
+        if made is not None:
+            experiment.check_resumable(out, made)
         if exists:
             state = runs.load_checkpoint(out, warn=log)
             saved = state["config"]
         else:
             saved = _read_config(out)
+        experiment.check_resumable(out, saved, packages=made is None)
         backend, device = cfg.backend, cfg.device
         cfg, sc, sc_overrides = resumed_config(saved, cfg, sc, sc_overrides, given)
         if (backend, device) != (saved["run"]["backend"], saved["run"]["device"]) and given is not None and (
@@ -522,7 +530,7 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         log(f"resuming {out} at generation {evo.next_generation}")
         if cfg.generations != saved["run"]["generations"]:
             log(f"extending {out} from {saved['run']['generations']} to {cfg.generations} generations")
-            _write_config(out, cfg, sc, sc_overrides)
+            _write_config(out, cfg, sc, sc_overrides, evo.made_with)
             evo.checkpoint()  # a kill before the next generation still resumes the extended run
     else:
         if cfg.resume:
@@ -537,12 +545,13 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     return out
 
 
-def _write_config(out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str]) -> None:
+def _write_config(out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
+                  made_with: dict[str, Any] | None = None) -> None:
     import yaml
 
-    runs.write_json(out / "config.json", to_dict(cfg, sc, sc_overrides))
-    runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs._clean(to_dict(cfg, sc, sc_overrides)),
-                                                              sort_keys=False))
+    data = to_dict(cfg, sc, sc_overrides, made_with)
+    runs.write_json(out / "config.json", data)
+    runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs._clean(data), sort_keys=False))
 
 
 def _read_config(out: Path) -> dict[str, Any]:

@@ -8,9 +8,10 @@ that asks for `cpus_per_run` CPUs and, on a GPU cluster, `1 / runs_per_gpu` of a
 `<out>/runs/<id>/` and evaluates it (`tame_warp.evaluate.evaluate`) into `<out>/runs/<id>/eval/`;
 the "human" method only evaluates the predefined body (cheetah, reacher). The study is safe to
 re-run: a run with `eval/eval.json` is finished and skipped, a killed evolution is resumed from its
-checkpoint and a killed evaluation keeps its finished tasks; a run that fails is retried once (the
-`retries` key), and every failure is recorded in `<out>/failures.jsonl` (one line: run, attempt,
-error) with its traceback in `<out>/errors/`. At the end `<out>/results.md` and CSVs are written
+checkpoint and a killed evaluation keeps its finished tasks (a run made with another experiment
+version, `tame_warp.experiment`, refuses the whole study in one line, exit 2); a run that fails
+is retried once (the `retries` key), and every failure is recorded in `<out>/failures.jsonl` (one
+line: run, attempt, error) with its traceback in `<out>/errors/`. At the end `<out>/results.md` and CSVs are written
 (`tame_warp.table`). Bad input: one line `error: <field>: <allowed>`, exit code 2.
 
 The YAML format, the packing rule and the resume rules: docs/results.md.
@@ -464,8 +465,12 @@ def execute(cfg: StudyConfig, log=print) -> int:
 
     from . import runs, table
 
+    from .experiment import check_run_dir
+
     specs = plan(cfg)
     out = Path(cfg.out)
+    for s in specs:  # a cell made under other rules is neither skipped as finished nor resumed
+        check_run_dir(out / "runs" / s.id)
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
     runs.atomic_write_text(out / "study.resolved.yaml", yaml.safe_dump(
@@ -543,9 +548,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from .runs import RunDirError
+
     try:
         return execute(cfg)
-    except ConfigError as exc:
+    except (ConfigError, RunDirError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

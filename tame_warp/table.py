@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from .experiment import EXPERIMENT_VERSION
+
 ENVS = ("cheetah", "2d", "3d", "reach", "push")
 METHODS = ("tame", "tamr", "random", "nge", "nge_prune", "human")
 NAMES = {"tame": "TAME", "tamr": "TAMR", "random": "Random", "nge": "NGE-like", "nge_prune": "NGE-Prune",
@@ -164,11 +166,26 @@ def collect(study: str | Path) -> list[Run]:
     study = Path(study)
     root = study / "runs" if (study / "runs").is_dir() else study
     out = []
+    old = []
     for rd in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
         r = read_run(rd)
         if r is not None:
             out.append(r)
+            if _old_run(rd):
+                old.append(rd.name)
+    if old:
+        print(f"note: {len(old)} of {len(out)} runs in {study} were made with another experiment version than "
+              f"{EXPERIMENT_VERSION} (other rules; {', '.join(old[:3])}{', ...' if len(old) > 3 else ''})",
+              file=sys.stderr)
     return out
+
+
+def _old_run(rd: Path) -> bool:
+    """Whether a run's config.json or its evaluation's settings.json records another experiment version."""
+    from .experiment import is_old, read_record
+
+    records = [read_record(rd / name) for name in ("config.json", "eval/settings.json")]
+    return any(is_old(r) for r in records if r is not None)
 
 
 def mean_se(values: Sequence[float]) -> tuple[float | None, float | None, int]:

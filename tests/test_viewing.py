@@ -14,6 +14,7 @@ import pytest
 from bodies import walker
 from tame_warp import morphology as M
 from tame_warp import render, report, viewer
+from tame_warp.experiment import environment
 from tame_warp.rollout import collect
 from tame_warp.scenarios import load_scenario
 from tame_warp.trajectory import frames_per_episode, record
@@ -52,7 +53,8 @@ def run_dir(tmp_path_factory, sc):
                                 "train_seconds": 1.5, "classifier_accuracy": 0.3 + 0.1 * g, "classifier_loss": 1.3,
                                 "invalid_episodes": 0, "mean_joints": 3.0}) + "\n")
     (d / "config.json").write_text(json.dumps({"run": {"scenario": "2d", "algo": "tame", "seed": 0},
-                                               "scenario": {"name": "2d"}, "scenario_overrides": ["rollout.steps=40"]}))
+                                               "scenario": {"name": "2d"}, "scenario_overrides": ["rollout.steps=40"],
+                                               "experiment": environment()}))
     return d
 
 

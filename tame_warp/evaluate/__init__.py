@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .. import runs
+from .. import experiment, runs
 from ..morphology import Morphology, MorphologyError, cheetah, parse_body, reacher
 from ..scenarios import SCENARIOS, ConfigError, _coerce, load_scenario
 from .ppo import PPOConfig
@@ -108,6 +108,9 @@ def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tup
         path = path / "best.json"
     if not path.is_file():
         raise ConfigError(f"body: {s!r} is not a file, a run directory with best.json, cheetah or reacher")
+    made = experiment.read_record(path.parent / "config.json")  # a run's best.json: say if it is an old run's
+    if made is not None:
+        experiment.note_if_old(path.parent, made)
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -143,7 +146,8 @@ def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *
     out = Path(out) if out is not None else Path("evals") / f"{label}-{sc_name}-s{seed}"
     settings = {"scenario": sc_name, "body": label, "morphology": morph.to_dict(), "seed": int(seed),
                 "tasks": [t.name for t in task_list],
-                "budgets": {t.name: budget(t, steps, scale) for t in task_list}, "ppo": dataclasses.asdict(cfg)}
+                "budgets": {t.name: budget(t, steps, scale) for t in task_list}, "ppo": dataclasses.asdict(cfg),
+                "experiment": experiment.environment()}
     _prepare_out(out, settings)
     results: dict[str, dict] = {}
     for i, task in enumerate(task_list):
@@ -198,8 +202,12 @@ def _prepare_out(out: Path, settings: dict) -> None:
     spath = out / "settings.json"
     if spath.is_file():
         old = json.loads(spath.read_text())
-        if old != json.loads(json.dumps(runs._clean(settings))):
-            diff = sorted(k for k in settings if old.get(k) != json.loads(json.dumps(runs._clean(settings)))[k])
+        experiment.check_resumable(out, old)  # another experiment version: refused; other packages: a warning
+        new = json.loads(json.dumps(runs._clean(settings)))
+        old.pop("experiment", None)
+        new.pop("experiment", None)
+        if old != new:
+            diff = sorted(k for k in new if old.get(k) != new[k])
             raise runs.RunDirError(f"out: {str(out)!r} holds an evaluation with other settings ({', '.join(diff)}); "
                                    "choose another out=")
         return

@@ -1,0 +1,133 @@
+"""The version of the experiment's rules, and the environment a run directory records.
+
+`EXPERIMENT_VERSION` names the rules that decide what a run computes: how bodies are sampled,
+mutated and checked, their start pose, the physics scene, the state the classifier reads, the
+classifier and when it is reset. It is the date of SPEC section 8's corrections (2026-12-15);
+change it whenever any of those rules changes. Every run directory records it with the versions
+of Python and of the packages that decide the physics and the training (`environment()`: the
+``experiment`` entry of an evolution's ``config.json`` and of an evaluation's ``settings.json``).
+
+A run made under other rules is never continued: its bodies, buffer, classifier and fitness
+history belong to other physics, so `check_resumable` refuses it in one line (exit 2). Package
+versions alone only warn. Read-only tools (render, report, viewer, table, evaluate body=<run>)
+still read such runs and say so once (`note_if_old`). docs/runs.md, docs/reliability.md.
+
+Imports nothing of the package at import time (no cycles; cheap for the viewers).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+EXPERIMENT_VERSION = "2026-12-15"
+"""The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 8's date."""
+
+PACKAGES = ("mujoco", "mujoco-warp", "warp-lang", "torch", "torch-geometric", "numpy", "rsl-rl-lib")
+"""The distributions whose versions decide the physics and the training (recorded, not enforced)."""
+
+
+@functools.lru_cache(maxsize=1)
+def _packages() -> tuple[tuple[str, str | None], ...]:
+    found = []
+    for name in PACKAGES:
+        try:
+            found.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            found.append((name, None))
+    return tuple(found)
+
+
+def environment() -> dict[str, Any]:
+    """The record a run directory keeps: {"version", "python", "packages": {name: version}}."""
+    return {"version": EXPERIMENT_VERSION, "python": platform.python_version(), "packages": dict(_packages())}
+
+
+def recorded_version(record: Any) -> str | None:
+    """The experiment version a config.json / settings.json dict records (None: made before it)."""
+    exp = record.get("experiment") if isinstance(record, dict) else None
+    version = exp.get("version") if isinstance(exp, dict) else None
+    return version if isinstance(version, str) else None
+
+
+def describe(version: str | None) -> str:
+    return version if version is not None else f"none: made before {EXPERIMENT_VERSION}"
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def check_resumable(where: Path | str, record: Any, packages: bool = True, warn: Callable[[str], None] = _stderr):
+    """Refuse to continue a run directory whose `record` (its config.json or settings.json dict)
+    was made with another experiment version, or none (made before versions were recorded):
+    `runs.RunDirError`, one line. With `packages`, other package or Python versions warn once."""
+    version = recorded_version(record)
+    if version != EXPERIMENT_VERSION:
+        from .runs import RunDirError
+
+        raise RunDirError(f"out: {where} was made with experiment version {describe(version)}, this is "
+                          f"{EXPERIMENT_VERSION}: other bodies, start pose, physics, state or classifier rules, so it "
+                          "is not continued; start the run fresh in a new out= directory")
+    if packages:
+        diff = package_differences(record)
+        if diff:
+            warn(f"warning: {where} was made with {', '.join(diff)}; the resumed part may not match an "
+                 "uninterrupted run exactly")
+
+
+def package_differences(record: Any) -> list[str]:
+    """'name old (now new)' for each recorded package or Python version that differs from this one."""
+    exp = record.get("experiment") if isinstance(record, dict) else None
+    if not isinstance(exp, dict):
+        return []
+    now = environment()
+    old = dict(exp.get("packages") or {}, python=exp.get("python"))
+    cur = dict(now["packages"], python=now["python"])
+    return [f"{k} {old[k]} (now {cur.get(k)})" for k in old if k in cur and old[k] != cur[k]]
+
+
+def read_record(path: Path) -> dict[str, Any] | None:
+    """A config.json / settings.json as a dict; None when it is missing or unreadable."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+RECORDS = ("config.json", "settings.json", "eval/settings.json")
+"""Where a directory records its experiment: an evolution, an evaluation, a study cell's evaluation."""
+
+
+def check_run_dir(rd: Path, packages: bool = False) -> None:
+    """`check_resumable` for every record `rd` holds (an evolution's, its evaluation's)."""
+    for name in RECORDS:
+        record = read_record(Path(rd) / name)
+        if record is not None:
+            check_resumable(rd, record, packages=packages)
+
+
+def is_old(record: Any) -> bool:
+    return recorded_version(record) != EXPERIMENT_VERSION
+
+
+_noted: set[str] = set()
+
+
+def note_if_old(run_dir: Path | str, record: Any, warn: Callable[[str], None] = _stderr) -> None:
+    """Read-only tools: say once per directory (stderr) that a run was made under other rules."""
+    if not is_old(record):
+        return
+    key = str(Path(run_dir).resolve())
+    if key in _noted:
+        return
+    _noted.add(key)
+    warn(f"note: {run_dir} was made with experiment version {describe(recorded_version(record))}, not "
+         f"{EXPERIMENT_VERSION}; it is read with today's rules (bodies, physics, state), which may differ from what "
+         "the run computed")

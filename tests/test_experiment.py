@@ -1,0 +1,125 @@
+"""A run directory records the experiment it was made with; a run made under other rules (or before
+they were versioned) is never resumed: one line, exit 2, nothing touched (docs/runs.md)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tame_warp import evolve, experiment, runs, study, table
+from tame_warp.cli import load_source
+from tame_warp.evaluate import _prepare_out
+from tame_warp.evaluate import main as evaluate_main
+from tame_warp.experiment import EXPERIMENT_VERSION
+
+# algo=random: one sampled body, no rollout, no training: the cheapest run directory there is
+WORDS = ["scenario=reach", "algo=random", "preset=smoke", "backend=native", "progress=false"]
+SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.yaml"
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    out = tmp_path / "run"
+    assert evolve.main([*WORDS, f"out={out}"]) == 0
+    return out
+
+
+def _edit_config(out: Path, edit) -> None:
+    cfg = json.loads((out / "config.json").read_text())
+    edit(cfg)
+    (out / "config.json").write_text(json.dumps(cfg))
+
+
+def _stamps(out: Path) -> dict[str, tuple[int, bytes]]:
+    return {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in out.iterdir() if p.is_file()}
+
+
+def _refused(out: Path, capsys, version: str) -> str:
+    capsys.readouterr()
+    before = _stamps(out)
+    assert evolve.main([f"out={out}", "resume=true", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    line = err[0]
+    assert line.startswith(f"error: out: {out} was made with experiment version {version}, this is {EXPERIMENT_VERSION}")
+    assert "start the run fresh in a new out= directory" in line and "Traceback" not in line
+    assert _stamps(out) == before  # nothing in the run directory touched
+    return line
+
+
+def test_a_run_records_its_experiment_and_resumes(run_dir, capsys):
+    for made in (json.loads((run_dir / "config.json").read_text())["experiment"],
+                 runs.load_checkpoint(run_dir)["config"]["experiment"]):
+        assert made["version"] == EXPERIMENT_VERSION
+        assert set(made["packages"]) == set(experiment.PACKAGES) and made["packages"]["mujoco"]
+        assert made["python"]
+    assert "experiment" in (run_dir / "config.yaml").read_text()
+    capsys.readouterr()
+    assert evolve.main([f"out={run_dir}", "resume=true", "progress=false"]) == 0
+    assert "experiment version" not in capsys.readouterr().err
+
+
+def test_resume_of_another_version_is_refused_in_one_line(run_dir, capsys):
+    _edit_config(run_dir, lambda c: c["experiment"].update(version="2026-01-01"))
+    _refused(run_dir, capsys, "2026-01-01")
+
+
+def test_resume_of_a_run_made_before_versions_is_refused(run_dir, capsys):
+    _edit_config(run_dir, lambda c: c.pop("experiment"))
+    _refused(run_dir, capsys, f"none: made before {EXPERIMENT_VERSION}")
+    # the checkpoint's record is checked too (a pre-change run has it in neither)
+    _edit_config(run_dir, lambda c: c.update(experiment=experiment.environment()))
+    state = runs.load_checkpoint(run_dir)
+    del state["config"]["experiment"]
+    runs.save_checkpoint(run_dir, state)
+    (run_dir / runs.CHECKPOINT_PREV).unlink()
+    _refused(run_dir, capsys, f"none: made before {EXPERIMENT_VERSION}")
+
+
+def test_other_package_versions_only_warn(run_dir, capsys):
+    _edit_config(run_dir, lambda c: c["experiment"]["packages"].update(numpy="0.0.1"))
+    capsys.readouterr()
+    assert evolve.main([f"out={run_dir}", "resume=true", "progress=false"]) == 0
+    warned = [l for l in capsys.readouterr().err.splitlines() if l.startswith("warning:")]
+    assert len(warned) == 1 and "numpy 0.0.1 (now " in warned[0] and str(run_dir) in warned[0]
+    assert json.loads((run_dir / "config.json").read_text())["experiment"]["packages"]["numpy"] == "0.0.1"
+
+
+def test_evaluation_of_another_version_is_refused(tmp_path, capsys):
+    out = tmp_path / "ev"
+    out.mkdir()
+    (out / "settings.json").write_text(json.dumps({"scenario": "reach", "body": "reacher", "seed": 0}))
+    assert evaluate_main(["body=reacher", "scenario=reach", f"out={out}", "tasks=[reach]", "steps=8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"was made with experiment version none: made before {EXPERIMENT_VERSION}" in err[0]
+    # same version, other numpy: a warning, and the settings compare as before (equal: resumed)
+    settings = {"scenario": "reach", "seed": 0, "experiment": experiment.environment()}
+    old = json.loads(json.dumps(settings))
+    old["experiment"]["packages"]["numpy"] = "0.0.1"
+    (out / "settings.json").write_text(json.dumps(old))
+    _prepare_out(out, settings)
+    assert "numpy 0.0.1 (now " in capsys.readouterr().err
+
+
+def test_study_refuses_a_cell_of_another_version(tmp_path, capsys):
+    out = tmp_path / "smoke"
+    cell = out / "runs" / "reach-random-s0"
+    (cell / "eval").mkdir(parents=True)
+    (cell / "eval" / "eval.json").write_text(json.dumps({"score": 1.0}))  # "finished": would be skipped
+    (cell / "eval" / "settings.json").write_text(json.dumps({"scenario": "reach"}))
+    assert study.main([str(SMOKE), f"out={out}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: out: {cell} was made with experiment version none")
+    assert not (out / "study.resolved.yaml").exists()
+
+
+def test_read_only_tools_note_an_old_run_once(run_dir, capsys):
+    _edit_config(run_dir, lambda c: c["experiment"].update(version="2026-01-01"))
+    capsys.readouterr()
+    load_source(str(run_dir))
+    load_source(str(run_dir / "best.json"))
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"note: {run_dir} was made with experiment version 2026-01-01")
+    table.collect(run_dir.parent)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "1 of 1 runs" in err[0]
