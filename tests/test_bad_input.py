@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 
 from tame_warp import evolve
 from tame_warp.config import RunConfig, config_from_words
-from tame_warp.morphology import MorphologyError, cheetah, first_violation, is_valid, load_json, parse_body
+from tame_warp.morphology import MorphologyError, cheetah, load_json, parse_body
+from tame_warp.morphology.predefined import structural_excludes
+from tame_warp.morphology.validity import first_crossing
 from tame_warp.scenarios import ConfigError
 
 GOOD = cheetah().to_dict()
@@ -150,13 +152,16 @@ def test_from_dict_structure_fuzz(data):
         return
     event("accepted")
     assert type(body).from_dict(body.to_dict()).to_dict() == body.to_dict()
-    assert first_violation(body) is None
+    # the one geometric rule of a finished body: no centre lines touch (SPEC 2 Decision; the
+    # cheetah's head and front thigh share a point by design and are exempt)
+    assert first_crossing(body, structural_excludes(body.scenario)) is None
 
 
 @st.composite
 def random_geometry(draw):
-    """A 2d or 3d tree inside every range of its scenario (at most 2 children a node, lengths
-    0.1-0.75) with limbs pointing anywhere and attached anywhere: many self-intersect."""
+    """A 2d or 3d tree inside every range of its scenario (at most 3 children a node, lengths
+    0.1-0.75) with limbs pointing anywhere and attached anywhere (often at 0 or 1, so siblings
+    often share a start point): many have touching centre lines."""
     scen = draw(st.sampled_from(["2d", "3d"]))
     n = draw(st.integers(4, 9))
     nodes, children = [], []
@@ -165,8 +170,8 @@ def random_geometry(draw):
         a, b = draw(st.floats(0, 2 * math.pi)), draw(st.floats(0, math.pi)) if scen == "3d" else math.pi / 2
         ext = [length * math.cos(a) * math.sin(b), length * math.cos(b), length * math.sin(a) * math.sin(b)]
         joint = None if i == 0 else {"type": "hinge_y" if scen == "2d" else draw(st.sampled_from(["hinge_y", "hinge_z"])),
-                                      "limit": 45.0, "gear": 60.0}
-        free = [k for k in range(i) if children[k] < 2]
+                                      "limit": 45.0, "gear": 60}
+        free = [k for k in range(i) if children[k] < 3]
         parent = -1 if i == 0 else draw(st.sampled_from(free))
         if parent >= 0:
             children[parent] += 1
@@ -179,22 +184,24 @@ def random_geometry(draw):
 
 @settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=random_geometry())
-def test_self_intersecting_limbs_are_refused_naming_the_node(data):
+def test_crossing_limbs_are_refused_naming_the_node(data):
+    # a finished body must keep its centre lines apart (SPEC 2 Decision); the release's limb rule
+    # is placement-time only (mutation moves subtrees unchecked), so parse_body does not require it
     try:
         body = parse_body(data)
     except MorphologyError as exc:
         msg = str(exc)
         assert "\n" not in msg and msg.startswith(("node ", "body")), msg
-        event("refused: self-intersection" if "self-intersection" in msg else "refused: other rule")
+        event("refused: crossing" if "centre line touches" in msg else "refused: other rule")
         return
     event("accepted")
-    assert is_valid(body)  # accepted bodies really are free of self-intersection
+    assert first_crossing(body) is None  # accepted bodies really have no touching centre lines
 
 
-def test_self_intersection_names_the_limb():
+def test_crossing_names_the_limb():
     data = __import__("bodies").walker().to_dict()
     data["nodes"].append(copy.deepcopy(data["nodes"][3]))  # a second foot exactly on top of node 3
-    with pytest.raises(MorphologyError, match=r"^node \d+: limb comes within .*self-intersection"):
+    with pytest.raises(MorphologyError, match=r"^node 3: its centre line touches node 4's .*SPEC section 2 Decision"):
         parse_body(data)
 
 

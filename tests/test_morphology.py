@@ -191,10 +191,12 @@ def test_validity_of_short_limbs_and_far_limbs():
         (1, (-0.6, 0, -0.28), 0.05, 1.0, "hinge_y", 40, 60),
     ])
     assert not is_valid(fold)
-    # checked both ways: the root's trimmed segment is the first row that hits (node 2)
-    assert first_violation(fold).startswith("node 0: limb comes within 0.0200 of node 2's segment")
-    assert not limb_is_valid(fold, 2) and not limb_is_valid(fold, 0)
-    assert limb_is_valid(fold, 1)  # limb 1 is in no violating pair
+    # the pair (0, 2) fails both ways (order-free form: no listing order accepts it); the root's
+    # trimmed part is the first row that hits node 2's centre line (at node 2's end, 0.02 away)
+    assert first_violation(fold).startswith("node 0: limb comes within 0.0200 of node 2's centre line")
+    assert not limb_is_valid(fold, 2)  # placing / redrawing node 2 is refused
+    assert limb_is_valid(fold, 0)  # a redrawn root gets the crossing Decision only (SPEC 2)
+    assert limb_is_valid(fold, 1)  # limb 1 hits nothing (node 2, its own child, is not checked)
     cross = body("2d", [
         (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
         (0, (0.5, 0, 0.5), 0.05, 0.2, "hinge_y", 40, 60),
@@ -211,17 +213,36 @@ def test_validity_of_short_limbs_and_far_limbs():
 
 
 def test_float_checks_agree_with_numpy_checks(samples):
-    """The float implementation used by sampling/mutation gives the same verdicts as is_valid."""
+    """The float implementation used by sampling/mutation gives the same verdicts as the numpy one."""
     rng = np.random.default_rng(2)
-    agree = 0
+    valid = in_order = crossing = 0
     for b in samples["2d"][:300]:
         w = Work.from_body(b)
-        # random jitter makes roughly half of them invalid
+        # random jitter makes many of them invalid
         w.ext = [tuple(np.array(e) + rng.normal(0, 0.15, 3) * np.array([1, 0, 1])) for e in w.ext]
         jittered = w.to_body()
-        assert validity.limbs_valid(w.geoms(), w.parent) == is_valid(jittered)
-        agree += is_valid(jittered)
-    assert 0 < agree < 300
+        geoms = w.geoms()
+        starts, ext, rad, parents = validity.body_arrays(jittered)
+        # the crossing Decision: floats (mutation) == numpy (check_ranges)
+        free = validity.crossing_free(geoms, w.parent)
+        assert free == (validity.first_crossing(jittered) is None)
+        crossing += not free
+        # a redraw of node i (mutation) == limb_is_valid (numpy), for every node
+        for i in range(w.n):
+            assert validity.redrawn_limb_ok(geoms, w.parent, i) == limb_is_valid(jittered, i)
+        # placing the last node (sampling, growth) == the numpy rule against every earlier limb
+        last = w.n - 1
+        d2 = validity.distance2_matrix(starts, ext, rad)[last, :last]
+        c2 = validity.centre_distance2_matrix(starts, ext)[last, :last]
+        others = np.arange(last) != w.parent[last]
+        want = not ((d2 < rad[last] ** 2).any() or (others & (c2 < validity.CROSS_TOL**2)).any())
+        assert validity.new_limb_ok(geoms[:last], w.parent[last], geoms[last]) == want
+        # a body the incremental (one-sided) rule accepts in listing order passes the order-free check
+        ok = validity.placed_in_order_ok(geoms, w.parent)
+        assert not ok or is_valid(jittered)
+        in_order += ok
+        valid += is_valid(jittered)
+    assert 0 < in_order <= valid < 300 and crossing > 0
 
 
 # ---- sampling ---------------------------------------------------------------------------------
@@ -233,9 +254,17 @@ def test_samples_are_valid_and_in_range(samples, scenarios, name):
     m = sc.morphology
     bodies = samples[name]
     assert len(bodies) == N_SAMPLES
-    assert are_valid(bodies).all()  # the exact rule, vectorised over bodies
-    for b in bodies:
-        check_ranges(b, sc)  # every range, and the exact rule again per body
+    if not m.fixed_structure:
+        # sampled limbs pass the release's rule as placed (listing order = placement order), so
+        # the order-free check (vectorised over bodies) passes too. The cheetah's head and front
+        # thigh share a point by design (exempt from the crossing Decision, not from is_valid).
+        assert are_valid(bodies).all()
+        for b in bodies[:1000]:
+            w = Work.from_body(b)
+            assert validity.placed_in_order_ok(w.geoms(), w.parent)
+    for b in bodies[:3000]:
+        check_ranges(b, sc)  # every range, and the crossing Decision
+        assert all(n.joint.gear == int(n.joint.gear) for n in b.nodes if n.joint is not None)
     sizes = np.array([b.num_nodes for b in bodies])
     assert sizes.min() >= m.min_nodes and sizes.max() <= m.max_nodes
     assert min(b.num_joints for b in bodies) >= m.min_joints
@@ -261,7 +290,8 @@ def test_arm_sizes_uniform_and_chains(samples, scenarios):
             assert binomial_ok(int(counts[size]), N_SAMPLES, 1 / k), (name, counts)
         for b in samples[name][:500]:
             assert all(n.parent == i - 1 for i, n in enumerate(b.nodes))
-            assert b.nodes[0].joint is not None and b.nodes[0].joint.type == "hinge_z"
+            assert b.nodes[0].joint is None  # the welded base (SPEC 2 "Arm base")
+            assert all(n.joint.type == "hinge_z" for n in b.nodes[1:])
 
 
 def test_3d_hinge_axes_uniform(samples):
@@ -285,9 +315,24 @@ def test_cheetah_samples_keep_structure_and_vary(samples):
     assert np.std(limits) > 10.0
 
 
+def lifo_order_ok(parents) -> bool:
+    """Could a LIFO-stack expansion (SPEC 2 "Sampling") have numbered this tree? Pop a node, give
+    it its children as the next consecutive indices, push them; the last pushed is popped next."""
+    n = len(parents)
+    kids = [[j for j in range(n) if parents[j] == i] for i in range(n)]
+    stack, nxt = [0], 1
+    while stack and nxt < n:
+        i = stack.pop()
+        if kids[i] != list(range(nxt, nxt + len(kids[i]))):
+            return False
+        nxt += len(kids[i])
+        stack.extend(kids[i])
+    return nxt == n
+
+
 def test_sampling_child_prob_and_depth_first():
     # the raw tree sampler (before the min-size redraw), with max_nodes out of the way: the root
-    # gets child_tries = 3 tries of p = 0.3 each, capped at max_children = 2
+    # gets child_tries = 3 tries of p = 0.3 each, each trial may grow a child (max_children = 3)
     from tame_warp.morphology.sampling import _sample_tree
 
     sc = load_scenario("2d", ["morphology.max_nodes=64"])
@@ -297,15 +342,12 @@ def test_sampling_child_prob_and_depth_first():
     p = 0.3
     assert binomial_ok(int((kids == 0).sum()), len(kids), (1 - p) ** 3)
     assert binomial_ok(int((kids == 1).sum()), len(kids), 3 * p * (1 - p) ** 2)
+    assert binomial_ok(int((kids == 3).sum()), len(kids), p**3)
     assert not binomial_ok(int((kids == 0).sum()), len(kids), (1 - 0.7 * p) ** 3)
-    # depth-first: every subtree occupies the index range right after its root
+    # depth-first from a LIFO stack: a popped node's children are consecutive, the last one is
+    # expanded next (not preorder recursion, not breadth-first)
     for w in trees[:1000]:
-        for i in range(w.n):
-            sub = {i}
-            for j in range(i + 1, w.n):
-                if w.parent[j] in sub:
-                    sub.add(j)
-            assert sub == set(range(i, i + len(sub)))
+        assert lifo_order_ok(w.parent), w.parent
 
 
 def test_sampling_is_deterministic_per_seed(scenarios):
@@ -319,24 +361,29 @@ def test_sampling_is_deterministic_per_seed(scenarios):
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_mutation_keeps_validity_ranges_and_changes_something(samples, scenarios, name):
+def test_mutation_keeps_ranges_leaves_input_and_sometimes_copies(samples, scenarios, name):
     sc = scenarios[name]
     rng = np.random.default_rng(3)
     before_sizes, after_sizes = [], []
+    copies = total = 0
     for b in samples[name][:300]:
         cur = b
         for _ in range(5):
             snapshot = copy.deepcopy(cur.to_dict())
             child = mutate(cur, sc, rng)
             assert cur.to_dict() == snapshot  # input untouched
-            assert child.to_dict() != snapshot  # always changes something
-            assert is_valid(child)
+            # a picked node that did not change counts as a mutation: some children are copies
+            copies += child.to_dict() == snapshot
+            total += 1
+            # every range and the crossing Decision; the release's limb rule is placement-time
+            # only (a moved subtree is never re-checked), so is_valid may fail here
             check_ranges(child, sc)
             if sc.kind == "arm":  # an arm's root is never mutated
                 assert child.to_dict()["nodes"][0] == snapshot["nodes"][0]
             before_sizes.append(cur.num_nodes)
             after_sizes.append(child.num_nodes)
             cur = child
+    assert 0 < copies < 0.5 * total, (copies, total)
     if not sc.morphology.fixed_structure:
         assert before_sizes != after_sizes  # limbs are added and removed
 
@@ -441,9 +488,8 @@ def test_leaf_remove_rate(samples):
     sc = override("2d", node_prob=1.0, geometry_prob=0.0, joint_prob=1.0, grow_prob=0.0)
     m = sc.morphology
 
-    def all_leaves_eligible(w):
-        leaves = len(w.leaves())
-        return w.n - leaves >= m.min_nodes and w.num_joints() - leaves >= m.min_joints
+    def all_leaves_eligible(w):  # leaves go while size > min_nodes (3); min_joints is sampling-only
+        return w.n - len(w.leaves()) >= m.min_nodes
 
     bodies = small_bodies(samples, "2d", lambda w: w.n >= 8 and all_leaves_eligible(w), 3000)
     rng = np.random.default_rng(8)
@@ -461,8 +507,8 @@ def test_grow_rate(samples):
     sc = override("2d", node_prob=1.0, geometry_prob=0.0, joint_prob=1.0, leaf_remove_prob=0.0)
     m = sc.morphology
 
-    def free(w):
-        return [i for i, c in enumerate(w.child_counts()) if c < m.max_children]
+    def free(w):  # mutation grows only nodes with < grow_max_children (2) children
+        return [i for i, c in enumerate(w.child_counts()) if c < sc.mutation.grow_max_children]
 
     bodies = small_bodies(samples, "2d", lambda w: w.n + len(free(w)) <= m.max_nodes, 2500)
     rng = np.random.default_rng(9)
@@ -484,7 +530,7 @@ def test_grown_limb_attaches_to_the_visited_node(samples):
     missed = total = 0
     for b in samples["2d"][:3000]:
         w = Work.from_body(b)
-        free = [i for i, c in enumerate(w.child_counts()) if c < m.max_children]
+        free = [i for i, c in enumerate(w.child_counts()) if c < sc.mutation.grow_max_children]
         if w.n + len(free) > m.max_nodes:
             continue
         child = mutate(b, sc, rng)
@@ -518,20 +564,25 @@ def test_cheetah_mutation_only_parameters(samples, scenarios):
         assert child.nodes[1].joint.type == "fixed"
 
 
-def test_mutation_min_joints_respected():
-    # a 2d body with 4 nodes (3 joints): no leaf may go even with leaf_remove_prob 1
+def test_mutation_removes_leaves_down_to_three_nodes():
+    # a 2d body with 4 nodes (3 joints), leaves 1 and 3: leaf 1 goes (size 4 > 3), then the size
+    # is 3 and leaf 3 stays; min_joints (3) is a sampling rule only, so 2 joints are left
     sc = load_scenario("2d", ["mutation.leaf_remove_prob=1.0", "mutation.grow_prob=0.0"])
     b = a_2d_body()
     check_ranges(b, sc)
     rng = np.random.default_rng(13)
     for _ in range(50):
-        assert mutate(b, sc, rng).num_nodes == 4
+        child = mutate(b, sc, rng)
+        assert [n.parent for n in child.nodes] == [-1, 0, 1] and child.num_joints == 2
+        check_ranges(child, sc)
+        child = mutate(child, sc, rng)  # 3 nodes: nothing more is removed
+        assert child.num_nodes == 3
 
 
 def test_mutation_with_nothing_to_change_raises():
     sc = load_scenario("2d", ["mutation.node_prob=0.0", "mutation.leaf_remove_prob=0.0", "mutation.grow_prob=0.0"])
     b = sample(load_scenario("2d"), np.random.default_rng(0))
-    with pytest.raises(MorphologyError, match="nothing changed"):
+    with pytest.raises(MorphologyError, match="nothing picked, removed or added"):
         mutate(b, sc, np.random.default_rng(0))
 
 
@@ -553,17 +604,20 @@ def a_2d_body():
         (lambda b: setattr(b.nodes[3], "radius", 0.09), "node 3.radius: 0.09 is out of range [0.04, 0.07]"),
         (lambda b: b.nodes[1].extent.__setitem__(1, 0.1), "node 1.extent[1]: 0.1 must be 0"),
         (lambda b: b.nodes[1].extent.__setitem__(2, -0.8), "node 1.extent[2]: -0.8 is out of range [-0.75, 0.75]"),
-        (lambda b: setattr(b.nodes[3], "extent", np.array([0.05, 0.0, 0.0])), "node 3.extent: length 0.05 is below"),
+        (lambda b: setattr(b.nodes[3], "extent", np.array([0.0, 0.0, 0.0])), "node 3.extent: a limb needs a length > 0"),
         (lambda b: setattr(b.nodes[2].joint, "limit", 80.0), "node 2.joint.limit: 80 is out of range [30, 70]"),
-        (lambda b: setattr(b.nodes[2].joint, "gear", 10.0), "node 2.joint.gear: 10 is out of range [50, 90]"),
+        (lambda b: setattr(b.nodes[2].joint, "gear", 10.0), "node 2.joint.gear: 10 is out of range [50, 89]"),
+        (lambda b: setattr(b.nodes[2].joint, "gear", 60.5), "node 2.joint.gear: 60.5 must be an integer in [50, 89]"),
         (lambda b: setattr(b.nodes[2].joint, "type", "hinge_z"), "node 2.joint.type: 'hinge_z' is not allowed"),
         (lambda b: setattr(b.nodes[2].joint, "type", "fixed"), "node 2.joint.type: 'fixed' is not allowed"),
         (lambda b: setattr(b.nodes[0], "joint", Joint("hinge_y", 40, 60)), "node 0.joint: must be null"),
         (lambda b: setattr(b.nodes[0], "attachment", 0.5), "node 0.attachment: the root has no parent"),
-        (lambda b: setattr(b.nodes[3], "parent", 0), "node 0: 3 children, at most 2 allowed"),
-        (lambda b: b.nodes.pop(), "body.nodes: 2 actuated joints, at least 3 needed"),
+        (lambda b: b.nodes.extend([Node(0, np.array([0.0, 0.0, -0.4]), 0.05, a, Joint("hinge_y", 40, 60)) for a in (0.3, 0.6)]),
+         "node 0: 4 children, at most 3 allowed"),
+        (lambda b: b.nodes.__delitem__(slice(2, None)), "body.nodes: 2 nodes, out of range [3, 10]"),
         (lambda b: setattr(b, "scenario", "3d"), "body.scenario: '3d' does not match scenario '2d'"),
-        (lambda b: setattr(b.nodes[3], "extent", np.array([-0.5, 0.0, 0.0])), "node 1: limb comes within 0.0000 of node 3"),
+        # node 3 now ends on node 1's end: centre lines touch (SPEC 2 Decision)
+        (lambda b: setattr(b.nodes[3], "extent", np.array([-0.5, 0.0, 0.0])), "node 1: its centre line touches node 3's"),
         (lambda b: b.nodes[1].extent.__setitem__(0, float("nan")), "node 1.extent[0]: must be finite"),
         (lambda b: setattr(b.nodes[3], "parent", 3), "node 3.parent: must be in [0, 2]"),
         (lambda b: b.nodes.extend([b.nodes[3].copy() for _ in range(7)]), "body.nodes: 11 nodes, out of range [3, 10]"),
@@ -582,9 +636,11 @@ def test_check_ranges_arm_rules(scenarios):
     sc = scenarios["reach"]
     check_ranges(reacher("reach"), sc)
     for edit, message in [
-        (lambda b: setattr(b.nodes[0], "joint", None), "node 0.joint: an arm's root needs its hinge"),
+        (lambda b: setattr(b.nodes[0], "joint", Joint("hinge_z", 90, 70)), "node 0.joint: must be null (the root's link to the world is the welded base)"),
+        (lambda b: setattr(b.nodes[0], "radius", 0.05), "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699"),
         (lambda b: setattr(b.nodes[2], "attachment", 0.5), "node 2.attachment: must be 1 here"),
-        (lambda b: b.nodes[1].extent.__setitem__(0, 0.05), "node 1.extent[0]: 0.05 is out of range [0.1, 0.75]"),
+        (lambda b: b.nodes[1].extent.__setitem__(0, 0.8), "node 1.extent[0]: 0.8 is out of range [-0.75, 0.75]"),
+        (lambda b: setattr(b.nodes[1].joint, "gear", 80.0), "node 1.joint.gear: 80 is out of range [70, 79]"),
         (lambda b: setattr(b.nodes[2], "parent", 0), "node 0: 2 children, at most 1 allowed"),
     ]:
         b = reacher("reach")
@@ -611,7 +667,7 @@ def test_parse_body(scenarios):
     assert parse_body(d).to_dict() == d  # scenario loaded from the body's name
     assert parse_body(d, "push").to_dict() == d
     d["nodes"][1]["joint"]["gear"] = 95.0
-    with pytest.raises(MorphologyError, match=r"^node 1.joint.gear: 95 is out of range \[70, 80\]"):
+    with pytest.raises(MorphologyError, match=r"^node 1.joint.gear: 95 is out of range \[70, 79\]"):
         parse_body(d, scenarios["push"])
 
 
@@ -756,4 +812,5 @@ def test_predefined_bodies_pass_ranges(scenarios):
         r = reacher(name)
         check_ranges(r, scenarios[name])
         assert r.num_joints >= scenarios[name].morphology.min_joints
-        assert sum(n.extent[0] for n in r.nodes) == pytest.approx(1.7)
+        assert r.nodes[0].joint is None and r.nodes[0].extent.tolist() == [0.001, 0.0, 0.0]  # the base
+        assert sum(n.extent[0] for n in r.nodes[1:]) == pytest.approx(1.7)  # links 0.6 + 0.6 + 0.5
