@@ -47,7 +47,7 @@ class Rollouts:
     """Per body: primitive labels, final states and validity; plus timings of the whole call."""
 
     labels: list[np.ndarray]  # per body (episodes, num_joints) int64, joints in body.joint_nodes() order
-    states: list[np.ndarray]  # per body (episodes, K, 3) float32: K = num_nodes (node order) or 2 boxes
+    states: list[np.ndarray]  # per body (episodes, K, 3) float64: K = num_nodes (node order) or 2 boxes
     valid: list[np.ndarray]  # per body (episodes,) bool
     backend: str
     device: str
@@ -133,16 +133,14 @@ def collect(
     joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
     contact/constraint capacities (default sized from the model); on overflow they double and the
     batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError. terrain_form:
-    "boxes" builds the release's box columns instead of height fields (native only; for
-    measuring the SPEC 3 Decision).
+    "boxes" builds the release's box columns instead of height fields (for measuring the
+    SPEC 3 Decision).
     """
     if episodes < 1:
         raise ValueError(f"episodes: {episodes} is out of range [1, 1000000]")
     if not bodies:
         raise ValueError("bodies: need at least one body")
     backend, dev = resolve_backend(backend, device)
-    if terrain_form != "hfield" and backend != "native":
-        raise ValueError(f"terrain_form: {terrain_form!r} runs on the native backend only")
     slots = min(len(bodies), MAX_SLOTS) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}]")
@@ -159,7 +157,7 @@ def collect(
         finally:
             pool.close()
     return _collect(bodies, sc, episodes, rng, out, _run_mjwarp, None, dev, slots, terrains, labels,
-                    reset_noise, same_primitive, flat, buffers, max_overflow_retries)
+                    reset_noise, same_primitive, flat, buffers, max_overflow_retries, terrain_form)
 
 
 def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
@@ -191,12 +189,13 @@ def _append(out: Rollouts, pm: PopulationModel, batch, lab, states, valid, episo
 
 
 def _collect(bodies, sc, episodes, rng, out, runner, pool, dev, slots, terrains, labels, reset_noise, same_primitive,
-             flat, buffers, max_overflow_retries) -> Rollouts:
+             flat, buffers, max_overflow_retries, terrain_form="hfield") -> Rollouts:
     """mjwarp: batches of `slots` bodies, each batch one padded population model."""
     for lo in range(0, len(bodies), slots):
         batch = bodies[lo : lo + slots]
         t0 = time.perf_counter()
-        pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat)
+        pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat,
+                              terrain_form=terrain_form)
         out.setup_seconds += time.perf_counter() - t0
         given = labels[lo : lo + slots] if labels is not None else None
         # labels are drawn on the device unless given
@@ -266,7 +265,7 @@ def mask_states(pm: PopulationModel, states: np.ndarray, valid: np.ndarray) -> n
     """Relative to slot origins; invalid entries zeroed so nothing non-finite leaves this module."""
     states = states - pm.slot_origin[None, :, None, :]
     states[~valid] = 0.0
-    return states.astype(np.float32)
+    return states.astype(np.float64)  # native's float64 kept: positions to 1e-6 m and finer
 
 
 # ---- native backend ------------------------------------------------------------------------

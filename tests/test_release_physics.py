@@ -94,7 +94,7 @@ def test_2d_start_pose_and_final_xpos_match_a_hand_written_mjcf():
         m, d = _hand_rollout(HAND_2D_XML, labels[e], sc.rollout.steps, _cos_ctrl)
         # hand body order: world, torso, leg 1, foot (node 3), leg 2 -> node order 0, 1, 2, 3
         want = d.xpos[[1, 2, 4, 3]]
-        assert np.abs(r.states[0][e] - want).max() < 1e-5  # states are float32
+        assert np.abs(r.states[0][e] - want).max() < 1e-9  # the same model, step by step
         assert r.valid[0][e]
     # the episodes moved: final states differ between labels
     assert np.abs(r.states[0][0] - r.states[0][1]).max() > 1e-2
@@ -199,7 +199,7 @@ def test_arm_final_xpos_match_a_hand_written_mjcf():
     r = rollout.collect([arm()], sc, 3, np.random.default_rng(0), backend="native", labels=[labels])
     for e in range(3):
         m, d = _hand_rollout(ARM_XML, labels[e], sc.rollout.steps, lambda lab, t: LEVELS[lab])
-        assert np.abs(r.states[0][e] - d.xpos[1:5]).max() < 1e-5
+        assert np.abs(r.states[0][e] - d.xpos[1:5]).max() < 1e-9
     # the base is observed (constant) and link 1 starts at its end
     assert np.allclose(r.states[0][:, 0], [0.0, 0.0, 0.1]) and np.allclose(r.states[0][:, 1], [0.001, 0.0, 0.1])
 

@@ -1,7 +1,7 @@
 """Hand-designed bodies: the half-cheetah (scenario cheetah) and a Gym-reacher-like arm (reach, push).
 
-Both are the paper's "Human" baselines (SPEC sections 5 and 7) and pass `check_ranges` and the
-validity rule for their scenarios.
+Both are the paper's "Human" baselines (SPEC sections 5 and 7) and pass `check_ranges` and
+`validity.is_valid` for their scenarios (the cheetah with its head/front-thigh pair exempt).
 """
 
 from __future__ import annotations

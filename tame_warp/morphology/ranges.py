@@ -95,7 +95,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
                 raise MorphologyError(f"node {i}.parent: bodies here are chains, must be {i - 1}, got {node.parent}")
     from .predefined import structural_excludes
 
-    msg = first_crossing(body, structural_excludes(scenario.name))
+    msg = first_crossing(body, structural_excludes(scenario.name))  # the scenario's, not the body's claim
     if msg is not None:
         raise MorphologyError(msg)
 

@@ -20,8 +20,8 @@ draws for a valid one.
 Fixed structure (cheetah): `predefined.cheetah` with new parameters: every limb keeps the
 cheetah's direction with its length scaled by U(0.75, 1.25) (per axis clipped to +-extent_max),
 radius, limit and gear uniform in range; joint types and attachments are the cheetah's. Only
-parameters change, so the release's limb rule (which the hand design itself breaks: its head
-leaves the torso at 42 degrees) is not applied; a body whose centre lines touch (the crossing
+parameters change, so the release's placement-time limb rule is not applied (nothing is placed);
+a body whose centre lines touch (the crossing
 Decision, bar the head and front thigh, which share the torso's front end by design and never
 collide: `predefined.structural_excludes`) is redrawn whole.
 """

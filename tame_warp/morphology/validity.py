@@ -164,10 +164,12 @@ def violations(starts: np.ndarray, ext: np.ndarray, rad: np.ndarray, parents) ->
     return release | cross
 
 
-def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] = ()) -> str | None:
+def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] | None = None) -> str | None:
     """None, or a one-line message naming the first pair of limbs whose centre lines touch.
 
-    exempt: node pairs that do not collide (`predefined.structural_excludes`)."""
+    exempt: node pairs that do not collide (default: `predefined.structural_excludes` of the
+    body's scenario: the cheetah's head and front thigh)."""
+    exempt = _exempt(body) if exempt is None else exempt
     starts, ext, _, parents = body_arrays(body)
     c2 = centre_distance2_matrix(starts, ext)
     bad = collision_mask(parents) & (c2 < CROSS_TOL * CROSS_TOL)
@@ -183,6 +185,19 @@ def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] = ()) -
     )
 
 
+def _exempt(body: Morphology) -> tuple[tuple[int, int], ...]:
+    from .predefined import structural_excludes
+
+    return structural_excludes(body.scenario)
+
+
+def _clear(bad: np.ndarray, exempt) -> np.ndarray:
+    for i, k in exempt:
+        if max(i, k) < bad.shape[-1]:
+            bad[..., i, k] = bad[..., k, i] = False
+    return bad
+
+
 def first_violation(body: Morphology) -> str | None:
     """None if the body is valid (crossing Decision and the order-free release rule), else a
     one-line message naming the first offending limb."""
@@ -190,7 +205,7 @@ def first_violation(body: Morphology) -> str | None:
     if msg is not None:
         return msg
     starts, ext, rad, parents = body_arrays(body)
-    bad = violations(starts, ext, rad, parents)
+    bad = _clear(violations(starts, ext, rad, parents), _exempt(body))
     if not bad.any():
         return None
     i, k = (int(v) for v in np.argwhere(bad)[0])
@@ -204,7 +219,7 @@ def first_violation(body: Morphology) -> str | None:
 
 def is_valid(body: Morphology) -> bool:
     """True if the body breaks neither the order-free release rule nor the crossing Decision."""
-    return not violations(*body_arrays(body)).any()
+    return not _clear(violations(*body_arrays(body)), _exempt(body)).any()
 
 
 def are_valid(bodies, chunk: int = 1024) -> np.ndarray:
@@ -235,6 +250,8 @@ def are_valid(bodies, chunk: int = 1024) -> np.ndarray:
             starts[:, i] = starts[rows, p] + att[:, i, None] * ext[rows, p]
         real = parents > -2
         bad = violations(starts, ext, rad, parents) & real[:, :, None] & real[:, None, :]
+        for b, body in enumerate(part):
+            _clear(bad[b], _exempt(body))
         out[lo : lo + nb] = ~bad.any(axis=(1, 2))
     return out
 
@@ -249,7 +266,7 @@ def limb_is_valid(body: Morphology, i: int) -> bool:
         raise IndexError(f"node {i}: no such node (body has {n})")
     if first_crossing(body) is not None:
         return False
-    if i == 0:
+    if i == 0 or _exempt(body):
         return True
     d2 = distance2_matrix(starts, ext, rad)[i]
     others = (np.arange(n) != i) & (parents != i)
