@@ -16,6 +16,7 @@ from .rollout import Rollouts, collect
 from .scenarios import Scenario, load_scenario
 
 CHAOS_START = 1e-7  # chaos: hinge qpos and qvel of the start pose perturbed by N(0, (1e-7)^2)
+MOTION_FLOOR = 1e-3  # m: a body (or box) that moves less than this is compared on this scale
 
 
 def motion_scale(states: np.ndarray) -> float:
@@ -24,9 +25,9 @@ def motion_scale(states: np.ndarray) -> float:
 
 
 def relative_error(a: np.ndarray, b: np.ndarray) -> float:
-    """Mean |a - b| over coordinates, relative to `motion_scale(a)` (0 where nothing moved)."""
-    scale = motion_scale(a)
-    return float(np.mean(np.abs(a - b)) / scale) if scale > 0 else 0.0
+    """Mean |a - b| over coordinates, relative to `motion_scale(a)`, at least MOTION_FLOOR (push:
+    boxes the arm never reaches only settle by micrometres, which is no scale to divide by)."""
+    return float(np.mean(np.abs(a - b)) / max(motion_scale(a), MOTION_FLOOR))
 
 
 def close_pairs(states: np.ndarray, noise: float) -> np.ndarray:

@@ -115,7 +115,7 @@ def test_3d_free_root_body():
 
 def test_reach_kernels_and_goals():
     env = make_env(reacher("reach"), "reach", ["reach"])
-    assert env.num_obs == 6 * 3 + 2 * 3 + 3
+    assert env.num_obs == 6 * 4 + 2 * 3 + 3  # 4 bodies with the base, 3 joints, end - goal
     g = env.data()["goal"]
     assert (g[:, 0] >= 0.5).all() and (g[:, 0] <= 1.5).all() and (np.abs(g[:, 1]) <= 0.8).all()
     assert len({tuple(np.round(x, 5)) for x in g}) == N  # one goal per world
@@ -125,7 +125,7 @@ def test_reach_kernels_and_goals():
 
 def test_push_kernels():
     env = make_env(reacher("push"), "push", ["box1_to_0_0.65", "box2_to_0.9_-1.4"])
-    assert env.num_obs == 6 * 3 + 2 * 3 + 9
+    assert env.num_obs == 6 * 4 + 2 * 3 + 9
     assert env.data()["task_of"].tolist() == [0, 1, 0, 1, 0, 1]
     _step_and_check(env, np.random.default_rng(3))
     env.close()

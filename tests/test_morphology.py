@@ -754,17 +754,18 @@ def test_line_graph_hand_made_2d(scenarios):
     # start = root start + 1.0 * root extent = (0.5, 0, 0), end (0.5, 0, -0.4)
     np.testing.assert_allclose(parent, [0, 0, -0.4 / 0.75, 1 / 3, 1, 0.5, 0, 0, 0.5, 0, -0.4], atol=1e-6)
     np.testing.assert_allclose(child, [0.3 / 0.75, 0, 0, 1 / 3, 1, 0.5, 0, -0.4, 0.8, 0, -0.4], atol=1e-6)
-    np.testing.assert_allclose(joint, [(40 - 30) / 40, (60 - 50) / 40, 0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(joint, [(40 - 30) / 40, (60 - 50) / 39, 0, 1, 0], atol=1e-6)  # gears [50, 89]
 
 
 def test_line_graph_arm_and_cheetah(scenarios):
     sc = scenarios["reach"]
     feats, edges = line_graph(reacher(), sc)
-    assert feats.shape == (3, feature_dim(sc)) == (3, 15)
-    assert np.all(feats[0, :5] == 0)  # the root joint's parent is the world
-    np.testing.assert_allclose(feats[0, 5:10], [0.6 / 0.75, 0, 0, 1 / 3, 0], atol=1e-6)
+    assert feats.shape == (3, feature_dim(sc)) == (3, 15)  # 4 nodes with the base: 3 joints
+    # link 1's parent is the base: extent 0.001 / 0.75, radius (0.0699 - 0.04) / 0.03, attachment 0
+    np.testing.assert_allclose(feats[0, :5], [0.001 / 0.75, 0, 0, 0.0299 / 0.03, 0], atol=1e-6)
+    np.testing.assert_allclose(feats[0, 5:10], [0.6 / 0.75, 0, 0, 1 / 3, 1], atol=1e-6)
     assert edges.tolist() == [[0, 0, 1, 1, 1, 1, 2, 2], [1, 1, 0, 0, 2, 2, 1, 1]]
-    assert joint_bodies(reacher()).tolist() == [[-1, 0], [0, 1], [1, 2]]
+    assert joint_bodies(reacher()).tolist() == [[0, 1], [1, 2], [2, 3]]
     sc = scenarios["cheetah"]
     feats, edges = line_graph(cheetah(), sc)
     assert feats.shape == (6, 27)  # the fixed head has no row

@@ -164,3 +164,22 @@ def test_same_primitive_ablation(backend):
     for lab in r.labels:
         assert (lab == lab[:, :1]).all()  # one primitive for every joint of an episode
         assert len(np.unique(lab[:, 0])) > 1  # but it varies between episodes
+
+
+def test_sampled_bodies_stay_within_the_measured_parity_envelope():
+    """Sampled bodies, not a hand-made one (docs/rollouts.md "Parity"): over 200 bodies the median
+    mjwarp-vs-native error was 0.041 of the motion on flat 2d ground and 3e-5 for reach. A sample
+    of 6 is held to 4x those medians (a broken backend misses by 10-100x: errors of order 1)."""
+    from tame_warp import morphology as M
+    from tame_warp.divergence import compare
+
+    for name, over, bound in (("2d", ["terrain.kind=none"], 0.16), ("reach", [], 1.2e-4)):
+        sc = load_scenario(name, over)
+        rng = np.random.default_rng(11)
+        bodies = [M.sample(sc, rng) for _ in range(6)]
+        labels = _labels(bodies, seed=3)
+        runs = [rollout.collect(bodies, sc, E, np.random.default_rng(0), backend=be, device="cpu", labels=labels,
+                                slots=2) for be in ("native", "mjwarp")]
+        cmp = compare(runs[0], runs[1], sc)
+        assert cmp.errors.size == 6
+        assert np.median(cmp.errors) < bound, (name, cmp.errors)

@@ -127,8 +127,8 @@ def test_recording_ends_where_the_native_rollout_ends(sc):
     np.testing.assert_array_equal(rec.body_labels(0), labels[0])
     for e in range(3):
         d = rec.poses(e, rec.frames - 1)
-        final = d.xipos[rec.pm.limb_body[0, : body.num_nodes]] - rec.pm.slot_origin[0]
-        np.testing.assert_allclose(final, r.states[0][e], atol=1e-4)
+        final = d.xpos[rec.pm.limb_body[0, : body.num_nodes]] - rec.pm.slot_origin[0]  # s_T = xpos (SPEC 3)
+        np.testing.assert_allclose(final, r.states[0][e], atol=1e-9)  # both unpadded, the same steps
 
 
 def test_gallery_of_a_run(tmp_path, run_dir):
