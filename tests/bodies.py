@@ -30,3 +30,18 @@ def arm(scenario: str = "reach") -> Morphology:
             Node(2, np.array([0.4, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 150.0, 75.0)),
         ],
     )
+
+
+def lifo_order_ok(parents) -> bool:
+    """Could a LIFO-stack expansion (SPEC 2 "Sampling") have numbered this tree? Pop a node, give
+    it its children as the next consecutive indices, push them; the last pushed is popped next."""
+    n = len(parents)
+    kids = [[j for j in range(n) if parents[j] == i] for i in range(n)]
+    stack, nxt = [0], 1
+    while stack and nxt < n:
+        i = stack.pop()
+        if kids[i] != list(range(nxt, nxt + len(kids[i]))):
+            return False
+        nxt += len(kids[i])
+        stack.extend(kids[i])
+    return nxt == n

@@ -41,6 +41,7 @@ from tame_warp.morphology import (
 from tame_warp.morphology import validity
 from tame_warp.morphology._work import Work
 from tame_warp.scenarios import SCENARIOS, load_scenario
+from bodies import lifo_order_ok
 
 N_SAMPLES = 10_000
 
@@ -315,19 +316,6 @@ def test_cheetah_samples_keep_structure_and_vary(samples):
     assert np.std(limits) > 10.0
 
 
-def lifo_order_ok(parents) -> bool:
-    """Could a LIFO-stack expansion (SPEC 2 "Sampling") have numbered this tree? Pop a node, give
-    it its children as the next consecutive indices, push them; the last pushed is popped next."""
-    n = len(parents)
-    kids = [[j for j in range(n) if parents[j] == i] for i in range(n)]
-    stack, nxt = [0], 1
-    while stack and nxt < n:
-        i = stack.pop()
-        if kids[i] != list(range(nxt, nxt + len(kids[i]))):
-            return False
-        nxt += len(kids[i])
-        stack.extend(kids[i])
-    return nxt == n
 
 
 def test_sampling_child_prob_and_depth_first():

@@ -30,6 +30,7 @@ from tame_warp.morphology import (
 from tame_warp.morphology import validity
 from tame_warp.morphology._work import _CHUNK, Work, grow_limb
 from tame_warp.morphology.mutation import mutation_pass
+from bodies import lifo_order_ok
 from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
 from tame_warp.scenarios import load_scenario
 
@@ -263,19 +264,6 @@ def test_redraw_checks_the_node_not_its_subtree_nor_a_root():
 # ---- (b) sampling ---------------------------------------------------------------------------------
 
 
-def lifo_order_ok(parents) -> bool:
-    """Could a LIFO-stack expansion have numbered this tree? Pop a node, give it its children as
-    the next consecutive indices, push them; the last one pushed is popped next."""
-    n = len(parents)
-    kids = [[j for j in range(n) if parents[j] == i] for i in range(n)]
-    stack, nxt = [0], 1
-    while stack and nxt < n:
-        i = stack.pop()
-        if kids[i] != list(range(nxt, nxt + len(kids[i]))):
-            return False
-        nxt += len(kids[i])
-        stack.extend(kids[i])
-    return nxt == n
 
 
 @pytest.mark.parametrize("name", ["2d", "3d"])
