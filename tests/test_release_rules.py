@@ -628,3 +628,17 @@ def test_check_ranges_accepts_what_mutation_may_leave():
     short = arm(3)
     short.nodes[2].extent = np.array([0.02, 0.0, 0.0])
     check_ranges(short, load_scenario("reach"))
+
+
+def test_arm_base_may_be_written_as_a_welded_joint():
+    """The base is welded to the world: a `fixed` joint on it means the same body as `null`
+    (no label, no actuator); any other joint on it is refused."""
+    from tame_warp.morphology import parse_body, reacher
+
+    d = reacher().to_dict()
+    d["nodes"][0]["joint"] = {"type": "fixed", "limit": 0.0, "gear": 0.0}
+    body = parse_body(d, "reach")
+    assert body.joint_nodes() == [1, 2, 3] and body.num_joints == 3
+    d["nodes"][0]["joint"] = {"type": "hinge_z", "limit": 90.0, "gear": 75.0}
+    with pytest.raises(MorphologyError, match=r"node 0\.joint: must be null"):
+        parse_body(d, "reach")

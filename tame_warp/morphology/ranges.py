@@ -70,6 +70,8 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
             raise MorphologyError(f"{w}.attachment: must be {m.fixed_attachment:g} here, got {node.attachment:g}")
         j = node.joint
         if i == 0 and j is not None:
+            if m.root == "fixed_base" and j.type == "fixed":
+                continue  # an arm's base written as welded: the same body as a null joint
             link = "the welded base" if m.root == "fixed_base" else f"the {m.root} root"
             raise MorphologyError(f"{w}.joint: must be null (the root's link to the world is {link})")
         if j is not None:
