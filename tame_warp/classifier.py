@@ -24,8 +24,8 @@ Everything runs on fixed-shape, padded, dense tensors so that a minibatch is a h
 Per-joint input (SPEC section 4): ``[line-graph node features | state of the joint's two
 bodies]``: ``bodies`` state: parent xyz then child xyz, the rows of s_T as the rollout records
 them (SPEC section 3), gathered by `morphology.joint_bodies`. A joint whose parent is the world
-(an arm root that carries a joint) reads a constant (0, 0, 0), not part of s_T and without
-noise; a root without a joint (locomotion, an arm's base capsule, SPEC section 2) has no row and
+(a root carrying a joint, which no scenario's bodies have) reads a constant (0, 0, 0), not part
+of s_T and without noise; a root without a joint (locomotion, an arm's base capsule, SPEC section 2) has no row and
 its children read its s_T row like any other parent. ``boxes`` state (push): the 6 box
 coordinates for every joint.
 
@@ -65,7 +65,7 @@ IGNORE_INDEX = -100
 STATE_DIM = 6  # per joint: two xyz
 BUFFER_VERSION = 1
 MODELS = ("auto", "gnn", "mlp")
-AGGRS = ("add", "sum", "mean")  # "sum" is another name for "add" (PyG accepts both)
+AGGRS = ("add", "mean")  # PyG's names: "add" sums over incoming edges
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
@@ -469,7 +469,6 @@ class GraphClassifier(nn.Module):
         super().__init__()
         if aggr not in AGGRS:
             raise ValueError(f"aggr: {aggr!r} is not one of {', '.join(AGGRS)}")
-        aggr = "add" if aggr == "sum" else aggr
         self.in_dim, self.hidden, self.aggr, self.fused = in_dim, hidden, aggr, fused
         self.precision = resolve_precision(precision)
         dims = [in_dim] + [hidden] * layers

@@ -105,7 +105,7 @@ _CHOICES = {
     "algo": ALGOS,
     "backend": ("auto", "native", "mjwarp"),
     "preset": PRESETS,
-    "aggr": ("add", "sum", "mean"),
+    "aggr": ("add", "mean"),
     "precision": ("auto", "fp32", "bf16"),
     "primitive": (None, "cosine", "constant"),
 }

@@ -7,13 +7,14 @@ docs/rollouts.md. All inputs are one body's final states, (episodes, K, 3), of t
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .morphology import Morphology
 from .rollout import Rollouts, collect
-from .scenarios import Scenario, load_scenario
+from .scenarios import Scenario
 
 CHAOS_START = 1e-7  # chaos: hinge qpos and qvel of the start pose perturbed by N(0, (1e-7)^2)
 MOTION_FLOOR = 1e-3  # m: a body (or box) that moves less than this is compared on this scale
@@ -70,23 +71,6 @@ def compare(ref: Rollouts, other: Rollouts, sc: Scenario, valid_only: bool = Tru
 
 def chaos_rollouts(bodies: list[Morphology], sc: Scenario, labels, terrains, seed: int = 0, **kw) -> Rollouts:
     """Native rollouts of the same episodes started `CHAOS_START` apart (hinge qpos and qvel)."""
-    perturbed = load_scenario(sc.name, _overrides_of(sc) + [f"rollout.reset_noise={CHAOS_START}"])
+    perturbed = dataclasses.replace(sc, rollout=dataclasses.replace(sc.rollout, reset_noise=CHAOS_START))
     return collect(bodies, perturbed, labels[0].shape[0], np.random.default_rng(seed), backend="native",
                    labels=labels, terrains=terrains, reset_noise=True, **kw)
-
-
-def _overrides_of(sc: Scenario) -> list[str]:
-    """Dotlist overrides that turn the named scenario's YAML into `sc` (leaves that differ)."""
-    base = load_scenario(sc.name).to_dict()
-    out: list[str] = []
-
-    def walk(prefix, a, b):
-        for k, v in a.items():
-            if isinstance(v, dict):
-                walk(f"{prefix}{k}.", v, b[k])
-            elif v != b[k]:
-                val = "null" if v is None else (str(v).lower() if isinstance(v, bool) else v)
-                out.append(f"{prefix}{k}={val}")
-
-    walk("", sc.to_dict(), base)
-    return [o for o in out if not o.startswith("name=") and not o.startswith("kind=")]

@@ -243,8 +243,8 @@ def graph_batch(bodies: list[M.Morphology], sc, aggr: str = "add") -> tuple[torc
             adj[i].index_put_((ei[1], ei[0]), torch.ones(ei.shape[1]), accumulate=True)
     if aggr == "mean":
         adj = adj / adj.sum(-1, keepdim=True).clamp_min(1.0)
-    elif aggr not in ("add", "sum"):
-        raise ValueError(f"aggr: {aggr!r} is not add, sum or mean")
+    elif aggr != "add":
+        raise ValueError(f"aggr: {aggr!r} is not add or mean")
     return x, adj, mask
 
 

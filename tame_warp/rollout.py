@@ -15,8 +15,8 @@ boxes' body frames, their bottom centres (push).
 
 The native backend runs every body in a model of its own, unpadded, exactly as one MJCF of that
 body alone would be (so that it reproduces the release's episodes to rounding); mjwarp runs the
-population in one padded model (parked limbs of 1e-9 kg), whose differences to that stay within
-the physics' own chaos (docs/rollouts.md).
+population in one padded model (parked limbs of 1e-9 kg) in float32: the same experiment
+statistically, not episode by episode (measured in docs/rollouts.md "Parity").
 Episodes whose state is non-finite or explodes are marked invalid per (episode, body); contact or
 constraint buffer overflow grows the buffers and re-runs the batch, and never passes silently.
 """
@@ -128,7 +128,7 @@ def collect(
     of that many, each batch in a model of the same padded sizes. terrains: per-body height maps
     (default: one sampled per body from `rng`). labels: per-body (episodes, num_joints) labels to
     use instead of random ones (tests, parity). reset_noise: add the task environments'
-    N(0, rollout.reset_noise^2) to hinge/slide qpos and qvel (off: primitive episodes start at
+    N(0, rollout.reset_noise^2) to hinge qpos and qvel (off: primitive episodes start at
     rest, as in the release). same_primitive: one label per episode for every
     joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
     contact/constraint capacities (default sized from the model); on overflow they double and the
@@ -156,12 +156,12 @@ def collect(
                                    same_primitive, flat, terrain_form)
         finally:
             pool.close()
-    return _collect(bodies, sc, episodes, rng, out, _run_mjwarp, None, dev, slots, terrains, labels,
-                    reset_noise, same_primitive, flat, buffers, max_overflow_retries, terrain_form)
+    return _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise,
+                           same_primitive, flat, buffers, max_overflow_retries, terrain_form)
 
 
 def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
-                    flat, terrain_form="hfield") -> Rollouts:
+                    flat, terrain_form) -> Rollouts:
     """Each body in its own unpadded model: the episodes MuJoCo gives for that body's MJCF."""
     for b, body in enumerate(bodies):
         t0 = time.perf_counter()
@@ -188,8 +188,8 @@ def _append(out: Rollouts, pm: PopulationModel, batch, lab, states, valid, episo
         out.body_steps += episodes * sc.rollout.steps
 
 
-def _collect(bodies, sc, episodes, rng, out, runner, pool, dev, slots, terrains, labels, reset_noise, same_primitive,
-             flat, buffers, max_overflow_retries, terrain_form="hfield") -> Rollouts:
+def _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise, same_primitive,
+                    flat, buffers, max_overflow_retries, terrain_form) -> Rollouts:
     """mjwarp: batches of `slots` bodies, each batch one padded population model."""
     for lo in range(0, len(bodies), slots):
         batch = bodies[lo : lo + slots]
@@ -202,8 +202,8 @@ def _collect(bodies, sc, episodes, rng, out, runner, pool, dev, slots, terrains,
         lab = None if given is None else labels_for_batch(pm, episodes, rng, given, same_primitive)
         seed = int(rng.integers(0, 2**31 - 1))
         init_qpos, init_qvel = initial_state(pm, episodes, rng if reset_noise else None)
-        states, valid, lab = runner(
-            pm, lab, init_qpos, init_qvel, out, device=dev, pool=pool, seed=seed, same_primitive=same_primitive,
+        states, valid, lab = _run_mjwarp(
+            pm, lab, init_qpos, init_qvel, out, device=dev, seed=seed, same_primitive=same_primitive,
             buffers=buffers, max_retries=max_overflow_retries,
         )
         _append(out, pm, batch, lab, states, valid, episodes)
@@ -375,7 +375,7 @@ def _round_up(n: int, q: int = 32) -> int:
 
 
 def _run_mjwarp(
-    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, pool, seed, same_primitive, buffers, max_retries
+    pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, seed, same_primitive, buffers, max_retries
 ):
     import mujoco_warp as mjw
     import warp as wp

@@ -32,6 +32,7 @@ BOX_XY = ((0.9, 0.65), (0.9, -0.65))
 BOX_Z_RANGE = 0.02  # the boxes' slide z is limited to +-0.02 m (SPEC 3 "Push scenario")
 ARM_BASE_Z = 0.1
 START_Z = 0.1  # the lowest centre-line point of a body at rest starts this high (SPEC 2)
+TERRAIN_FORMS = ("hfield", "boxes")  # the Decision's height field, or the release's box columns
 
 
 @dataclass
@@ -462,9 +463,6 @@ def build_population(
     )
 
 
-TERRAIN_FORMS = ("hfield", "boxes")
-
-
 def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.ndarray) -> None:
     """The release's terrain: a static box column per sample point, half-size (hx / ncol,
     hy / nrow, h / 2) (2d: 1/15 x 0.25, 3d: 2/15 x 2/15), standing on z = 0."""
@@ -472,7 +470,7 @@ def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.nd
     xs, ys = terrain_points(sc)
     ncol, nrow = t.resolution
     hx = t.half_size[0] / ncol
-    hy = t.half_size[1] if nrow == 2 and t.kind == "gauss1d" else t.half_size[1] / nrow
+    hy = t.half_size[1] if t.kind == "gauss1d" else t.half_size[1] / nrow
     rows = [0] if t.kind == "gauss1d" else range(nrow)
     for r in rows:
         y = 0.0 if t.kind == "gauss1d" else ys[r]

@@ -177,7 +177,8 @@ def test_default_aggregation_is_sum_and_mean_is_a_key():
     assert ClassifierConfig().aggr == "add"
     assert make_model(SC2D, ClassifierConfig(precision="fp32"), seed=0).aggr == "add"
     assert make_model(SC2D, ClassifierConfig(precision="fp32", aggr="mean"), seed=0).aggr == "mean"
-    assert GraphClassifier(10, aggr="sum").aggr == "add"
+    with pytest.raises(ValueError, match="aggr"):
+        GraphClassifier(10, aggr="sum")  # one name per choice: PyG's "add"
     with pytest.raises(ValueError, match="aggr"):
         ClassifierConfig.from_dict({"aggr": "max"})
     from tame_warp.config import RunConfig, build

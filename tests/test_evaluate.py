@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -76,9 +77,16 @@ def test_vecenv_contract_and_time_limit():
     assert d2.tolist() == [0, 0, 1, 0] and e2["time_outs"].tolist() == [0, 0, 1, 0]
     st = env.data()
     assert st["ep_step"].tolist() == [2, 2, 0, 1]  # world 3 restarted one step ago
-    # a reset world is back at the start: joints within a few reset-noise std of qpos0
+    # a reset world is back at the start: hinges within 6 reset-noise std (SPEC 3: 0.001) of
+    # qpos0, perturbed (not exactly at rest), and only hinges get noise
     q0 = env.pm.model.qpos0
-    assert np.abs(st["qpos"][2, env.layout["noise_qpos"]] - q0[env.layout["noise_qpos"]]).max() < 0.6
+    m = env.pm.model
+    hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+    assert set(env.layout["noise_qpos"].tolist()) == set(m.jnt_qposadr[hinge].tolist())
+    assert set(env.layout["noise_dof"].tolist()) == set(m.jnt_dofadr[hinge].tolist())
+    assert (~hinge).any()  # the planar root's slides exist and get none
+    dq = np.abs(st["qpos"][2, env.layout["noise_qpos"]] - q0[env.layout["noise_qpos"]])
+    assert dq.max() < 0.006 and dq.max() > 0.0
     assert np.isfinite(st["qpos"]).all()
     env.close()
 

@@ -13,7 +13,6 @@ import pytest
 
 from bodies import arm
 from tame_warp import rollout, scene
-from tame_warp.kernels import primitive_controls_np
 from tame_warp.morphology import Joint, Morphology, Node
 from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
 from tame_warp.scenarios import load_scenario
@@ -236,5 +235,3 @@ def test_push_boxes():
     assert boxes.shape == (2, 3)
     # body frames start at the floor under the box centres (0.9, +-0.65, 0): z stays within +-0.02
     assert np.all(np.abs(boxes[:, 2]) <= 0.02 + 1e-6)
-    ctrl = primitive_controls_np(labels, 2, "constant")
-    assert ctrl.shape == (1, 2, 3)

@@ -114,8 +114,8 @@ class GraphPolicyModel(MLPModel):
         J = len(graph["joint_nodes"])
         if head == "node" and output_dim != J:
             raise ValueError(f"a per-joint head outputs one value per joint ({J}), not {output_dim}")
-        if aggr not in ("add", "sum", "mean"):
-            raise ValueError(f"aggr: {aggr!r} is not add, sum or mean")
+        if aggr not in ("add", "mean"):
+            raise ValueError(f"aggr: {aggr!r} is not add or mean")
         adj = torch.tensor(graph["adj"], dtype=torch.float32).reshape(J, J)
         if aggr == "mean":
             adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)

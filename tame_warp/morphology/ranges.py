@@ -13,6 +13,7 @@ import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
 from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, _number, Joint, Morphology, MorphologyError, Node, _show
+from .predefined import structural_excludes
 from .validity import first_crossing
 
 
@@ -95,8 +96,6 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         for i, node in enumerate(body.nodes[1:], start=1):
             if node.parent != i - 1:
                 raise MorphologyError(f"node {i}.parent: bodies here are chains, must be {i - 1}, got {node.parent}")
-    from .predefined import structural_excludes
-
     msg = first_crossing(body, structural_excludes(scenario.name))  # the scenario's, not the body's claim
     if msg is not None:
         raise MorphologyError(msg)

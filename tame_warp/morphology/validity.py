@@ -36,6 +36,7 @@ from math import sqrt
 
 import numpy as np
 
+from .predefined import structural_excludes
 from .tree import Morphology
 
 TRIM_FACTOR = 1.4  # the ignored prefix is min(TRIM_FACTOR * radius, length - TRIM_EPS)
@@ -186,8 +187,6 @@ def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] | None 
 
 
 def _exempt(body: Morphology) -> tuple[tuple[int, int], ...]:
-    from .predefined import structural_excludes
-
     return structural_excludes(body.scenario)
 
 
