@@ -28,11 +28,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import experiment, faults, runs
-from . import morphology as M
-from .config import ConfigError, RunConfig, Sweep, build, expand_sweeps, parse_overrides, to_dict
-from .rollout import PhysicsOverflowError, Rollouts, collect
-from .scenarios import Scenario, load_scenario
+from .. import experiment, faults, runs
+from .. import morphology as M
+from ..config import ConfigError, RunConfig, Sweep, build, expand_sweeps, parse_overrides, to_dict
+from ..rollout import PhysicsOverflowError, Rollouts, collect
+from ..scenarios import Scenario, load_scenario
 
 
 @dataclass
@@ -86,7 +86,7 @@ class Evolution:
     """One run: state that a checkpoint saves and restores exactly."""
 
     def __init__(self, cfg: RunConfig, sc: Scenario, sc_overrides: list[str], out: Path, log=print):
-        from .classifier import ClassifierBuffer, ClassifierConfig
+        from ..classifier import ClassifierBuffer, ClassifierConfig
 
         self.cfg, self.sc, self.sc_overrides, self.out, self.log = cfg, sc, sc_overrides, out, log
         self.torch_device = "cuda" if (cfg.device or "").startswith("cuda") else "cpu"
@@ -105,7 +105,7 @@ class Evolution:
 
     # ---- state -------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        from .classifier import optimizer
+        from ..classifier import optimizer
 
         opt = optimizer(self.model, self.cfg.lr).state_dict() if self.model is not None else None
         return {
@@ -123,7 +123,7 @@ class Evolution:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        from .classifier import ClassifierBuffer, make_model, optimizer
+        from ..classifier import ClassifierBuffer, make_model, optimizer
 
         self.next_generation = state["next_generation"]
         self.made_with = state["config"].get("experiment") or self.made_with
@@ -172,8 +172,8 @@ class Evolution:
         return rec
 
     def _train_and_score(self, generation: int, epochs: int):
-        from .classifier import make_model, train
-        from .fitness import fitness, variance_fitness
+        from ..classifier import make_model, train
+        from ..fitness import fitness, variance_fitness
 
         cfg = self.cfg
         stats = None
@@ -233,7 +233,7 @@ class Evolution:
         return row
 
     def write_outputs(self) -> None:
-        from .scene import body_mjcf
+        from ..scene import body_mjcf
 
         out = self.out
         runs.write_jsonl(out / "generations.jsonl", self.generations)
@@ -366,7 +366,7 @@ class Evolution:
 def make_evolution(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], out: Path, log=print) -> Evolution:
     """The loop for cfg.algo: `Evolution`, or `nge.NGEEvolution` for nge / nge_prune."""
     if cfg.algo in ("nge", "nge_prune"):
-        from .nge import NGEEvolution
+        from ..nge import NGEEvolution
 
         return NGEEvolution(cfg, sc, sc_overrides, out, log=log)
     return Evolution(cfg, sc, sc_overrides, out, log=log)
@@ -394,7 +394,7 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
     """The resumed run's (cfg, scenario, overrides): the saved config, with the keys of
     `RESUME_FREE` the command names. A key the command names (every key when `given` is None)
     that differs from the run's is refused: ConfigError naming it."""
-    from .config import PRESET_VALUES
+    from ..config import PRESET_VALUES
 
     names = [f.name for f in dataclasses.fields(RunConfig)]
     old = saved["run"]
@@ -452,8 +452,8 @@ def estimate_run_bytes(cfg: RunConfig, sc: Scenario) -> int:
     the new one's temporary file), bodies.jsonl twice while it is replaced, plots, TensorBoard and
     the write probe; per-sample and per-body sizes as measured on real checkpoints (a 60-generation
     2d run: 15 MB), plus a quarter."""
-    from .classifier import max_joints, state_slots
-    from .morphology import feature_dim, flat_dim
+    from ..classifier import max_joints, state_slots
+    from ..morphology import feature_dim, flat_dim
 
     if cfg.algo == "random":
         bodies, episodes = 1, 0
@@ -472,7 +472,7 @@ def estimate_run_bytes(cfg: RunConfig, sc: Scenario) -> int:
 
 
 def _check_backend(cfg: RunConfig) -> None:
-    from .rollout import resolve_backend
+    from ..rollout import resolve_backend
 
     try:
         resolve_backend(cfg.backend, cfg.device)
