@@ -8,19 +8,17 @@ episode, primitives, noise, terrain). Overrides are Hydra/OmegaConf dotlist stri
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Sequence
 
 import yaml
+from omegaconf import OmegaConf
+
+from .schema import ConfigError, coerce
 
 SCENARIOS = ("2d", "3d", "reach", "push", "cheetah")
 JOINT_TYPES = ("fixed", "hinge_y", "hinge_z")
-
-
-class ConfigError(ValueError):
-    """A bad config value or key; the message is one line naming the key and the allowed range."""
 
 
 @dataclass(frozen=True)
@@ -188,8 +186,6 @@ def _read_yaml(name: str) -> dict[str, Any]:
 
 
 def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
-    from omegaconf import OmegaConf
-
     cfg = OmegaConf.create(raw)
     OmegaConf.set_struct(cfg, True)  # unknown keys are errors, not silent additions
     for item in overrides:
@@ -219,47 +215,8 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     for name, f in fields.items():
         key = f"{prefix}{name}"
         sub = _SECTIONS.get(name) if not prefix else None
-        kwargs[name] = _build(sub, data[name], f"{name}.") if sub else _coerce(key, f.type, data[name])
+        kwargs[name] = _build(sub, data[name], f"{name}.") if sub else coerce(key, f.type, data[name])
     return cls(**kwargs)
-
-
-def _coerce(key: str, typ: str, value: Any) -> Any:
-    """Check a leaf value against its annotation (annotations are strings under `from __future__`)."""
-    optional = typ.endswith("| None")
-    base = typ.replace("| None", "").strip()
-    if value is None:
-        if optional:
-            return None
-        raise ConfigError(f"{key}: must be set ({base})")
-    if base.startswith("tuple["):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
-        inner = base[len("tuple[") : -1]
-        parts = [p.strip() for p in inner.split(",")]
-        if parts[-1] == "...":
-            return tuple(_coerce(key, parts[0], v) for v in value)
-        if len(value) != len(parts):
-            raise ConfigError(f"{key}: expected {len(parts)} values, got {len(value)}")
-        return tuple(_coerce(key, p, v) for p, v in zip(parts, value))
-    if base == "bool":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true or false, got {value!r}")
-        return value
-    if base == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-        return value
-    if base == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key}: expected a number, got {value!r}")
-        if not math.isfinite(float(value)):
-            raise ConfigError(f"{key}: must be finite, got {value!r}")
-        return float(value)
-    if base == "str":
-        if not isinstance(value, str):
-            raise ConfigError(f"{key}: expected a string, got {value!r}")
-        return value
-    raise TypeError(f"unhandled annotation {typ} for {key}")
 
 
 _SECTIONS: dict[str, type] = {
