@@ -187,16 +187,38 @@ def _cheetah_density(body: Morphology, total_mass: float) -> float:
     return total_mass / vol
 
 
-def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool, on_terrain: bool):
-    """Add one slot's body (or a fully parked placeholder). Returns index records for the slot."""
-    mcfg = sc.morphology
-    bit = _bit(slot)
-    p = f"s{slot}_"
-    nmax = mcfg.max_nodes if pad else (body.num_nodes if body is not None else 1)
-    jmax = max_joints(sc) if pad else (body.num_joints if body is not None else 0)
-    density = _cheetah_density(body, sc.physics.total_mass) if body is not None and sc.physics.total_mass else None
-    nodes = body.nodes if body is not None else []
+@dataclass
+class _SlotNames:
+    """Names of one slot's spec elements, in the order the index maps list them."""
 
+    limbs: list[str]  # body of node k (then parked bodies)
+    joints: list[str] = field(default_factory=list)  # actuated joints in node order, then parked hinges
+    active: list[bool] = field(default_factory=list)  # per joint: a real joint (not parked)
+    boxes: list[str] = field(default_factory=list)
+
+
+def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool,
+              on_terrain: bool) -> _SlotNames:
+    """Add one slot's body (or a fully parked placeholder): root, limbs, parked padding,
+    actuators, push boxes, excluded pairs, in this order (the order fixes the model's ids)."""
+    p = f"s{slot}_"
+    root = _add_root(spec, sc, p, body, origin, on_terrain)
+    names = _add_limbs(root, sc, p, body, _bit(slot))
+    nmax = sc.morphology.max_nodes if pad else (body.num_nodes if body is not None else 1)
+    jmax = max_joints(sc) if pad else (body.num_joints if body is not None else 0)
+    _add_parked(root, sc, p, names, nmax, jmax, carrier=pad and sc.morphology.allow_fixed)
+    if len(names.joints) != jmax:
+        raise ValueError(f"slot {slot}: {len(names.joints)} joints, expected {jmax}")
+    _add_actuators(spec, p, body, names)
+    if sc.rollout.state == "boxes":
+        names.boxes = _add_boxes(spec, sc, p, origin, _bit(slot))
+    _add_excludes(spec, sc, p)
+    return names
+
+
+def _add_root(spec, sc: Scenario, p: str, body: Morphology | None, origin: np.ndarray, on_terrain: bool):
+    """The slot's root body at its start height, with the scenario's root joints."""
+    mcfg = sc.morphology
     root_pos = origin.copy()
     if body is not None:
         root_pos[2] = start_height(body, sc, on_terrain)
@@ -214,30 +236,42 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
             )
     elif mcfg.root == "free":
         root.add_freejoint(name=p + "root")
-    limb_names = [f"{p}n0"]
-    joint_names: list[str] = []  # actuated joints in node order
-    active_joint = []
-    if nodes:
-        _add_limb_geom(root, nodes[0], sc, bit, density, f"{p}g0")
-        specs = [root]
-        for i in range(1, len(nodes)):
-            n = nodes[i]
-            par = body.nodes[n.parent]
-            b = specs[n.parent].add_body(name=f"{p}n{i}", pos=[float(v) for v in n.attachment * par.extent])
-            if n.joint.actuated:
-                _hinge(b, f"{p}j{i}", body.joint_axis(i), n.joint.limit, sc)
-                joint_names.append(f"{p}j{i}")
-                active_joint.append(True)
-            _add_limb_geom(b, n, sc, bit, density, f"{p}g{i}")
-            specs.append(b)
-            limb_names.append(f"{p}n{i}")
-    else:
+    return root
+
+
+def _add_limbs(root, sc: Scenario, p: str, body: Morphology | None, bit: int) -> _SlotNames:
+    """The body's limbs under `root` (node order) and its actuated hinges; an empty slot's root
+    gets a parked ball instead."""
+    names = _SlotNames(limbs=[f"{p}n0"])
+    if body is None or not body.nodes:
         # an empty slot: the root is parked too (massless ball, no contacts)
         root.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0, mass=PARKED_MASS)
+        return names
+    density = _cheetah_density(body, sc.physics.total_mass) if sc.physics.total_mass else None
+    nodes = body.nodes
+    _add_limb_geom(root, nodes[0], sc, bit, density, f"{p}g0")
+    specs = [root]
+    for i in range(1, len(nodes)):
+        n = nodes[i]
+        par = body.nodes[n.parent]
+        b = specs[n.parent].add_body(name=f"{p}n{i}", pos=[float(v) for v in n.attachment * par.extent])
+        if n.joint.actuated:
+            _hinge(b, f"{p}j{i}", body.joint_axis(i), n.joint.limit, sc)
+            names.joints.append(f"{p}j{i}")
+            names.active.append(True)
+        _add_limb_geom(b, n, sc, bit, density, f"{p}g{i}")
+        specs.append(b)
+        names.limbs.append(f"{p}n{i}")
+    return names
 
-    # parked limbs and joints, so every slot has the same bodies, joints and actuators
-    parked_axis = [0, 1, 0] if mcfg.root == "planar" else [0, 0, 1]
-    k = len(limb_names)
+
+def _add_parked(root, sc: Scenario, p: str, names: _SlotNames, nmax: int, jmax: int, carrier: bool) -> None:
+    """Parked limbs and hinges up to nmax bodies and jmax joints, so every slot has the same
+    bodies, joints and actuators. carrier: fixed joints leave hinges unused, so one extra parked
+    body per slot carries them, and a slot's body and joint counts do not depend on how many of
+    its joints are fixed."""
+    parked_axis = [0, 1, 0] if sc.morphology.root == "planar" else [0, 0, 1]
+    k = len(names.limbs)
 
     def parked_body(name):
         b = root.add_body(name=name, pos=[0.0, 0.0, 0.0])
@@ -246,29 +280,27 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
 
     def parked_hinge(b, k):
         b.add_joint(name=f"{p}j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=parked_axis, armature=1.0)
-        joint_names.append(f"{p}j{k}")
-        active_joint.append(False)
+        names.joints.append(f"{p}j{k}")
+        names.active.append(False)
 
-    while len(limb_names) < nmax:
+    while len(names.limbs) < nmax:
         b = parked_body(f"{p}n{k}")
-        if len(joint_names) < jmax:
+        if len(names.joints) < jmax:
             parked_hinge(b, k)
-        limb_names.append(f"{p}n{k}")
+        names.limbs.append(f"{p}n{k}")
         k += 1
-    if pad and mcfg.allow_fixed:
-        # fixed joints leave hinges unused: one extra parked body per slot carries them, so a
-        # slot's body and joint counts do not depend on how many of its joints are fixed
-        carrier = parked_body(f"{p}carrier")
-        while len(joint_names) < jmax:
-            parked_hinge(carrier, k)
+    if carrier:
+        b = parked_body(f"{p}carrier")
+        while len(names.joints) < jmax:
+            parked_hinge(b, k)
             k += 1
-    if len(joint_names) != jmax:
-        raise ValueError(f"slot {slot}: {len(joint_names)} joints, expected {jmax}")
 
-    gears = []
-    for j, jn in enumerate(joint_names):
+
+def _add_actuators(spec, p: str, body: Morphology | None, names: _SlotNames) -> None:
+    """One motor per joint (real: the node's gear; parked: gear 0), named after its node."""
+    for j, jn in enumerate(names.joints):
         node_idx = int(jn.rsplit("j", 1)[1])
-        gear = body.nodes[node_idx].joint.gear if active_joint[j] else 0.0
+        gear = body.nodes[node_idx].joint.gear if names.active[j] else 0.0
         spec.add_actuator(
             name=f"{p}a{node_idx}",
             target=jn,
@@ -277,39 +309,42 @@ def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np
             ctrlrange=[-1.0, 1.0],
             ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
         )
-        gears.append(gear)
 
+
+def _add_boxes(spec, sc: Scenario, p: str, origin: np.ndarray, bit: int) -> list[str]:
+    """SPEC 3 "Push scenario": two boxes, body frame on the floor, geom centre 0.1 up, slides x, y, z."""
     box_names = []
-    if sc.rollout.state == "boxes":
-        # SPEC 3 "Push scenario": body frame on the floor, geom centre 0.1 up, slides x, y, z
-        for bi, (bx, by) in enumerate(BOX_XY):
-            bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, 0.0])
-            for axis_name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
-                limited = axis_name == "z"
-                bb.add_joint(
-                    name=f"{p}box{bi}_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis),
-                    limited=mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE,
-                    range=[-BOX_Z_RANGE, BOX_Z_RANGE] if limited else [0.0, 0.0],
-                )
-            bb.add_geom(
-                name=f"{p}boxg{bi}",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[BOX_HALF] * 3,
-                pos=[0.0, 0.0, BOX_HALF],
-                contype=bit,
-                conaffinity=bit,
-                condim=sc.physics.condim,
-                friction=[sc.physics.friction, 0.005, 0.0001],
+    for bi, (bx, by) in enumerate(BOX_XY):
+        bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, 0.0])
+        for axis_name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
+            limited = axis_name == "z"
+            bb.add_joint(
+                name=f"{p}box{bi}_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis),
+                limited=mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE,
+                range=[-BOX_Z_RANGE, BOX_Z_RANGE] if limited else [0.0, 0.0],
             )
-            box_names.append(f"{p}box{bi}")
-    # limb pairs that never collide: an arm's base and link 1 (Decision, SPEC 2 "Arm base"),
-    # and a fixed structure's limbs that share a start point by design
+        bb.add_geom(
+            name=f"{p}boxg{bi}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[BOX_HALF] * 3,
+            pos=[0.0, 0.0, BOX_HALF],
+            contype=bit,
+            conaffinity=bit,
+            condim=sc.physics.condim,
+            friction=[sc.physics.friction, 0.005, 0.0001],
+        )
+        box_names.append(f"{p}box{bi}")
+    return box_names
+
+
+def _add_excludes(spec, sc: Scenario, p: str) -> None:
+    """Limb pairs that never collide: an arm's base and link 1 (Decision, SPEC 2 "Arm base"),
+    and a fixed structure's limbs that share a start point by design."""
     pairs = list(structural_excludes(sc.name))
-    if mcfg.root == "fixed_base":
+    if sc.morphology.root == "fixed_base":
         pairs.append((0, 1))
     for a, b in pairs:
         spec.add_exclude(bodyname1=f"{p}n{a}", bodyname2=f"{p}n{b}")
-    return limb_names, joint_names, active_joint, box_names
 
 
 def build_population(
@@ -335,12 +370,7 @@ def build_population(
     SPEC 3) or "boxes" (the release's static box columns, one per sample point, standing on
     z = 0; for measuring what the Decision changes, docs/rollouts.md).
     """
-    if collision not in ("bits", "pairs"):
-        raise ValueError(f"collision: {collision!r} is not one of bits, pairs")
-    if terrain_form not in TERRAIN_FORMS:
-        raise ValueError(f"terrain_form: {terrain_form!r} is not one of {', '.join(TERRAIN_FORMS)}")
-    if terrain_form == "boxes" and collision == "pairs":
-        raise ValueError("terrain_form: boxes works with collision=bits only")
+    _check_options(collision, terrain_form)
     slots = len(bodies) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}] (one collision bit per body)")
@@ -348,84 +378,133 @@ def build_population(
         raise ValueError(f"bodies: {len(bodies)} bodies do not fit in {slots} slots")
     bodies = list(bodies) + [None] * (slots - len(bodies))
     use_terrain = not flat and sc.terrain.kind != "none"
-    if use_terrain:
-        terrains = list(terrains) if terrains is not None else [None] * slots
-        if len(terrains) < slots:
-            terrains += [None] * (slots - len(terrains))
-        on_terrain = [t is not None for t in terrains[:slots]]
-        # a slot without one still gets a (flat) height field so nhfield/nhfielddata stay constant
-        ncol, nrow = sc.terrain.resolution
-        terrains = [t if t is not None else np.zeros((nrow, ncol)) for t in terrains[:slots]]
-    else:
-        terrains = [None] * slots
-        on_terrain = [False] * slots
+    terrains, on_terrain = _slot_terrains(sc, terrains, slots, use_terrain)
 
-    spec = mujoco.MjSpec()
-    spec.compiler.degree = False
-    spec.option.timestep = sc.physics.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4 if sc.physics.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
-    spacing = slot_spacing(sc)
-    origins = np.array([[0.0, s * spacing, 0.0] for s in range(slots)])
-
-    # the plane is everywhere (outside a terrain's [-4, 4] too); each slot's terrain is a height
-    # field on it with the release's heights at the release's points (SPEC 3 Decision)
-    spec.worldbody.add_geom(
-        name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
-        condim=sc.physics.condim,
-    )
-    if use_terrain:
-        t = sc.terrain
-        for s in range(slots):
-            ncol, nrow = t.resolution
-            h = terrains[s]
-            if h.shape != (nrow, ncol):
-                raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
-            if terrain_form == "boxes":
-                _add_box_columns(spec, sc, s, h, origins[s])
-                continue
-            z, elevation = hfield_layout(h)
-            spec.add_hfield(
-                name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], elevation, 0.1], nrow=nrow, ncol=ncol,
-                userdata=[float(v) for v in h.ravel()],
-            )
-            spec.worldbody.add_geom(
-                name=f"s{s}_ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=f"s{s}_terrain",
-                pos=[float(origins[s][0]), float(origins[s][1]), z], contype=_bit(s), conaffinity=_bit(s),
-                condim=sc.physics.condim,
-            )
-
+    spec = _new_spec(sc)
+    origins = np.array([[0.0, s * slot_spacing(sc), 0.0] for s in range(slots)])
+    _add_ground(spec, sc, terrains if use_terrain else None, origins, terrain_form)
     records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad, on_terrain[s]) for s in range(slots)]
     if collision == "pairs":
         _explicit_pairs(spec, sc, bodies, use_terrain, pad)
     model = spec.compile()
 
+    limb_body, node_active, joint_actuator, joint_active, box_body = _index_maps(model, sc, bodies, records)
+    actuator_active = np.zeros(model.nu, dtype=np.float32)
+    actuator_active[joint_actuator[joint_active]] = 1.0
+    qpos_slot, dof_slot, noise_q, noise_d = _coordinate_slots(model, limb_body, node_active, box_body)
+    return PopulationModel(
+        model=model,
+        spec=spec,
+        scenario=sc,
+        bodies=bodies,
+        limb_body=limb_body,
+        node_active=node_active,
+        joint_actuator=joint_actuator,
+        joint_active=joint_active,
+        actuator_active=actuator_active,
+        box_body=box_body,
+        qpos_slot=qpos_slot,
+        dof_slot=dof_slot,
+        noise_qpos_adr=noise_q,
+        noise_dof_adr=noise_d,
+        slot_origin=origins,
+        terrains=terrains,
+    )
+
+
+def _check_options(collision: str, terrain_form: str) -> None:
+    if collision not in ("bits", "pairs"):
+        raise ValueError(f"collision: {collision!r} is not one of bits, pairs")
+    if terrain_form not in TERRAIN_FORMS:
+        raise ValueError(f"terrain_form: {terrain_form!r} is not one of {', '.join(TERRAIN_FORMS)}")
+    if terrain_form == "boxes" and collision == "pairs":
+        raise ValueError("terrain_form: boxes works with collision=bits only")
+
+
+def _slot_terrains(sc: Scenario, terrains, slots: int, use_terrain: bool) -> tuple[list, list[bool]]:
+    """Per slot: its height map (a flat one where none is given, so nhfield/nhfielddata stay
+    constant) and whether the body stands on a terrain; all None / False without terrain."""
+    if not use_terrain:
+        return [None] * slots, [False] * slots
+    terrains = list(terrains) if terrains is not None else [None] * slots
+    if len(terrains) < slots:
+        terrains += [None] * (slots - len(terrains))
+    on_terrain = [t is not None for t in terrains[:slots]]
+    ncol, nrow = sc.terrain.resolution
+    return [t if t is not None else np.zeros((nrow, ncol)) for t in terrains[:slots]], on_terrain
+
+
+def _new_spec(sc: Scenario) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    spec.option.timestep = sc.physics.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4 if sc.physics.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    return spec
+
+
+def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: np.ndarray, terrain_form: str) -> None:
+    """The plane everywhere (outside a terrain's [-4, 4] too) and, with terrains, each slot's
+    terrain on it: a height field with the release's heights at the release's points (SPEC 3
+    Decision), or the release's box columns."""
+    spec.worldbody.add_geom(
+        name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
+        condim=sc.physics.condim,
+    )
+    if terrains is None:
+        return
+    t = sc.terrain
+    for s, h in enumerate(terrains):
+        ncol, nrow = t.resolution
+        if h.shape != (nrow, ncol):
+            raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
+        if terrain_form == "boxes":
+            _add_box_columns(spec, sc, s, h, origins[s])
+            continue
+        z, elevation = hfield_layout(h)
+        spec.add_hfield(
+            name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], elevation, 0.1], nrow=nrow, ncol=ncol,
+            userdata=[float(v) for v in h.ravel()],
+        )
+        spec.worldbody.add_geom(
+            name=f"s{s}_ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=f"s{s}_terrain",
+            pos=[float(origins[s][0]), float(origins[s][1]), z], contype=_bit(s), conaffinity=_bit(s),
+            condim=sc.physics.condim,
+        )
+
+
+def _index_maps(model: mujoco.MjModel, sc: Scenario, bodies, records: list[_SlotNames]):
+    """(limb_body, node_active, joint_actuator, joint_active, box_body) of PopulationModel, by name."""
+
     def bid(name):
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
 
-    nmax = max(len(r[0]) for r in records)
-    jmax = max(len(r[1]) for r in records)
+    slots = len(records)
+    nmax = max(len(r.limbs) for r in records)
+    jmax = max(len(r.joints) for r in records)
     limb_body = np.full((slots, nmax), -1, dtype=np.int32)
     node_active = np.zeros((slots, nmax), dtype=bool)
     joint_actuator = np.full((slots, jmax), -1, dtype=np.int32)
     joint_active = np.zeros((slots, jmax), dtype=bool)
     box_body = np.zeros((slots, 2 if sc.rollout.state == "boxes" else 0), dtype=np.int32)
-    for s, (limbs, joints, active, boxes) in enumerate(records):
+    for s, r in enumerate(records):
         n_real = bodies[s].num_nodes if bodies[s] is not None else 0
-        for k, name in enumerate(limbs):
+        for k, name in enumerate(r.limbs):
             limb_body[s, k] = bid(name)
             node_active[s, k] = k < n_real
-        for j, jn in enumerate(joints):
+        for j, jn in enumerate(r.joints):
             node_idx = jn.rsplit("j", 1)[1]
             joint_actuator[s, j] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"s{s}_a{node_idx}")
-            joint_active[s, j] = active[j]
-        for b, name in enumerate(boxes):
+            joint_active[s, j] = r.active[j]
+        for b, name in enumerate(r.boxes):
             box_body[s, b] = bid(name)
-    actuator_active = np.zeros(model.nu, dtype=np.float32)
-    actuator_active[joint_actuator[joint_active]] = 1.0
+    return limb_body, node_active, joint_actuator, joint_active, box_body
 
-    # slot of every coordinate, and which coordinates get reset noise (active bodies only)
+
+def _coordinate_slots(model: mujoco.MjModel, limb_body: np.ndarray, node_active: np.ndarray, box_body: np.ndarray):
+    """(qpos_slot, dof_slot, noise_qpos_adr, noise_dof_adr): the slot of every coordinate, and
+    which coordinates get reset noise (the active bodies' hinges only, SPEC 3)."""
     body_slot = np.full(model.nbody, -1, dtype=np.int32)
-    for s in range(slots):
+    for s in range(limb_body.shape[0]):
         body_slot[limb_body[s][limb_body[s] >= 0]] = s
         body_slot[box_body[s]] = s
     qpos_slot = np.full(model.nq, -1, dtype=np.int32)
@@ -440,27 +519,10 @@ def build_population(
         ndof = {0: 6, 1: 3, 2: 1, 3: 1}[int(model.jnt_type[j])]
         qpos_slot[qa : qa + nq] = s
         dof_slot[da : da + ndof] = s
-        if b in active_bodies and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:  # SPEC 3: hinges only
+        if b in active_bodies and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             noise_q.append(qa)
             noise_d.append(da)
-    return PopulationModel(
-        model=model,
-        spec=spec,
-        scenario=sc,
-        bodies=bodies,
-        limb_body=limb_body,
-        node_active=node_active,
-        joint_actuator=joint_actuator,
-        joint_active=joint_active,
-        actuator_active=actuator_active,
-        box_body=box_body,
-        qpos_slot=qpos_slot,
-        dof_slot=dof_slot,
-        noise_qpos_adr=np.array(noise_q, dtype=np.int32),
-        noise_dof_adr=np.array(noise_d, dtype=np.int32),
-        slot_origin=origins,
-        terrains=terrains,
-    )
+    return qpos_slot, dof_slot, np.array(noise_q, dtype=np.int32), np.array(noise_d, dtype=np.int32)
 
 
 def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.ndarray) -> None:
