@@ -20,7 +20,7 @@ from tame_warp import morphology as M
 from tame_warp import runs
 from tame_warp.classifier import ClassifierBuffer
 from tame_warp.config import config_from_words
-from tame_warp.evolve import Evolution
+from tame_warp.evolve import make_evolution
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 
@@ -41,7 +41,7 @@ def main() -> None:
     run = state["config"]["run"]
     words = [f"{k}={'null' if v is None else v}" for k, v in run.items() if k not in ("out",)]
     cfg, sc, sc_over = config_from_words(words + state["config"]["scenario_overrides"])
-    evo = Evolution(cfg, sc, sc_over, out, log=lambda *_: None)
+    evo = make_evolution(cfg, sc, sc_over, out, log=lambda *_: None)
     evo.load_state_dict(state)
     best = json.loads((out / "best.json").read_text())
     best_body = M.Morphology.from_dict(best["morphology"])
@@ -49,9 +49,9 @@ def main() -> None:
     rng = np.random.default_rng(a.seed)
     bodies = [best_body] + [M.sample(sc, rng) for _ in range(a.random)]
     r = collect(bodies, sc, cfg.episodes, rng, backend=cfg.backend, device=cfg.device, slots=cfg.population)
-    buf = ClassifierBuffer(sc, device=evo.torch_device)
+    buf = ClassifierBuffer(sc, device=evo.strategy.ctx.torch_device)
     buf.add_rollouts(list(range(len(bodies))), bodies, r)
-    res = fitness(evo.model, buf, sc, noise_seed=a.seed)
+    res = fitness(evo.strategy.model, buf, sc, noise_seed=a.seed)
     f = res.fitness
     rand = f[1:][np.isfinite(f[1:])]
     pct = 100.0 * float((rand < f[0]).mean())

@@ -237,7 +237,7 @@ def test_cli_words_fail_with_one_line_exit_2(words, multirun, tmp_path_factory):
     calls = []
     argv = (["-m"] if multirun else []) + words
     err = io.StringIO()
-    with mock.patch.object(evolve, "run", lambda cfg, sc, ov, given=None: calls.append(cfg)), \
+    with mock.patch.object(evolve.command, "run", lambda cfg, sc, ov, given=None: calls.append(cfg)), \
             contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = evolve.main(argv)
     if code == 0:

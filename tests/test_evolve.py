@@ -38,6 +38,17 @@ def test_selection_rule_picks_the_spec_parents():
     assert set(p[3:]) <= set(ranking[:8]) and len(set(p[3:])) > 2
 
 
+def test_every_algo_the_config_accepts_is_a_registered_strategy():
+    from tame_warp.config import ALGOS, ConfigError
+    from tame_warp.evolve.strategy import strategy_class
+
+    assert evolve.algorithms() == ALGOS
+    for name in ALGOS:
+        assert strategy_class(name).name == name
+    with pytest.raises(ConfigError, match=r"^algo: 'nope' is not one of tame, tamr, random, varea, nge, nge_prune$"):
+        strategy_class("nope")
+
+
 def _check_run_dir(out: Path, scenario: str, algo: str = "tame"):
     cfg = yaml.safe_load((out / "config.yaml").read_text())
     assert cfg["run"]["scenario"] == scenario and cfg["run"]["algo"] == algo

@@ -222,7 +222,7 @@ def test_exploding_body_is_excluded_and_ranked_last(tmp_path, monkeypatch):
     bad = walker("2d")
     for n in bad.nodes[1:]:
         n.joint.gear = 1e6
-    real_sample, real_collect, calls = evolve.M.sample, evolve.collect, []
+    real_sample, real_collect, calls = evolve.tame.M.sample, evolve.tame.collect, []
 
     def sample(sc, rng):
         calls.append(1)
@@ -235,8 +235,8 @@ def test_exploding_body_is_excluded_and_ranked_last(tmp_path, monkeypatch):
             r.states[1][3] = 0.0
         return r
 
-    monkeypatch.setattr(evolve.M, "sample", sample)
-    monkeypatch.setattr(evolve, "collect", collect)
+    monkeypatch.setattr(evolve.tame.M, "sample", sample)
+    monkeypatch.setattr(evolve.tame, "collect", collect)
     out = tmp_path / "run"
     cfg, sc, ov = config_from_words(["scenario=2d", "generations=3", "preset=smoke", "backend=native",
                                      "progress=false", f"out={out}"])
@@ -269,7 +269,7 @@ def test_physics_overflow_mid_run_is_one_line_and_resumable(tmp_path, monkeypatc
     """Buffers that overflow beyond growth (rollout.PhysicsOverflowError; its detection is
     tests/test_rollout.py::test_overflow_is_detected_and_grown) stop the run with one line and
     exit 1; the checkpoint before it is intact and the run resumes to the reference."""
-    real_collect = evolve.collect
+    real_collect = evolve.tame.collect
 
     def collect(bodies, *a, **kw):
         if len(bodies) == 8 and collect.n == 1:
@@ -278,7 +278,7 @@ def test_physics_overflow_mid_run_is_one_line_and_resumable(tmp_path, monkeypatc
         return real_collect(bodies, *a, **kw)
 
     collect.n = 0
-    monkeypatch.setattr(evolve, "collect", collect)
+    monkeypatch.setattr(evolve.tame, "collect", collect)
     out = tmp_path / "run"
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
@@ -286,7 +286,7 @@ def test_physics_overflow_mid_run_is_one_line_and_resumable(tmp_path, monkeypatc
     lines = err.getvalue().strip().splitlines()
     assert code == 1 and len(lines) == 1 and lines[0].startswith("error: physics: ") and "resume=true" in lines[0]
     assert runs.load_checkpoint(out)["next_generation"] == 1
-    monkeypatch.setattr(evolve, "collect", real_collect)
+    monkeypatch.setattr(evolve.tame, "collect", real_collect)
     assert _cli(f"out={out}", "resume=true").returncode == 0
     _same_as_reference(out, reference)
 

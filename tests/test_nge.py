@@ -18,9 +18,9 @@ import yaml
 
 from bodies import arm, walker
 from tame_warp import morphology as M
-from tame_warp import nge
+from tame_warp.evolve import nge
 from tame_warp.evaluate.env import BodyVecEnv
-from tame_warp.evaluate.graph_policy import GraphPolicyModel, graph_spec, inherit_state, rsl_cfg
+from tame_warp.evolve.graph_policy import GraphPolicyModel, graph_spec, inherit_state, rsl_cfg
 from tame_warp.evaluate.ppo import PPOConfig
 from tame_warp.morphology._work import Work
 from tame_warp.scenarios import load_scenario

@@ -53,7 +53,7 @@ def mutate(body: Morphology, scenario: Scenario, rng: np.random.Generator) -> Mo
 def mutate_tracked(body: Morphology, scenario: Scenario, rng: np.random.Generator) -> tuple[Morphology, list[int]]:
     """`mutate` (the same random draws, the same child) plus, per node of the child, the index
     of the node of `body` it descends from, or -1 for a limb grown by this mutation. Used to
-    carry per-joint policy parameters from parent to child (NGE, tame_warp.nge)."""
+    carry per-joint policy parameters from parent to child (NGE, tame_warp.evolve.nge)."""
     w = Work.from_body(body)
     for _ in range(MAX_PASSES):
         if mutation_pass(w, scenario, rng):

@@ -46,7 +46,7 @@ from ..classifier import DenseGraphConv
 from ..morphology import Morphology, line_graph
 from ..scenarios import Scenario
 
-CLASS_NAME = "tame_warp.evaluate.graph_policy:GraphPolicyModel"
+CLASS_NAME = "tame_warp.evolve.graph_policy:GraphPolicyModel"
 LIMB_OBS = 6  # per limb: x, y relative to the root, z, subtree linear velocity
 DYNAMIC_BASE = 2 * LIMB_OBS + 2  # parent limb, child limb, qpos, qvel
 

@@ -5,7 +5,7 @@
 
 NGE-like, per generation g (population P = 24):
 
-- g = 0: P random bodies, each with a fresh GraphConv policy (`evaluate.graph_policy`);
+- g = 0: P random bodies, each with a fresh GraphConv policy (`evolve.graph_policy`);
 - g >= 1: rank the population by fitness; keep the top K = round(14/24 P) = 14; make
   5 children of parents drawn uniformly from the kept 14 and 4 of parents drawn uniformly from
   the other 10 (the split of the paper's 9 scaled to P - K - 1), and 1 random body. A child
@@ -49,10 +49,10 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from . import morphology as M
-from .evolve import BodyRecord, Evolution, _progress
+from .. import morphology as M
+from .records import TB_KEYS, BodyRecord, fitness_columns
+from .strategy import Context, Strategy, register
 
-NGE_ALGOS = ("nge", "nge_prune")
 KEEP_FRACTION = 14 / 24
 TOP_SHARE = 5 / 9  # of the mutated children, the share whose parents come from the kept ones
 LAST_EPISODES = 9
@@ -82,7 +82,7 @@ def rollout_length(steps_per_world: int, updates: int = UPDATES_PER_GENERATION) 
 
 def tasks_for(sc):
     """The scenario's paper tasks with the evolution's episode length (module docstring)."""
-    from .evaluate.tasks import resolve
+    from ..evaluate.tasks import resolve
 
     return [replace(t, episode_length=int(sc.rollout.steps)) for t in resolve(sc.name, None)]
 
@@ -111,10 +111,10 @@ def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: in
     -> (the new state, stats); stats.fitness = mean return of the last `last` finished episodes."""
     from rsl_rl.algorithms import PPO
 
-    from .evaluate.env import BodyVecEnv
-    from .evaluate.graph_policy import graph_spec, rsl_cfg
-    from .evaluate.ppo import PPOConfig
-    from .scene import sample_terrain
+    from ..evaluate.env import BodyVecEnv
+    from .graph_policy import graph_spec, rsl_cfg
+    from ..evaluate.ppo import PPOConfig
+    from ..scene import sample_terrain
 
     st = PPOStats()
     t0 = time.perf_counter()
@@ -183,7 +183,7 @@ def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: in
 def child_state(parent_state: dict, child: M.Morphology, origin: list[int]) -> dict:
     """The parent's policy for a mutated child: shared weights copied, the per-joint std mapped
     through the node map (`graph_policy.inherit_state`); the critic has no per-joint parameter."""
-    from .evaluate.graph_policy import inherit_state
+    from .graph_policy import inherit_state
 
     return {"actor": inherit_state(parent_state["actor"], parent_state["joint_nodes"], child.joint_nodes(), origin),
             "critic": {k: v.clone() for k, v in parent_state["critic"].items()},
@@ -197,7 +197,7 @@ class ValueNet(nn.Module):
 
     def __init__(self, in_dim: int, hidden: int = 192, layers: int = 3, p: float = VALUE_DROPOUT):
         super().__init__()
-        from .classifier import DenseGraphConv
+        from ..classifier import DenseGraphConv
 
         dims = [in_dim] + [hidden] * layers
         self.convs = nn.ModuleList([DenseGraphConv(a, b) for a, b in zip(dims[:-1], dims[1:])])
@@ -283,58 +283,54 @@ def value_scores(net: ValueNet, bodies: list[M.Morphology], sc, masks) -> np.nda
     return net(x, adj, mask, masks).numpy()
 
 
-# ---- the loop ------------------------------------------------------------------------------------
-class NGEEvolution(Evolution):
-    """NGE-like / NGE-Pruning with TAME's run directory, checkpoint and resume (docs/baselines.md)."""
+# ---- the strategies ------------------------------------------------------------------------------
+@register("nge")
+class NGE(Strategy):
+    """NGE-like with TAME's run directory, checkpoint and resume (docs/baselines.md)."""
 
-    def __init__(self, cfg, sc, sc_overrides, out, log=print):
-        super().__init__(cfg, sc, sc_overrides, out, log=log)
+    extendable = True  # a generation makes its children at its start
+    tb_keys = TB_KEYS + ("total_env_steps", "value_loss", "policy_seconds")
+
+    def __init__(self, ctx: Context):
+        super().__init__(ctx)
         self.population: list[int] = []  # body ids of the current population
         self.policies: dict[int, dict] = {}  # body id -> policy state (population members only)
         self.total_env_steps = 0
         self.value_data: list[tuple[int, float]] = []  # (body id, fitness), the last VALUE_BUFFER
-        self.value_net: ValueNet | None = None
+        self.value_net: ValueNet | None = None  # NGE-Pruning's
         self.value_opt = None
-        if cfg.algo == "nge_prune":
-            torch.manual_seed(int(np.random.default_rng([cfg.seed, 7]).integers(2**31)))
-            self.value_net = ValueNet(M.feature_dim(sc), hidden=cfg.hidden)
-            self.value_opt = torch.optim.Adam(self.value_net.parameters(), lr=VALUE_LR)
-        self.next_generation = 0
+        self.mixed_precision = False
 
     # ---- settings ----------------------------------------------------------------------------
     def steps_per_generation(self) -> int:
-        c = self.cfg
-        return int(c.nge_steps) if c.nge_steps is not None else c.episodes * int(self.sc.rollout.steps)
+        c = self.ctx.cfg
+        return int(c.nge_steps) if c.nge_steps is not None else c.episodes * int(self.ctx.sc.rollout.steps)
 
     def rollout_length(self) -> int:
-        c = self.cfg
+        c = self.ctx.cfg
         if c.nge_steps_per_env is not None:
             return int(c.nge_steps_per_env)
         return rollout_length(math.ceil(self.steps_per_generation() / c.nge_envs))
 
     def planned_env_steps(self) -> int:
-        return self.cfg.population * self.steps_per_generation() * (self.cfg.generations + 1)
+        return self.ctx.cfg.population * self.steps_per_generation() * (self.ctx.cfg.generations + 1)
 
     def tame_env_steps(self) -> int:
-        c = self.cfg
-        bodies = 2 * c.population + max(0, c.generations - 1) * c.population
-        return bodies * c.episodes * int(self.sc.rollout.steps)
+        bodies, episodes = self.planned_bodies(self.ctx.cfg)
+        return bodies * episodes * int(self.ctx.sc.rollout.steps)
 
     # ---- state -------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        state = super().state_dict()
-        state["nge"] = {
+        return {"nge": {
             "population": list(self.population),
             "policies": {int(k): v for k, v in self.policies.items()},
             "total_env_steps": self.total_env_steps,
             "value_data": [list(p) for p in self.value_data],
             "value_net": None if self.value_net is None else self.value_net.state_dict(),
             "value_opt": None if self.value_opt is None else self.value_opt.state_dict(),
-        }
-        return state
+        }}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        super().load_state_dict(state)
         s = state["nge"]
         self.population = [int(i) for i in s["population"]]
         self.policies = {int(k): v for k, v in s["policies"].items()}
@@ -343,20 +339,22 @@ class NGEEvolution(Evolution):
         if self.value_net is not None and s["value_net"] is not None:
             self.value_net.load_state_dict(s["value_net"])
             self.value_opt.load_state_dict(s["value_opt"])
-        if self.next_generation < 0:
-            self.next_generation = 0
 
     # ---- pieces ------------------------------------------------------------------------------
     def _seed(self) -> int:
-        return int(self.rng.integers(0, 2**31 - 1))
+        return int(self.ctx.rng.integers(0, 2**31 - 1))
+
+    def prunes(self, g: int) -> bool:
+        return False
 
     def _make_children(self, g: int) -> tuple[list[BodyRecord], dict[str, Any]]:
-        cfg, sc, rng = self.cfg, self.sc, self.rng
-        fit = {i: self.bodies[i].fitness for i in self.population}
+        cfg, sc, rng, records = self.ctx.cfg, self.ctx.sc, self.ctx.rng, self.ctx.records
+        bodies = records.bodies
+        fit = {i: bodies[i].fitness for i in self.population}
         ranked = sorted(self.population, key=lambda i: (-fit[i] if math.isfinite(fit[i]) else math.inf, i))
         keep_n, n_top, n_rest, n_rand = population_split(len(ranked))
         keep, rest = ranked[:keep_n], ranked[keep_n:] or ranked[:keep_n]
-        prune = cfg.algo == "nge_prune" and g >= cfg.nge_prune_from and len(self.value_data) >= 2
+        prune = self.prunes(g)
         k = cfg.nge_candidates if prune else 1
         info: dict[str, Any] = {"pruned": prune, "candidates": 0}
         masks = None
@@ -368,7 +366,7 @@ class NGEEvolution(Evolution):
             cands = []
             for _ in range(n * k):
                 p = pool[int(rng.integers(len(pool)))]
-                child, origin = M.mutate_tracked(self.bodies[p].morphology, sc, rng)
+                child, origin = M.mutate_tracked(bodies[p].morphology, sc, rng)
                 cands.append((p, child, origin))
             if prune and cands:
                 scores = value_scores(self.value_net, [c[1] for c in cands], sc, masks)
@@ -376,11 +374,11 @@ class NGEEvolution(Evolution):
                 info["candidates"] += len(cands)
                 cands = [cands[i] for i in sorted(order.tolist())]
             for p, child, origin in cands:
-                rec = self._new_record(child, p, g)
+                rec = records.new_body(child, p, g)
                 self.policies[rec.id] = child_state(self.policies[p], child, origin)
                 kids.append(rec)
         for _ in range(n_rand):
-            kids.append(self._new_record(M.sample(sc, rng), None, g))
+            kids.append(records.new_body(M.sample(sc, rng), None, g))
         survivors = set(keep)
         for i in self.population:
             if i not in survivors:
@@ -391,28 +389,23 @@ class NGEEvolution(Evolution):
     def _train_value(self, g: int) -> float | None:
         if self.value_net is None:
             return None
-        self.value_data = (self.value_data + [(i, self.bodies[i].fitness) for i in self.population])[-VALUE_BUFFER:]
+        bodies = self.ctx.records.bodies
+        self.value_data = (self.value_data + [(i, bodies[i].fitness) for i in self.population])[-VALUE_BUFFER:]
         gen = torch.Generator().manual_seed(self._seed())
-        bodies = [self.bodies[i].morphology for i, _ in self.value_data]
-        return train_value(self.value_net, self.value_opt, bodies, np.array([f for _, f in self.value_data]), self.sc,
-                           gen)
+        return train_value(self.value_net, self.value_opt, [bodies[i].morphology for i, _ in self.value_data],
+                           np.array([f for _, f in self.value_data]), self.ctx.sc, gen)
 
     def _row(self, g, t0, stats: list[PPOStats], n_children, info, value_loss) -> dict[str, Any]:
-        fits = np.array([self.bodies[i].fitness for i in self.population], dtype=np.float64)
-        finite = fits[np.isfinite(fits)]
-        best = max(self.population, key=lambda i: self.bodies[i].fitness if math.isfinite(self.bodies[i].fitness)
-                   else -math.inf)
+        records = self.ctx.records
+        members = [records.bodies[i] for i in self.population]
         steps = sum(s.env_steps for s in stats)
         self.total_env_steps += steps
         unstable = [i for i, s in zip(self.population, stats) if s.unstable]
         row = {
             "generation": g,
             # over the current population (a culled body's fitness is never re-measured)
-            "best_fitness": float(finite.max()) if finite.size else None,
-            "mean_fitness": float(finite.mean()) if finite.size else None,
-            "top5_mean_fitness": float(np.sort(finite)[::-1][:5].mean()) if finite.size else None,
-            "best_id": best,
-            "n_bodies": len(self.bodies),
+            **fitness_columns(members),
+            "n_bodies": len(records.bodies),
             "children": n_children,
             "population": list(self.population),
             "seconds": time.perf_counter() - t0,
@@ -432,7 +425,7 @@ class NGEEvolution(Evolution):
             "unstable_bodies": unstable,
             "overflow_retries": sum(s.overflow_growths for s in stats),
             "solver_warnings": 0,
-            "mean_joints": float(np.mean([self.bodies[i].morphology.num_joints for i in self.population])),
+            "mean_joints": float(np.mean([b.morphology.num_joints for b in members])),
         }
         if g == 0:
             row["steps_per_generation"] = self.steps_per_generation()
@@ -443,71 +436,70 @@ class NGEEvolution(Evolution):
             row["initial_sim_seconds"] = 0.0
         return row
 
-    def write_outputs(self) -> None:
-        super().write_outputs()
-        r = self.generations[-1]
-        for key in ("total_env_steps", "value_loss", "policy_seconds"):
-            if r.get(key) is not None:
-                self.tb.add_scalar(key, r[key], r["generation"])
-        self.tb.flush()
-
-    # ---- the loop ----------------------------------------------------------------------------
-    def run(self, progress: bool = True) -> BodyRecord:
-        cfg, sc = self.cfg, self.sc
-        B = self.steps_per_generation()
-        T = self.rollout_length()
+    # ---- the strategy ------------------------------------------------------------------------
+    def prepare(self) -> None:
+        cfg = self.ctx.cfg
         torch.set_num_threads(cfg.threads or 1)  # small GraphConv batches: a second thread only spins
-        from .classifier import resolve_precision
+        from ..classifier import resolve_precision
 
-        mixed = resolve_precision(cfg.precision, "cuda" if (cfg.device or "").startswith("cuda") else "cpu") == "bf16"
-        self.mixed_precision = mixed
-        if self.generations:  # an extended run (resume with more generations) plans the new total
-            self.generations[0].update(planned_env_steps=self.planned_env_steps(), tame_env_steps=self.tame_env_steps())
-        bar = _progress(cfg.generations, self.next_generation, progress)
-        device = cfg.device  # None: cuda:0 where there is one, else the Warp CPU device
-        for g in range(self.next_generation, cfg.generations):
-            t0 = time.perf_counter()
-            info: dict[str, Any] = {}
-            if g == 0:
-                kids = [self._new_record(M.sample(sc, self.rng), None, 0) for _ in range(cfg.population)]
-                self.population = [r.id for r in kids]
-            else:
-                kids, info = self._make_children(g)
-            steps = 2 * B if g == 0 else B
-            stats = []
-            for i in self.population:
-                rec = self.bodies[i]
-                state, st = finetune(rec.morphology, sc, self.policies.get(i), steps, envs=cfg.nge_envs,
-                                     steps_per_env=T, seed=self._seed(), hidden=cfg.hidden,
-                                     device=device, mixed_precision=mixed)
-                self.policies[i] = state
-                rec.fitness = st.fitness
-                rec.fitness_history.append([g, st.fitness])
-                rec.valid_episodes = max(0, cfg.episodes - st.unstable)
-                stats.append(st)
-            value_loss = self._train_value(g)
-            row = self._row(g, t0, stats, len(kids), info, value_loss)
-            self.generations.append(row)
-            self.next_generation = g + 1
-            self.write_outputs()
-            self.checkpoint()
-            if bar is not None:
-                bar.set_postfix(best=_num(row["best_fitness"]), steps=f"{row['total_env_steps']:,}")
-                bar.update(1)
-            else:
-                self.log(f"gen {g}: best {_num(row['best_fitness'])} mean {_num(row['mean_fitness'])} "
-                         f"env steps {row['total_env_steps']:,} ({row['seconds']:.0f}s: sim {row['sim_seconds']:.0f}s "
-                         f"policy {row['policy_seconds']:.0f}s ppo {row['train_seconds']:.0f}s)")
-        if bar is not None:
-            bar.close()
-        if self.tb is not None:
-            self.tb.close()
-        return max(self.bodies, key=lambda b: b.fitness if math.isfinite(b.fitness) else -math.inf)
+        self.mixed_precision = resolve_precision(cfg.precision, self.ctx.torch_device) == "bf16"
+        generations = self.ctx.records.generations
+        if generations:  # an extended run (resume with more generations) plans the new total
+            generations[0].update(planned_env_steps=self.planned_env_steps(), tame_env_steps=self.tame_env_steps())
+
+    def generation(self, g: int, t0: float) -> dict[str, Any]:
+        cfg, sc, records = self.ctx.cfg, self.ctx.sc, self.ctx.records
+        B = self.steps_per_generation()
+        info: dict[str, Any] = {}
+        if g == 0:
+            kids = [records.new_body(M.sample(sc, self.ctx.rng), None, 0) for _ in range(cfg.population)]
+            self.population = [r.id for r in kids]
+        else:
+            kids, info = self._make_children(g)
+        steps = 2 * B if g == 0 else B
+        stats = []
+        for i in self.population:
+            rec = records.bodies[i]
+            # device None: cuda:0 where there is one, else the Warp CPU device
+            state, st = finetune(rec.morphology, sc, self.policies.get(i), steps, envs=cfg.nge_envs,
+                                 steps_per_env=self.rollout_length(), seed=self._seed(), hidden=cfg.hidden,
+                                 device=cfg.device, mixed_precision=self.mixed_precision)
+            self.policies[i] = state
+            rec.fitness = st.fitness
+            rec.fitness_history.append([g, st.fitness])
+            rec.valid_episodes = max(0, cfg.episodes - st.unstable)
+            stats.append(st)
+        value_loss = self._train_value(g)
+        return self._row(g, t0, stats, len(kids), info, value_loss)
+
+    def postfix(self, row: dict[str, Any]) -> dict[str, str]:
+        return {"best": _num(row["best_fitness"]), "steps": f"{row['total_env_steps']:,}"}
+
+    def summary(self, row: dict[str, Any]) -> str:
+        return (f"gen {row['generation']}: best {_num(row['best_fitness'])} mean {_num(row['mean_fitness'])} "
+                f"env steps {row['total_env_steps']:,} ({row['seconds']:.0f}s: sim {row['sim_seconds']:.0f}s "
+                f"policy {row['policy_seconds']:.0f}s ppo {row['train_seconds']:.0f}s)")
+
+
+@register("nge_prune")
+class NGEPrune(NGE):
+    """NGE-Pruning: NGE-like whose mutated children are the value network's pick of
+    `nge_candidates` candidates each, from generation `nge_prune_from`."""
+
+    def __init__(self, ctx: Context):
+        super().__init__(ctx)
+        cfg = ctx.cfg
+        torch.manual_seed(int(np.random.default_rng([cfg.seed, 7]).integers(2**31)))
+        self.value_net = ValueNet(M.feature_dim(ctx.sc), hidden=cfg.hidden)
+        self.value_opt = torch.optim.Adam(self.value_net.parameters(), lr=VALUE_LR)
+
+    def prunes(self, g: int) -> bool:
+        return g >= self.ctx.cfg.nge_prune_from and len(self.value_data) >= 2
 
 
 def _num(v) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.2f}"
 
 
-__all__ = ["NGE_ALGOS", "NGEEvolution", "PPOStats", "ValueNet", "child_state", "finetune", "population_split",
-           "tasks_for", "train_value", "value_scores"]
+__all__ = ["NGE", "NGEPrune", "PPOStats", "ValueNet", "child_state", "finetune", "graph_batch",
+           "population_split", "rollout_length", "tasks_for", "train_value", "value_scores"]

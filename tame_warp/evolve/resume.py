@@ -1,0 +1,94 @@
+"""A run's config.json/config.yaml, and the config a resumed command continues with."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import runs
+from ..config import ConfigError, RunConfig, to_dict
+from ..scenarios import Scenario, load_scenario
+from .strategy import extendable
+
+RESUME_FREE = ("out", "resume", "progress", "threads", "backend", "device", "precision", "preset")
+"""Run keys a resumed command may change; every other key it names must equal the run's."""
+
+
+def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
+                   given: set[str] | None):
+    """The resumed run's (cfg, scenario, overrides): the saved config, with the keys of
+    `RESUME_FREE` the command names. A key the command names (every key when `given` is None)
+    that differs from the run's is refused: ConfigError naming it. `generations` may grow for an
+    algorithm whose strategy is `extendable`."""
+    from ..config import PRESET_VALUES
+
+    names = [f.name for f in dataclasses.fields(RunConfig)]
+    old = saved["run"]
+    explicit = set(names) if given is None else set(given)
+    if "preset" in explicit:
+        explicit |= set(PRESET_VALUES.get(cfg.preset, {}))
+    for key in names:
+        if key in explicit and key not in RESUME_FREE and key in old and getattr(cfg, key) != old[key]:
+            if key == "generations" and extendable(old.get("algo")):
+                if cfg.generations < old["generations"]:
+                    raise ConfigError(f"generations: {cfg.generations} is below the resumed run's {old['generations']} "
+                                      "(a resume may only extend an nge run)")
+                continue
+            raise ConfigError(f"{key}: {getattr(cfg, key)!r} differs from the resumed run's {old[key]!r} "
+                              "(leave it out to keep the run's)")
+    saved_sc = _plain(saved["scenario"])
+    overrides = list(saved.get("scenario_overrides", []))
+    named = [o for o in sc_overrides if o.split("=", 1)[0] in explicit]  # scenario keys the command sets
+    if given is None or named:
+        asked = sc if given is None else load_scenario(old["scenario"], overrides + named)
+        key = _first_difference(_plain(asked.to_dict()), saved_sc)
+        if key is not None:
+            raise ConfigError(f"{key}: differs from the resumed run's scenario (leave it out to keep the run's)")
+    values = {k: old[k] for k in names if k in old}
+    for key in RESUME_FREE + ("generations",):
+        if key in explicit:
+            values[key] = getattr(cfg, key)
+    values.update(resume=True, out=cfg.out_dir())
+    new = RunConfig(**values)
+    new_sc = load_scenario(new.scenario, overrides)
+    key = _first_difference(_plain(new_sc.to_dict()), saved_sc)
+    if key is not None:
+        raise ConfigError(f"{key}: scenarios/{new.scenario}.yaml changed since this run started; restore it to resume")
+    return new, new_sc, overrides
+
+
+def _plain(obj: Any) -> Any:
+    return json.loads(json.dumps(runs.json_safe(obj)))
+
+
+def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(a) + [k for k in b if k not in a]:
+            d = _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else str(k))
+            if d is not None:
+                return d
+        return None
+    return None if a == b else (path or "scenario")
+
+
+def write_config(out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
+                 made_with: dict[str, Any] | None = None) -> None:
+    import yaml
+
+    data = to_dict(cfg, sc, sc_overrides, made_with)
+    runs.write_json(out / "config.json", data)
+    runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs.json_safe(data), sort_keys=False))
+
+
+def read_config(out: Path) -> dict[str, Any]:
+    try:
+        saved = json.loads((out / "config.json").read_text())
+        saved["run"], saved["scenario"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise runs.RunDirError(f"out: {out}/config.json is unreadable ({type(exc).__name__}); nothing to resume") from None
+    return saved
+
+
+__all__ = ["RESUME_FREE", "read_config", "resumed_config", "write_config"]
