@@ -18,17 +18,14 @@ from tame_warp.classifier import (
     ClassifierBuffer,
     ClassifierConfig,
     GraphClassifier,
+    Trainer,
     bf16_supported,
     make_model,
-    max_joints,
-    predict,
-    reset,
     state_slots,
-    train,
 )
 from tame_warp.fitness import LOG_CLASSES, fitness, tame_fitness_formula, variance_fitness
 from tame_warp.morphology import Joint, Morphology, Node, joint_bodies, line_graph, sample
-from tame_warp.scenarios import load_scenario
+from tame_warp.scenarios import load_scenario, max_joints
 
 SC2D = load_scenario("2d")
 
@@ -343,11 +340,12 @@ def test_noise_shared_offset_statistics(name):
 # ---- training ------------------------------------------------------------------------------
 def test_learns_separable_toy_problem():
     buf = _buffer(SC2D, _bodies(SC2D, 16, seed=5), episodes=32)
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
+    trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+    model = trainer.model
     before = fitness(model, buf, noise_seed=0)
     # 30 epochs: under the default sum over doubled edges (SPEC 4) the neighbours' messages
     # outweigh a joint's own signal at first, so this toy needs ~2x the epochs mean needs (12)
-    stats = train(model, buf, epochs=30, generator=0)
+    stats = trainer.train(buf, epochs=30, generator=0)
     after = fitness(model, buf, noise_seed=1)
     assert stats.batches == 30 * math.ceil(buf.n_valid / 128) and stats.samples == buf.n_valid
     assert stats.seconds > 0 and stats.samples_per_s > 0
@@ -363,9 +361,9 @@ def test_training_is_seeded_and_shuffles():
     buf = _buffer(sc, _bodies(sc, 12, seed=4), episodes=32)
 
     def weights(seed):
-        m = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-        train(m, buf, epochs=1, generator=seed)
-        return torch.cat([p.detach().reshape(-1) for p in m.parameters()])
+        t = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+        t.train(buf, epochs=1, generator=seed)
+        return torch.cat([p.detach().reshape(-1) for p in t.model.parameters()])
 
     assert torch.equal(weights(0), weights(0))
     assert not torch.allclose(weights(0), weights(1), atol=1e-6)
@@ -375,9 +373,9 @@ def test_unlearnable_labels_stay_at_chance():
     sc = load_scenario("2d")
     bodies = _bodies(sc, 16, seed=6)
     buf = _buffer(sc, bodies, episodes=32, gains=[0.0] * 16)  # states carry no label information
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-    train(model, buf, epochs=4, generator=0)
-    res = fitness(model, buf, noise_seed=3)
+    trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+    trainer.train(buf, epochs=4, generator=0)
+    res = fitness(trainer.model, buf, noise_seed=3)
     assert np.nanmean(res.accuracy) < 0.35
     assert np.all(res.ce > LOG_CLASSES - 0.1)
 
@@ -397,10 +395,10 @@ def test_mlp_variant_cheetah():
     assert (lab[:, other] == IGNORE_INDEX).all()
     x, adj, _, _ = buf.batch(torch.arange(4), None)
     assert adj is None and x.shape == (4, buf.input_dim())
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-    assert model.kind == "mlp"
-    train(model, buf, epochs=20, generator=0)
-    res = fitness(model, buf, noise_seed=0)
+    trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+    assert trainer.model.kind == "mlp"
+    trainer.train(buf, epochs=20, generator=0)
+    res = fitness(trainer.model, buf, noise_seed=0)
     assert np.nanmean(res.accuracy) > 0.9
 
 
@@ -411,10 +409,10 @@ def test_fitness_formula_by_hand():
     bodies = _bodies(sc, 3, seed=7)
     invalid = [np.array([True, False, True, True]), np.ones(4, bool), np.array([False, True, True, False])]
     buf = _buffer(sc, bodies, episodes=4, invalid=invalid, gains=[0.5, 0.2, 1.0])
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-    train(model, buf, epochs=2, generator=0)
-    pyg = model.to_pyg()
-    res = fitness(model, buf, sc, lam=0.25, noise_seed=0)
+    trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+    trainer.train(buf, epochs=2, generator=0)
+    pyg = trainer.model.to_pyg()
+    res = fitness(trainer.model, buf, sc, lam=0.25, noise_seed=0)
     for i, b in enumerate(bodies):
         feats, ei = line_graph(b, sc)
         jb = joint_bodies(b)
@@ -463,8 +461,9 @@ def test_invalid_episodes_excluded_and_no_valid_body_is_lowest():
     assert buf.n_samples == 4 * E and buf.n_valid == 40
     v = buf.valid_indices()
     assert v.shape == (40,) and buf.valid[v].all()
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-    stats = train(model, buf, epochs=1, generator=0)
+    trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
+    model = trainer.model
+    stats = trainer.train(buf, epochs=1, generator=0)
     assert stats.samples == 40
     res = fitness(model, buf, noise_seed=0)
     assert res.fitness[2] == -np.inf and np.isnan(res.accuracy[2]) and res.valid_episodes[2] == 0
@@ -473,8 +472,8 @@ def test_invalid_episodes_excluded_and_no_valid_body_is_lowest():
     # garbage in the invalid episodes' storage changes nothing
     before = fitness(model, buf, noise_seed=0).fitness
     s0 = int(buf.sample_start[1])
-    buf._t["states"][s0 : s0 + 8] = 1e6
-    buf._t["labels"][s0 : s0 + 8, : bodies[1].num_joints] = 3
+    buf.storage["states"][s0 : s0 + 8] = 1e6
+    buf.storage["labels"][s0 : s0 + 8, : bodies[1].num_joints] = 3
     np.testing.assert_array_equal(fitness(model, buf, noise_seed=0).fitness, before)
     var = variance_fitness(buf)
     assert var.fitness[2] == -np.inf and np.isfinite(var.fitness[[0, 1, 3]]).all()
@@ -503,7 +502,7 @@ def test_buffer_save_load_round_trip(tmp_path):
     buf.save(path)
     back = ClassifierBuffer.load(path, sc)
     assert back.n_bodies == 5 and back.n_samples == 40 and back.kind == buf.kind
-    for name in buf._t:
+    for name in buf.storage:
         assert torch.equal(getattr(back, name), getattr(buf, name)), name
     assert back.index_of(103) == 3
     model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
@@ -516,15 +515,62 @@ def test_buffer_save_load_round_trip(tmp_path):
         ClassifierBuffer.load(path, load_scenario("3d"))
 
 
-def test_reset_reinitialises_and_drops_optimizer():
-    buf = _buffer(SC2D, _bodies(SC2D, 4), episodes=8)
-    model = make_model(buf, ClassifierConfig(precision="fp32"), seed=0)
-    train(model, buf, epochs=1, generator=0)
-    assert "_tame_opt" in model.__dict__
-    w = model.convs[0].lin_rel.weight.detach().clone()
-    reset(model, seed=1)
-    assert "_tame_opt" not in model.__dict__
-    assert not torch.equal(w, model.convs[0].lin_rel.weight)
+def _same_weights(a, b):
+    return all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
+
+
+@pytest.mark.parametrize("scenario", ["2d", "cheetah"])
+def test_reset_is_a_fresh_model_and_a_fresh_adam(scenario):
+    """SPEC 4's re-initialisation in place: exactly the weights `make_model` draws from the seed,
+    a new Adam, and training from there equals training a new Trainer made with that seed."""
+    sc = load_scenario(scenario)
+    if scenario == "cheetah":
+        from tame_warp.morphology import cheetah
+
+        bodies = [cheetah() for _ in range(4)]
+    else:
+        bodies = _bodies(sc, 4)
+    buf = _buffer(sc, bodies, episodes=8)
+    cfg = ClassifierConfig(precision="fp32")
+    trainer = Trainer.fresh(buf, cfg, seed=0)
+    model, adam = trainer.model, trainer.optimizer
+    trainer.train(buf, epochs=1, generator=0)
+    trainer.train(buf, epochs=1, generator=1)
+    assert trainer.optimizer is adam and adam.state  # Adam carries over between calls
+    trained = {k: v.clone() for k, v in model.state_dict().items()}
+    trainer.reset(seed=1)
+    assert trainer.model is model and trainer.optimizer is not adam and not trainer.optimizer.state
+    assert _same_weights(model, make_model(buf, cfg, seed=1))
+    assert not all(torch.equal(trained[k], v) for k, v in model.state_dict().items())
+    fresh = Trainer.fresh(buf, cfg, seed=1)
+    a, b = trainer.train(buf, epochs=2, generator=5), fresh.train(buf, epochs=2, generator=5)
+    assert _same_weights(trainer.model, fresh.model) and (a.loss, a.accuracy) == (b.loss, b.accuracy)
+
+
+def test_trainer_state_dict_resumes_exactly():
+    """What a run checkpoints ("model", "optimizer") restores a Trainer that goes on exactly as the
+    one that was saved."""
+    buf = _buffer(SC2D, _bodies(SC2D, 6), episodes=8)
+    cfg = ClassifierConfig(precision="fp32")
+    trainer = Trainer.fresh(buf, cfg, seed=0)
+    trainer.train(buf, epochs=2, generator=0)
+    saved = torch.load(_round_trip(trainer.state_dict()), weights_only=True)
+    assert set(saved) == {"model", "optimizer"}
+    back = Trainer.fresh(buf, cfg, seed=7)
+    back.load_state_dict(saved)
+    assert _same_weights(back.model, trainer.model)
+    trainer.train(buf, epochs=1, generator=3)
+    back.train(buf, epochs=1, generator=3)
+    assert _same_weights(back.model, trainer.model)
+
+
+def _round_trip(obj):
+    import io
+
+    f = io.BytesIO()
+    torch.save(obj, f)
+    f.seek(0)
+    return f
 
 
 def test_padded_last_batch_changes_nothing():
@@ -565,9 +611,9 @@ def test_bf16_keeps_fitness_ranking():
     buf = _buffer(sc, _bodies(sc, n, seed=11), episodes=16, gains=gains)
     res = {}
     for p in ("fp32", "bf16"):
-        model = make_model(buf, ClassifierConfig(precision=p), seed=0)
-        train(model, buf, epochs=6, generator=0)
-        res[p] = fitness(model, buf, noise_seed=0).fitness
+        trainer = Trainer.fresh(buf, ClassifierConfig(precision=p), seed=0)
+        trainer.train(buf, epochs=6, generator=0)
+        res[p] = fitness(trainer.model, buf, noise_seed=0).fitness
     rho = _spearman(res["fp32"], res["bf16"])
     top = len(set(np.argsort(-res["fp32"])[:8]) & set(np.argsort(-res["bf16"])[:8]))
     assert rho >= 0.95, rho
@@ -581,29 +627,41 @@ def test_bf16_keeps_fitness_ranking():
 def test_cuda_graph_training_equals_eager():
     """The captured step trains like the eager loop: same data without noise, same seed -> the
     same weights (to rounding), padded last batches included; warm-up leaves no trace; Adam
-    state survives a second call; a grown buffer is re-captured."""
+    state survives a second call; a grown buffer is re-captured; after a reset (a new Adam) the
+    step is captured again and still trains like the eager loop."""
     sc = load_scenario("2d", ["rollout.state_noise=0"])
     buf = _buffer(sc, _bodies(sc, 10, seed=2), episodes=30).to("cuda")  # 300 samples: a padded batch
 
     def run(graphs, calls=2):
-        m = make_model(buf, ClassifierConfig(precision="fp32", cuda_graphs=graphs), seed=0, device="cuda")
+        t = Trainer.fresh(buf, ClassifierConfig(precision="fp32", cuda_graphs=graphs), seed=0, device="cuda")
         for c in range(calls):
-            stats = train(m, buf, epochs=2, generator=c)
-        return m, stats
+            stats = t.train(buf, epochs=2, generator=c)
+        return t, stats
+
+    def assert_trained_alike(a, b):
+        for x, y in zip(a.model.parameters(), b.model.parameters()):
+            torch.testing.assert_close(x, y, rtol=1e-3, atol=1e-5)
 
     (eager, se), (graphed, sg) = run(False), run(True)
-    assert graphed.__dict__.get("_tame_graph") is not None and eager.__dict__.get("_tame_graph") is None
-    for a, b in zip(eager.parameters(), graphed.parameters()):
-        torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-5)
+    assert graphed.graphed and graphed.graph is not None and not eager.graphed and eager.graph is None
+    assert_trained_alike(eager, graphed)
     assert se.batches == sg.batches and abs(se.loss - sg.loss) < 1e-4 and abs(se.accuracy - sg.accuracy) < 1e-6
-    key = graphed._tame_graph.key
+    key = graphed.graph.key
     more = _bodies(sc, 40, seed=9)
     rng = np.random.default_rng(0)
     for i, b in enumerate(more):  # grows the buffer's storage: the old graph must not be reused
         lab = rng.integers(0, 4, size=(30, b.num_joints))
         buf.add_body(500 + i, b, sc, lab, _signal_states(b, lab, rng), np.ones(30, bool))
-    train(graphed, buf, epochs=1, generator=5)
-    assert graphed._tame_graph.key != key
+    graphed.train(buf, epochs=1, generator=5)
+    assert graphed.graph.key != key
+    eager.train(buf, epochs=1, generator=5)
+    assert_trained_alike(eager, graphed)
+    for t in (eager, graphed):
+        t.reset(seed=3)
+        assert t.graph is None
+        t.train(buf, epochs=2, generator=6)
+    assert graphed.graph is not None
+    assert_trained_alike(eager, graphed)
 
 
 # ---- re-initialisation timing (SPEC section 4) ----------------------------------------------
@@ -620,7 +678,6 @@ def test_fresh_classifier_generations_are_the_releases():
 
 def test_tiny_run_trains_from_a_fresh_model_at_the_releases_generations(tmp_path, monkeypatch):
     """A real (tiny) TAME loop: which generations start from a new q_phi and a new Adam."""
-    import tame_warp.classifier as C
     from tame_warp import evolve
     from tame_warp.config import build
 
@@ -630,28 +687,32 @@ def test_tiny_run_trains_from_a_fresh_model_at_the_releases_generations(tmp_path
     evo = evolve.make_evolution(cfg, sc, ov, tmp_path / "run", log=lambda *a: None)
     monkeypatch.setattr(evo, "write_outputs", lambda: None)
     monkeypatch.setattr(evo, "checkpoint", lambda: None)
+    tame = evo.strategy
     made, fresh = [], []
-    real_make, real_train_and_score = C.make_model, evo._train_and_score
+    real_fresh, real_reset, real_score = Trainer.fresh.__func__, Trainer.reset, tame.score
     current = {}
 
-    def make_model(*a, **k):
+    def new_trainer(cls, *a, **k):
         made.append(current["g"])
-        return real_make(*a, **k)
+        return real_fresh(cls, *a, **k)
 
-    def train_and_score(generation, epochs):
+    def reset(self, seed=None):
+        made.append(current["g"])
+        real_reset(self, seed)
+
+    def score(generation, epochs):
         current["g"] = generation
-        before = evo.model
-        opt_before = None if before is None else before.__dict__.get("_tame_opt")
-        out = real_train_and_score(generation, epochs)
-        if evo.model is not before:
+        before = tame.trainer
+        adam = None if before is None else before.optimizer
+        out = real_score(generation, epochs)
+        assert before is None or tame.trainer is before  # one q_phi, re-initialised in place
+        if tame.trainer.optimizer is not adam:
             fresh.append(generation)
-            assert opt_before is None or evo.model.__dict__.get("_tame_opt") is not opt_before
-        else:
-            assert evo.model.__dict__.get("_tame_opt") is opt_before  # Adam carries over
         return out
 
-    monkeypatch.setattr(C, "make_model", make_model)
-    monkeypatch.setattr(evo, "_train_and_score", train_and_score)
+    monkeypatch.setattr(Trainer, "fresh", classmethod(new_trainer))
+    monkeypatch.setattr(Trainer, "reset", reset)
+    monkeypatch.setattr(tame, "score", score)
     evo.run(progress=False)
     # reset_every = 4: new models after generation 4's and 8's children -> generations 5 and 9
     assert made == fresh == [0, 5, 9]

@@ -1,0 +1,50 @@
+"""The TAME classifier q_phi(a_j | s_T, m) (SPEC section 4): data buffer, models, training.
+
+Everything runs on fixed-shape, padded, dense tensors so that a minibatch is a handful of
+``index_select`` calls (no per-batch Python collation) and the forward is batched matmuls:
+
+- `config`: `ClassifierConfig` and the constants (4 classes, -100 = no label).
+- `buffer`: `ClassifierBuffer`, every (body, episode) sample ever collected, as pre-collated
+  padded tensors; state noise per batch.
+- `models`: `GraphClassifier` (3 x GraphConv 192, = PyG's GraphConv, sum over the line graph's
+  doubled edges), `MLPClassifier` (the cheetah), `make_model`, the fp32 / bf16 precision.
+- `trainer`: `Trainer` (model, Adam, captured CUDA step or compiled forward; `reset` is SPEC 4's
+  re-initialisation) and `train_step`, the one step of the eager and the graphed paths.
+- `inference`: `predict`, per-joint cross entropy and correctness (what fitness is made of).
+"""
+
+from .buffer import BUFFER_VERSION, ClassifierBuffer, state_slots
+from .config import (AGGRS, IGNORE_INDEX, MODELS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig,
+                     resolve_model_kind)
+from .inference import predict
+from .models import (DenseGraphConv, GraphClassifier, MLPClassifier, PygGraphClassifier, bf16_supported,
+                     make_model, resolve_precision)
+from .trainer import GraphedStep, StepInputs, Trainer, TrainStats, as_generator, train_step
+
+__all__ = [
+    "AGGRS",
+    "BUFFER_VERSION",
+    "IGNORE_INDEX",
+    "MODELS",
+    "NUM_CLASSES",
+    "PRECISIONS",
+    "STATE_DIM",
+    "ClassifierBuffer",
+    "ClassifierConfig",
+    "DenseGraphConv",
+    "GraphClassifier",
+    "GraphedStep",
+    "MLPClassifier",
+    "PygGraphClassifier",
+    "StepInputs",
+    "TrainStats",
+    "Trainer",
+    "as_generator",
+    "bf16_supported",
+    "make_model",
+    "predict",
+    "resolve_model_kind",
+    "resolve_precision",
+    "state_slots",
+    "train_step",
+]
