@@ -6,7 +6,7 @@
 
 Timing: a buffer of `--bodies` sampled 2d bodies x `--episodes` episodes (synthetic final states;
 timing does not depend on their values), Jmax 9, F = feature_dim + 6. Each variant trains whole
-epochs through `tame_warp.classifier.train` (batch 128); the variants run round-robin, `--reps`
+epochs through `tame_warp.classifier.Trainer.train` (batch 128); the variants run round-robin, `--reps`
 times, and the table gives the median seconds per epoch (the CPU is shared, so medians).
 
 Ranking: a buffer of `--rank-bodies` random bodies with REAL rollouts (native MuJoCo, cached in
@@ -138,26 +138,27 @@ VARIANTS = {
 }
 
 
-def build(name, buf, seed):
+def build(name, buf, seed) -> C.Trainer:
     over, wrap, _, _ = VARIANTS[name]
-    model = C.make_model(buf, C.ClassifierConfig(**over), seed=seed)
+    cfg = C.ClassifierConfig(**over)
+    model = C.make_model(buf, cfg, seed=seed)
     if wrap is not None:
         model = wrap(model)
-    return model
+    return C.Trainer(model, cfg)
 
 
-def run_train(name, model, buf, epochs, gen):
+def run_train(name, trainer, buf, epochs, gen):
     _, _, ctx, threads = VARIANTS[name]
     torch.set_num_threads(threads)
     with (ctx() if ctx else contextlib.nullcontext()):
-        return C.train(model, buf, epochs, generator=gen)
+        return trainer.train(buf, epochs, generator=gen)
 
 
-def run_fitness(name, model, buf, noise_seed):
+def run_fitness(name, trainer, buf, noise_seed):
     _, _, ctx, threads = VARIANTS[name]
     torch.set_num_threads(threads)
     with (ctx() if ctx else contextlib.nullcontext()):
-        return fitness(model, buf, noise_seed=noise_seed)
+        return fitness(trainer.model, buf, noise_seed=noise_seed)
 
 
 # ---- PyG reference (sparse graphs, DataLoader collation per batch) --------------------------
@@ -224,14 +225,14 @@ def timing(args, sc):
         return any(v == n or (v not in VARIANTS and v in n) for v in args.variants)
 
     names = [n for n in VARIANTS if (not args.variants or wanted(n)) and not any(v in n for v in args.exclude)]
-    models, setup = {}, {}
+    trainers, setup = {}, {}
     for name in names:
         t0 = time.perf_counter()
-        m = build(name, buf, seed=0)
-        run_train(name, m, warm, 1, 0)  # warm-up (oneDNN primitive creation, compile)
-        run_train(name, m, warm, 1, 0)
+        t = build(name, buf, seed=0)
+        run_train(name, t, warm, 1, 0)  # warm-up (oneDNN primitive creation, compile)
+        run_train(name, t, warm, 1, 0)
         setup[name] = time.perf_counter() - t0
-        models[name] = m
+        trainers[name] = t
         print(f"#   warm-up {name}: {setup[name]:.1f} s", flush=True)
     times = {n: [] for n in names}
     cpu = {n: [] for n in names}
@@ -239,11 +240,11 @@ def timing(args, sc):
     for rep in range(args.reps):
         for name in names:
             c0 = time.process_time()
-            st = run_train(name, models[name], buf, 1, rep)
+            st = run_train(name, trainers[name], buf, 1, rep)
             cpu[name].append(time.process_time() - c0)
             times[name].append(st.seconds)
             t0 = time.perf_counter()
-            run_fitness(name, models[name], buf, 0)
+            run_fitness(name, trainers[name], buf, 0)
             evals[name].append(time.perf_counter() - t0)
         print(f"#   rep {rep} (load {os.getloadavg()[0]:.2f}): " + ", ".join(f"{times[n][-1]:.2f}" for n in names), flush=True)
     base = statistics.median(times[names[0]])
@@ -271,8 +272,8 @@ def timing(args, sc):
               f"{buf.n_valid / sec:,.0f} | {base / sec:.2f}x | | |")
 
 
-def _set_precision(model, precision):
-    inner = getattr(model, "m", model)
+def _set_precision(trainer, precision):
+    inner = getattr(trainer.model, "m", trainer.model)  # a wrapper variant's model is its .m
     old = inner.precision
     inner.precision = precision
     return old
