@@ -51,7 +51,7 @@ def main() -> None:
     r = collect(bodies, sc, cfg.episodes, rng, backend=cfg.backend, device=cfg.device, slots=cfg.population)
     buf = ClassifierBuffer(sc, device=evo.strategy.ctx.torch_device)
     buf.add_rollouts(list(range(len(bodies))), bodies, r)
-    res = fitness(evo.strategy.model, buf, sc, noise_seed=a.seed)
+    res = fitness(evo.strategy.trainer.model, buf, sc, noise_seed=a.seed)
     f = res.fitness
     rand = f[1:][np.isfinite(f[1:])]
     pct = 100.0 * float((rand < f[0]).mean())

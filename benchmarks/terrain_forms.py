@@ -22,7 +22,7 @@ import numpy as np
 
 from tame_warp import morphology as M
 from tame_warp import scene
-from tame_warp.classifier import ClassifierBuffer, make_model, train
+from tame_warp.classifier import ClassifierBuffer, Trainer
 from tame_warp.divergence import chaos_rollouts, compare
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
@@ -39,9 +39,9 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 def score(bodies, r, sc, seed: int) -> np.ndarray:
     buf = ClassifierBuffer(sc)
     buf.add_rollouts(list(range(len(bodies))), bodies, r)
-    model = make_model(buf, seed=seed)
-    train(model, buf, EPOCHS, 128, 1e-3, generator=seed)
-    return fitness(model, buf, sc, noise_seed=seed).fitness
+    trainer = Trainer.fresh(buf, seed=seed)  # batch 128, lr 1e-3: the config's defaults
+    trainer.train(buf, EPOCHS, generator=seed)
+    return fitness(trainer.model, buf, sc, noise_seed=seed).fitness
 
 
 def measure(name: str, n: int, episodes: int, seed: int) -> dict:
