@@ -1,24 +1,16 @@
-"""Warp kernels for batched primitive rollouts (docs/kernels.md).
+"""Warp kernels of the rollouts and of the evaluation env (docs/kernels.md).
 
-Two Warp modules (each compiles once per device on first launch): `primitives` (per-step
-controls, step counter, label drawing) and `state` (final-state gather, noise, instability flags).
-`tables` holds the primitive table, the single source for kernels and numpy, and imports no Warp.
-Importing this package does not initialise Warp; the first launch does.
+Three Warp modules (each compiles once per device on first launch): `primitives` (per-step
+controls, step counter, label drawing), `state` (final-state gather, instability flags) and
+`env` (the evaluation env's actions, rewards, resets and observations, imported as
+`tame_warp.kernels.env`). `tables` holds the primitive table, the single source for kernels and
+numpy, and imports no Warp; `seeds` the per-kernel salts. Importing this package does not
+initialise Warp; the first launch does.
 """
 
-from .primitives import advance_step, draw_labels, draw_labels_np, primitive_ctrl
-from .state import (
-    add_reset_noise,
-    add_reset_noise_np,
-    add_shared_offset_noise,
-    add_shared_offset_noise_np,
-    add_state_noise,
-    add_state_noise_np,
-    flag_unstable,
-    flag_unstable_np,
-    gather_body_xyz,
-    gather_body_xyz_np,
-)
+from .primitives import advance_step, draw_labels, primitive_ctrl
+from .seeds import stream_seed
+from .state import flag_unstable, flag_unstable_np, gather_body_xyz, gather_body_xyz_np
 from .tables import (
     CONSTANT_LEVELS,
     COSINE_FREQS,
@@ -40,15 +32,8 @@ __all__ = [
     "MODE_COSINE",
     "NUM_PRIMITIVES",
     "PAD_LABEL",
-    "add_reset_noise",
-    "add_reset_noise_np",
-    "add_shared_offset_noise",
-    "add_shared_offset_noise_np",
-    "add_state_noise",
-    "add_state_noise_np",
     "advance_step",
     "draw_labels",
-    "draw_labels_np",
     "flag_unstable",
     "flag_unstable_np",
     "gather_body_xyz",
@@ -56,4 +41,5 @@ __all__ = [
     "primitive_controls_np",
     "primitive_mode",
     "primitive_table",
+    "stream_seed",
 ]

@@ -4,22 +4,30 @@ One body copied across ``nworld`` mujoco_warp worlds. Per step, inside one captu
 `apply_actions` (policy actions -> clipped ctrl), mujoco_warp's step and kinematics,
 `reward_done` (task reward, success, time-out, instability; the episode's return), `reset_done`
 (done worlds back to the start state plus Gaussian noise, a new goal where the task draws one),
-kinematics again, then `observe` (the SPEC 6 observation). Tasks are *data*: rows of a task table
-(`TaskTable`) indexed per world, so one compiled module serves every task and a multi-task env.
+the random-number counter (`primitives.advance_step`), kinematics again, then `observe` (the
+SPEC 6 observation). Tasks are *data*: rows of a task table (`TaskTable`, on the device as
+`TaskArrays`) indexed per world, so one compiled module serves every task and a multi-task env.
+The launchers take mujoco_warp ``Data`` and three groups of device arrays: `BodyArrays` (the
+body's index maps), `TaskArrays` and `EpisodeArrays` (per-world episode state and outputs).
 
 Random numbers come from ``wp.rand_init(seed, counter * nworld + w)`` where ``counter`` is a
 device-side step counter: a replayed graph draws fresh numbers every step.
-Every kernel has a numpy reference (``*_np``) used by tests/test_env_kernels.py.
+`apply_actions`, `reward_done` and `observe` have numpy references (``*_np``), compared with the
+env's real steps by tests/test_evaluate.py (``test_velocity_kernels_match_numpy``,
+``test_other_locomotion_tasks_match_numpy``, ``test_3d_free_root_body``,
+``test_reach_kernels_and_goals``, ``test_push_kernels``); `reset_done` is checked on its effect
+(``test_vecenv_contract_and_time_limit``, ``test_unstable_state_ends_the_episode``,
+``test_multitask_cycle_and_onehot``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import warp as wp
 
-from . import _util
+from .checks import check_shape
 
 wp.set_module_options({"enable_backward": False})
 
@@ -29,9 +37,6 @@ KIND_PUSH = 2  # -|box - goal| - 0.5 |box - tip| (+ bonus within radius)
 KIND_GOAL = 3  # decrease of the root's xy distance to the goal (+ bonus within radius)
 KINDS = {"velocity": KIND_VELOCITY, "reach": KIND_REACH, "push": KIND_PUSH, "goal": KIND_GOAL}
 EXTRA_DIMS = {KIND_VELOCITY: 0, KIND_REACH: 3, KIND_PUSH: 9, KIND_GOAL: 2}
-
-SALT_ENV_RESET = 11
-SALT_ENV_GOAL = 12
 
 
 @dataclass
@@ -51,10 +56,6 @@ class TaskTable:
     @property
     def size(self) -> int:
         return int(self.kind.shape[0])
-
-
-def _v3(a) -> wp.vec3:
-    return wp.vec3(float(a[0]), float(a[1]), float(a[2]))
 
 
 @wp.func
@@ -295,21 +296,127 @@ def _observe(
         obs[w, o + t] = 1.0
 
 
-@wp.kernel
-def _advance(counter: wp.array(dtype=wp.int32)):
-    counter[0] = counter[0] + 1
-
-
 # ---------------------------------------------------------------- wrappers
 
 
 def apply_actions(actions: wp.array, actuator: wp.array, ctrl: wp.array) -> wp.array:
     """ctrl[w, actuator[j]] = clip(actions[w, j], -1, 1); non-finite actions give 0."""
     nw, na = actions.shape
-    _util.check_shape("actuator", actuator, (na,))
-    _util.check_shape("ctrl", ctrl, (nw, None))
+    check_shape("actuator", actuator, (na,))
+    check_shape("ctrl", ctrl, (nw, None))
     wp.launch(_apply_actions, dim=(nw, na), inputs=[actions, actuator], outputs=[ctrl], device=ctrl.device)
     return ctrl
+
+
+@dataclass
+class BodyArrays:
+    """One body's index maps on the device (from the env's layout dict, numpy)."""
+
+    root: int  # body id of node 0
+    limbs: wp.array  # (L,) int32 body ids in node order
+    actuator: wp.array  # (A,) int32 actuator id of each action
+    joint_qadr: wp.array  # (A,) int32 qpos address of each action's joint
+    joint_dadr: wp.array  # (A,) int32 dof address of the same joints
+    tip_body: int
+    tip_local: wp.vec3  # the tip in tip_body's frame
+    box_ids: wp.array  # (2,) int32 push boxes (a placeholder (1,) elsewhere)
+    noise_qpos: wp.array  # (n,) int32 hinge qpos addresses (reset noise)
+    noise_dof: wp.array  # (n,) int32 their dof addresses
+    qpos0: wp.array  # (nq,) float32 the model's rest pose
+
+    @classmethod
+    def from_layout(cls, layout: dict, qpos0: np.ndarray) -> "BodyArrays":
+        i32 = {k: wp.array(layout[k], dtype=wp.int32)
+               for k in ("limbs", "actuator", "joint_qadr", "joint_dadr", "box_ids", "noise_qpos", "noise_dof")}
+        return cls(root=int(layout["root"]), tip_body=int(layout["tip_body"]), tip_local=wp.vec3(*layout["tip_local"]),
+                   qpos0=wp.array(qpos0.astype(np.float32), dtype=float), **i32)
+
+
+@dataclass
+class TaskArrays:
+    """A `TaskTable` on the device, plus each task's successor at a reset (multi-task cycling)."""
+
+    kind: wp.array
+    direction: wp.array  # vec3
+    clip: wp.array  # vec2
+    goal_lo: wp.array  # vec3
+    goal_hi: wp.array  # vec3
+    box: wp.array
+    radius: wp.array
+    bonus: wp.array
+    terminal: wp.array
+    task_next: wp.array
+
+    @classmethod
+    def from_table(cls, table: TaskTable, task_next: np.ndarray) -> "TaskArrays":
+        return cls(kind=wp.array(table.kind, dtype=wp.int32), direction=wp.array(table.direction, dtype=wp.vec3),
+                   clip=wp.array(table.clip, dtype=wp.vec2), goal_lo=wp.array(table.goal_lo, dtype=wp.vec3),
+                   goal_hi=wp.array(table.goal_hi, dtype=wp.vec3), box=wp.array(table.box, dtype=wp.int32),
+                   radius=wp.array(table.radius, dtype=float), bonus=wp.array(table.bonus, dtype=float),
+                   terminal=wp.array(table.terminal, dtype=wp.int32), task_next=wp.array(task_next, dtype=wp.int32))
+
+
+@dataclass
+class EpisodeArrays:
+    """Per-world episode state and step outputs (float32 unless noted), and the random counter."""
+
+    task_of: wp.array  # int32 each world's task row
+    goal: wp.array  # vec3
+    prev_dist: wp.array  # goal tasks: the distance the next reward is measured from
+    ep_step: wp.array  # int32
+    ep_return: wp.array
+    reward: wp.array
+    done: wp.array
+    time_out: wp.array
+    success: wp.array
+    unstable: wp.array
+    last_return: wp.array  # the return of each world's last finished episode
+    last_length: wp.array  # int32
+    obs: wp.array  # (nworld, obs_dim)
+    counter: wp.array  # (1,) int32 device step counter seeding the reset draws
+
+    @classmethod
+    def zeros(cls, task_of: np.ndarray, obs_dim: int) -> "EpisodeArrays":
+        n = int(task_of.shape[0])
+        f = {name: wp.zeros(n, dtype=float) for name in
+             ("prev_dist", "ep_return", "reward", "done", "time_out", "success", "unstable", "last_return")}
+        return cls(task_of=wp.array(task_of, dtype=wp.int32), goal=wp.zeros(n, dtype=wp.vec3),
+                   ep_step=wp.zeros(n, dtype=wp.int32), last_length=wp.zeros(n, dtype=wp.int32),
+                   obs=wp.zeros((n, obs_dim), dtype=float), counter=wp.zeros(1, dtype=wp.int32), **f)
+
+    def host(self) -> dict[str, np.ndarray]:
+        """Host copies of every per-world array (not the counter)."""
+        return {f.name: getattr(self, f.name).numpy().copy() for f in fields(self) if f.name != "counter"}
+
+
+def reward_done(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, max_steps: int,
+                unstable_at: float) -> None:
+    """One step's reward, success, time-out and instability of every world (mujoco_warp ``data``
+    after kinematics and subtree velocities); advances ep_step / ep_return."""
+    wp.launch(_reward_done, dim=ep.done.shape[0], inputs=[
+        data.qpos, data.qvel, data.xpos, data.xipos, data.xmat, data.subtree_linvel, body.root, body.tip_body,
+        body.tip_local, body.box_ids, ep.task_of, tasks.kind, tasks.direction, tasks.clip, tasks.box, tasks.radius,
+        tasks.bonus, tasks.terminal, ep.goal, int(max_steps), float(unstable_at), ep.prev_dist, ep.ep_step,
+        ep.ep_return], outputs=[ep.reward, ep.done, ep.time_out, ep.success, ep.unstable, ep.last_return,
+                                ep.last_length], device=ep.done.device)
+
+
+def reset_done(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, noise_std: float, seed: int) -> None:
+    """Worlds with done != 0: qpos0 + N(0, noise_std^2) on the hinges, hinge qvel noise, act 0, the
+    next task, a goal drawn in [goal_lo, goal_hi], episode counters 0. Others are untouched."""
+    wp.launch(_reset_done, dim=ep.done.shape[0], inputs=[
+        ep.done, body.qpos0, body.noise_qpos, body.noise_dof, float(noise_std), tasks.task_next, tasks.goal_lo,
+        tasks.goal_hi, int(seed), ep.counter], outputs=[data.qpos, data.qvel, data.act, ep.task_of, ep.goal,
+                                                        ep.ep_step, ep.ep_return], device=ep.done.device)
+
+
+def observe(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, onehot: bool, ntask: int) -> None:
+    """ep.obs = the SPEC 6 observation of every world (docs/evaluation.md); sets the goal tasks'
+    prev_dist."""
+    wp.launch(_observe, dim=ep.done.shape[0], inputs=[
+        data.qpos, data.qvel, data.xpos, data.xipos, data.xmat, data.subtree_linvel, body.root, body.limbs,
+        body.joint_qadr, body.joint_dadr, body.tip_body, body.tip_local, body.box_ids, ep.task_of, tasks.kind,
+        tasks.box, ep.goal, int(onehot), int(ntask), ep.prev_dist], outputs=[ep.obs], device=ep.done.device)
 
 
 def apply_actions_np(actions: np.ndarray, actuator: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
@@ -327,7 +434,7 @@ def tip_position_np(xpos: np.ndarray, xmat: np.ndarray, tip_body: int, tip_local
 
 def reward_done_np(state: dict, layout: dict, table: TaskTable, task_of, goal, prev_dist, ep_step, ep_return,
                    max_steps: int, unstable_at: float) -> dict:
-    """Numpy reference of `_reward_done`. state: qpos, qvel, xpos, xipos, xmat (nw, nbody, 9),
+    """Numpy reference of `reward_done`. state: qpos, qvel, xpos, xipos, xmat (nw, nbody, 9),
     subtree_linvel; layout: root, tip_body, tip_local, box_ids. Returns every output and the
     updated ep_step / ep_return."""
     qpos, qvel = state["qpos"], state["qvel"]
@@ -370,7 +477,7 @@ def reward_done_np(state: dict, layout: dict, table: TaskTable, task_of, goal, p
 
 
 def observe_np(state: dict, layout: dict, table: TaskTable, task_of, goal, onehot: bool) -> np.ndarray:
-    """Numpy reference of `_observe` (the observation layout of docs/evaluation.md)."""
+    """Numpy reference of `observe` (the observation layout of docs/evaluation.md)."""
     xipos, root = state["xipos"], layout["root"]
     nw = xipos.shape[0]
     pr = xipos[:, root]
@@ -406,13 +513,17 @@ __all__ = [
     "KIND_PUSH",
     "KIND_REACH",
     "KIND_VELOCITY",
-    "SALT_ENV_GOAL",
-    "SALT_ENV_RESET",
+    "BodyArrays",
+    "EpisodeArrays",
+    "TaskArrays",
     "TaskTable",
     "apply_actions",
     "apply_actions_np",
     "obs_dim",
+    "observe",
     "observe_np",
+    "reset_done",
+    "reward_done",
     "reward_done_np",
     "tip_position_np",
 ]

@@ -2,15 +2,18 @@
 
 The step path of a rollout is ``primitive_ctrl -> mujoco_warp.step -> advance_step``; none of it
 reads the host, so one step (or many) can be captured into a CUDA graph. The counter ``t`` is a
-(1,) int32 device array: zero it at episode start (``t.zero_()``, capturable).
+(1,) int32 device array: zero it at episode start (``t.zero_()``, capturable). The evaluation env
+advances its random-number counter with the same `advance_step`. Tests (tests/test_kernels.py):
+``test_primitive_ctrl_matches_numpy``, ``test_draw_labels_uniform_and_deterministic``,
+``test_draw_labels_same_for_all_joints``, ``test_step_path_graph_capture`` (CUDA).
 """
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
-from . import _util
+from .checks import check_dtype, check_shape
+from .seeds import SALT_LABELS, stream_seed
 from .tables import (
     CONSTANT_LEVELS,
     COSINE_FREQS,
@@ -83,17 +86,17 @@ def primitive_ctrl(labels: wp.array, active: wp.array, t: wp.array, mode: int | 
     """
     mode = primitive_mode(mode)
     nworld, nu = labels.shape
-    _util.check_dtype("labels", labels, wp.int32)
-    _util.check_shape("active", active, (nu,))
-    _util.check_shape("t", t, (1,))
-    _util.check_shape("ctrl", ctrl, (nworld, nu))
+    check_dtype("labels", labels, wp.int32)
+    check_shape("active", active, (nu,))
+    check_shape("t", t, (1,))
+    check_shape("ctrl", ctrl, (nworld, nu))
     wp.launch(_primitive_ctrl, dim=(nworld, nu), inputs=[labels, active, t, mode], outputs=[ctrl], device=ctrl.device)
     return ctrl
 
 
 def advance_step(t: wp.array) -> wp.array:
     """t[0] += 1 on the device (one thread), so a captured step graph advances its own clock."""
-    _util.check_shape("t", t, (1,))
+    check_shape("t", t, (1,))
     wp.launch(_advance_step, dim=1, inputs=[t], device=t.device)
     return t
 
@@ -107,9 +110,9 @@ def draw_labels(labels: wp.array, active: wp.array, seed: int, same_for_all_join
     seed' mixes ``seed`` with a per-kernel salt. Deterministic for a seed on a given device.
     """
     nworld, nu = labels.shape
-    _util.check_dtype("labels", labels, wp.int32)
-    _util.check_shape("active", active, (nu,))
-    s = _util.stream_seed(seed, _util.SALT_LABELS)
+    check_dtype("labels", labels, wp.int32)
+    check_shape("active", active, (nu,))
+    s = stream_seed(seed, SALT_LABELS)
     wp.launch(
         _draw_labels,
         dim=(nworld, nu),
@@ -120,17 +123,4 @@ def draw_labels(labels: wp.array, active: wp.array, seed: int, same_for_all_join
     return labels
 
 
-def draw_labels_np(
-    rng: np.random.Generator, nworld: int, active: np.ndarray, same_for_all_joints: bool = False
-) -> np.ndarray:
-    """Numpy counterpart of `draw_labels` (same distribution, not the same numbers): (nworld, nu) int32."""
-    on = np.asarray(active).reshape(-1) != 0
-    nu = on.shape[0]
-    if same_for_all_joints:
-        lab = np.repeat(rng.integers(0, NUM_PRIMITIVES, size=(nworld, 1)), nu, axis=1)
-    else:
-        lab = rng.integers(0, NUM_PRIMITIVES, size=(nworld, nu))
-    return np.where(on[None, :], lab, PAD_LABEL).astype(np.int32)
-
-
-__all__ = ["primitive_ctrl", "advance_step", "draw_labels", "draw_labels_np", "MODE_CONSTANT", "MODE_COSINE"]
+__all__ = ["primitive_ctrl", "advance_step", "draw_labels", "MODE_CONSTANT", "MODE_COSINE"]

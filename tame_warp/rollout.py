@@ -23,6 +23,7 @@ constraint buffer overflow grows the buffers and re-runs the batch, and never pa
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 import time
 from dataclasses import dataclass
@@ -33,13 +34,9 @@ import numpy as np
 from .morphology import Morphology
 from .scenarios import Scenario
 from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain
+from .sim import UNSTABLE_THRESHOLD, BufferSizes, PhysicsOverflowError, WarpSim, graph_chunk, init_warp
 
-UNSTABLE_THRESHOLD = 1e4  # |qpos| or |qvel| beyond this (m, rad, m/s) is an exploded body
 BACKENDS = ("auto", "mjwarp", "native")
-
-
-class PhysicsOverflowError(RuntimeError):
-    """Contact/constraint buffers overflowed and could not be grown enough."""
 
 
 @dataclass
@@ -88,18 +85,7 @@ def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
     return "mjwarp", dev
 
 
-def init_warp():
-    """Import and initialise Warp without its per-module load/compile lines (warnings stay)."""
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-    return wp
-
-
 def _cuda_driver_present() -> bool:
-    import ctypes.util
-
     return os.path.exists("/dev/nvidiactl") or ctypes.util.find_library("cuda") is not None
 
 
@@ -118,7 +104,7 @@ def collect(
     same_primitive: bool = False,
     flat: bool = False,
     nthread: int | None = None,
-    buffers: "BufferSizes | None" = None,
+    buffers: BufferSizes | None = None,
     max_overflow_retries: int = 5,
     terrain_form: str = "hfield",
 ) -> Rollouts:
@@ -340,141 +326,77 @@ def _run_native(pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, poo
 
 
 # ---- mjwarp backend ------------------------------------------------------------------------
-def _hard_overflow_bits() -> int:
-    """Overflow bits that make results wrong (the solver's iteration limits only cost accuracy)."""
-    import mujoco_warp as mjw
-
-    O = mjw.OverflowType
-    bits = O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CCD | O.HFIELD | O.EPA_HORIZON
-    return int(bits)
-
-
-@dataclass
-class BufferSizes:
-    """mujoco_warp per-world contact and constraint capacities (grown on overflow)."""
-
-    nconmax: int
-    njmax: int
-
-    @classmethod
-    def for_model(cls, pm: PopulationModel) -> "BufferSizes":
-        # Each active limb touches the ground at both ends and may touch two other limbs:
-        # ~4 contacts per limb, condim 3 -> 3 rows (pyramidal: 4) each, plus joint limits.
-        # MuJoCo C measured ~0.55 contacts per limb per world on 2d terrain (97 for 24 bodies);
-        # 2 per limb leaves headroom. Pyramidal condim-3 contacts take 4 rows each, plus one
-        # row per joint limit. mujoco_warp's solver cost grows with these capacities, so they
-        # start near real use and grow on overflow instead of starting at its large defaults.
-        nlimb = int(pm.node_active.sum()) + pm.box_body.size
-        ncon = max(32, 2 * nlimb + 8 * pm.box_body.size)
-        njmax = max(64, 4 * ncon + int(pm.joint_active.sum()))
-        return cls(_round_up(ncon), _round_up(njmax))
-
-
-def _round_up(n: int, q: int = 32) -> int:
-    return int((n + q - 1) // q * q)
-
-
 def _run_mjwarp(
     pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, device, seed, same_primitive, buffers, max_retries
 ):
-    import mujoco_warp as mjw
-    import warp as wp
-
+    """All episodes of one population model as `WarpSim` worlds: labels on the device unless
+    given, the episode replayed from a captured graph; a hard overflow doubles the buffers and
+    re-runs the whole batch from its start (same labels), up to max_retries times."""
     from . import kernels as K
 
+    wp = init_warp()
     sc = pm.scenario
     m = pm.model
     steps = sc.rollout.steps
     E = qpos0.shape[0]
-    sizes = buffers or BufferSizes.for_model(pm)
     ids = gather_ids(pm)
-    for attempt in range(max_retries + 1):
-        t0 = time.perf_counter()
-        with wp.ScopedDevice(device):
-            mw = mjw.put_model(m)
-            mw.opt.warn_overflow = 0  # we read Data.overflow ourselves; no prints from kernels
-            dw = mjw.make_data(m, nworld=E, nconmax=sizes.nconmax, njmax=sizes.njmax)
-            active = wp.array(pm.actuator_active, dtype=wp.float32)
-            if labels is None:
-                lab = wp.empty((E, m.nu), dtype=wp.int32)
-                K.draw_labels(lab, active, seed, same_for_all_joints=same_primitive)
-            else:
-                lab = wp.array(labels, dtype=wp.int32)
-            qslot = wp.array(pm.qpos_slot, dtype=wp.int32)
-            dslot = wp.array(pm.dof_slot, dtype=wp.int32)
-            flags = wp.zeros((E, pm.slots), dtype=wp.int32)
-            t = wp.zeros(1, dtype=wp.int32)
-            body_ids = wp.array(ids.reshape(-1).astype(np.int32), dtype=wp.int32)
+    t0 = time.perf_counter()
+    sim = WarpSim(m, E, buffers or BufferSizes.for_model(pm), device)
+    with sim.scope():
+        active = wp.array(pm.actuator_active, dtype=wp.float32)
+        if labels is None:
+            lab = wp.empty((E, m.nu), dtype=wp.int32)
+            K.draw_labels(lab, active, seed, same_for_all_joints=same_primitive)
+        else:
+            lab = wp.array(labels, dtype=wp.int32)
+        qslot = wp.array(pm.qpos_slot, dtype=wp.int32)
+        dslot = wp.array(pm.dof_slot, dtype=wp.int32)
+        flags = wp.zeros((E, pm.slots), dtype=wp.int32)
+        t = wp.zeros(1, dtype=wp.int32)
+        body_ids = wp.array(ids.reshape(-1).astype(np.int32), dtype=wp.int32)
+        start_qpos = wp.array(qpos0.astype(np.float32))
+        start_qvel = wp.array(qvel0.astype(np.float32))
 
-            def episode_step(n):
-                for _ in range(n):
-                    K.primitive_ctrl(lab, active, t, sc.rollout.primitive, dw.ctrl)
-                    mjw.step(mw, dw)
-                    K.advance_step(t)
-                    K.flag_unstable(dw.qpos, dw.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
+    def episode_step(n):
+        for _ in range(n):
+            K.primitive_ctrl(lab, active, t, sc.rollout.primitive, sim.data.ctrl)
+            sim.step()
+            K.advance_step(t)
+            K.flag_unstable(sim.data.qpos, sim.data.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
 
-            chunk = _graph_chunk(steps)
+    chunk = graph_chunk(steps)
 
-            def episode():
-                episode_step(chunk)
+    def episode():
+        episode_step(chunk)
 
-            # one uncaptured step compiles/loads every kernel the episode needs (capture cannot),
-            # then the data is reset to the episode's start
-            episode_step(1)
-            mjw.reset_data(mw, dw)
-            wp.copy(dw.qpos, wp.array(qpos0.astype(np.float32)))
-            wp.copy(dw.qvel, wp.array(qvel0.astype(np.float32)))
-            t.zero_()
-            flags.zero_()
-            graph = _capture(episode, device)
-            rec.graph_captured = graph is not None
-            rec.setup_seconds += time.perf_counter() - t0
-            t1 = time.perf_counter()
-            for _ in range(steps // chunk):
-                if graph is not None:
-                    wp.capture_launch(graph)
-                else:
-                    episode()
-            mjw.kinematics(mw, dw)
-            out = K.gather_body_xyz(dw.xpos, body_ids)
-            wp.synchronize_device(device)
-            rec.sim_seconds += time.perf_counter() - t1
-            overflow = dw.overflow.numpy()
-        hard = overflow & _hard_overflow_bits()
-        rec.solver_warnings += int(np.count_nonzero(overflow & ~_hard_overflow_bits()))
-        if not hard.any():
+    def warm_up():
+        # one uncaptured step compiles/loads every kernel of the episode, then the data is
+        # reset to the episode's start
+        episode_step(1)
+        sim.reset()
+        wp.copy(sim.data.qpos, start_qpos)
+        wp.copy(sim.data.qvel, start_qvel)
+        t.zero_()
+        flags.zero_()
+
+    while True:
+        rec.graph_captured = sim.capture(episode, warm_up=warm_up)
+        rec.setup_seconds += time.perf_counter() - t0
+        t1 = time.perf_counter()
+        for _ in range(steps // chunk):
+            sim.launch(episode)
+        with sim.scope():
+            sim.kinematics()
+            out = K.gather_body_xyz(sim.data.xpos, body_ids)
+            wp.synchronize_device(sim.device)
+        rec.sim_seconds += time.perf_counter() - t1
+        overflow = sim.overflow()
+        rec.solver_warnings += overflow.solver_limited
+        if not overflow.hard:
             states = out.numpy().reshape(E, pm.slots, ids.shape[1], 3).astype(np.float64)
             valid = flags.numpy() == 0
             valid &= np.isfinite(states).all(axis=(2, 3))
             return mask_states(pm, states, valid), valid, lab.numpy()
-        labels = lab.numpy()  # a re-run keeps the episode's labels
-        if attempt == max_retries:
-            break
+        sim.grow(max_retries, "mjwarp backend")
         rec.overflow_retries += 1
-        sizes = BufferSizes(sizes.nconmax * 2, sizes.njmax * 2)
-    raise PhysicsOverflowError(
-        f"mjwarp backend: contact/constraint buffers overflow at nconmax={sizes.nconmax}, njmax={sizes.njmax} "
-        f"per world after {max_retries} re-runs (overflow bits {int(np.bitwise_or.reduce(hard))})"
-    )
-
-
-def _graph_chunk(steps: int, most: int = 25) -> int:
-    """Steps per captured graph: the largest divisor of `steps` up to `most`. Capturing a whole
-    350-step episode cost ~6 s per generation on an H200 (Python issues every kernel of every
-    step once per capture); 25 steps cost 1/14 of that and the replays are as fast."""
-    return max(d for d in range(1, min(steps, most) + 1) if steps % d == 0)
-
-
-def _capture(fn, device):
-    """Record fn into a Warp graph on `device`; None where the device cannot capture."""
-    import warp as wp
-
-    try:
-        with wp.ScopedCapture(device=device, force_module_load=False) as cap:
-            fn()
-        return cap.graph
-    except Exception as exc:  # still correct, just slower: say so instead of hiding it
-        import warnings
-
-        warnings.warn(f"mjwarp: graph capture on {device} failed ({type(exc).__name__}: {exc}); stepping without a graph")
-        return None
+        t0 = time.perf_counter()

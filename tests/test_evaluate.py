@@ -22,6 +22,7 @@ from tame_warp.evaluate.ppo import PPOConfig, max_moving_average, train
 from tame_warp.kernels import env as K
 from tame_warp.morphology import cheetah, reacher
 from tame_warp.scenarios import ConfigError, load_scenario
+from tame_warp.sim import UNSTABLE_THRESHOLD
 
 N = 6
 
@@ -51,11 +52,11 @@ def _step_and_check(env: BodyVecEnv, rng: np.random.Generator, steps: int = 5) -
         ctrl = K.apply_actions_np(actions, lay["actuator"], np.zeros_like(after["ctrl"]))
         np.testing.assert_allclose(after["ctrl"], ctrl, atol=1e-6)
         ref = K.reward_done_np(after, lay, tab, after["task_of"], after["goal"], before["prev_dist"],
-                               before["ep_step"], before["ep_return"], env.max_episode_length, 1e4)
+                               before["ep_step"], before["ep_return"], env.max_episode_length, UNSTABLE_THRESHOLD)
         np.testing.assert_allclose(rew.numpy(), ref["reward"], rtol=1e-4, atol=1e-4)
         np.testing.assert_array_equal(after["ep_step"], ref["ep_step"])
         np.testing.assert_allclose(after["ep_return"], ref["ep_return"], rtol=1e-4, atol=1e-3)
-        want = K.observe_np(after, lay, tab, after["task_of"], after["goal"], env._onehot)
+        want = K.observe_np(after, lay, tab, after["task_of"], after["goal"], env.cfg["onehot"])
         np.testing.assert_allclose(obs["policy"].numpy(), want, rtol=1e-4, atol=1e-5)
         assert (extras["time_outs"] == 0).all()
 
@@ -147,7 +148,7 @@ def test_success_terminates_and_pays_the_bonus():
     # put world 0's goal on its fingertip: the next step is a success, the episode ends
     goal = st["goal"].copy()
     goal[0] = tip[0]
-    env._a["goal"].assign(goal)
+    env.assign("goal", goal)
     _, rew, done, ex = env.step(torch.zeros(2, env.num_actions))
     assert done.tolist() == [1, 0] and ex["time_outs"].tolist() == [0, 0] and ex["success"][0] == 1
     assert rew[0] > 99.0 and rew[1] < 0
@@ -157,9 +158,9 @@ def test_success_terminates_and_pays_the_bonus():
 def test_unstable_state_ends_the_episode(cheetah_env):
     env = cheetah_env
     env.reset()
-    qvel = env._dw.qvel.numpy()
+    qvel = env.data()["qvel"]
     qvel[1, :] = np.nan
-    env._dw.qvel.assign(qvel)
+    env.assign("qvel", qvel)
     _, rew, done, ex = env.step(torch.zeros(env.num_envs, env.num_actions))
     assert ex["unstable"].tolist() == [0, 1, 0, 0, 0, 0] and done[1] == 1 and rew[1] == 0
     assert ex["time_outs"][1] == 0  # an unstable end is a termination, not a time-out

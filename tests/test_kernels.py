@@ -2,6 +2,7 @@
 
 TAME_WARP_TEST_DEVICE=cuda:0 runs the same tests on a GPU (plus the graph-capture test).
 Two Warp modules compile on first use (cold cache); later runs load them from the kernel cache.
+The env module's kernels are tested on real env steps in tests/test_evaluate.py.
 """
 
 from __future__ import annotations
@@ -136,13 +137,9 @@ def test_draw_labels_same_for_all_joints(dev):
     on = lab[:, active > 0]
     assert np.all(on == on[:, :1])
     assert chi2_uniform(np.bincount(on[:, 0], minlength=4)) < CHI2_001[3]
-    # numpy counterpart: same contract
-    ref = K.draw_labels_np(np.random.default_rng(0), nworld, active, same_for_all_joints=True)
-    assert ref.shape == lab.shape and np.all(ref[:, 1] == K.PAD_LABEL)
-    assert np.all(ref[:, active > 0] == ref[:, :1])
 
 
-# ------------------------------------------------------------------ state module
+# ------------------------------------------------------------------ state module (gather, flags)
 
 
 def test_gather_body_xyz(dev):
@@ -156,66 +153,6 @@ def test_gather_body_xyz(dev):
     np.testing.assert_array_equal(
         K.gather_body_xyz(arr(xpos, wp.vec3, dev), arr(boxes, wp.int32, dev)).numpy(), xpos[:, [7, 8]]
     )
-
-
-def test_state_noise(dev):
-    x = np.linspace(-1, 1, 2000 * 10 * 3, dtype=np.float32).reshape(2000, 10, 3)
-    wx = arr(x, float, dev)
-    a = K.add_state_noise(wx, 0.05, seed=5).numpy()
-    b = K.add_state_noise(wx, 0.05, seed=5).numpy()
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(wx.numpy(), x)  # out-of-place by default
-    n = a - x
-    assert abs(n.mean()) < 1e-3 and abs(n.std() - 0.05) < 1e-3
-    assert abs(np.corrcoef(n[:, :, 0].ravel(), n[:, :, 1].ravel())[0, 1]) < 0.02
-    assert not np.array_equal(K.add_state_noise(wx, 0.05, seed=6).numpy(), a)
-    K.add_state_noise(wx, 0.05, seed=5, out=wx)  # in place gives the same numbers
-    np.testing.assert_array_equal(wx.numpy(), a)
-    ref = K.add_state_noise_np(x, 0.05, np.random.default_rng(0)) - x
-    assert abs(ref.std() - n.std()) < 2e-3
-
-
-def test_shared_offset_noise(dev):
-    nworld, nslot = 3000, 3
-    slot_of = np.array([0, 0, 1, 2, 2, 2], dtype=np.int32)
-    x = np.random.default_rng(2).normal(size=(nworld, 6, 3)).astype(np.float32)
-    wx, ws = arr(x, float, dev), arr(slot_of, wp.int32, dev)
-    out = K.add_shared_offset_noise(wx, ws, nslot, 0.2, seed=9).numpy()
-    np.testing.assert_array_equal(out, K.add_shared_offset_noise(wx, ws, nslot, 0.2, seed=9).numpy())
-    d = (out.astype(np.float64) - x).astype(np.float32)
-    # one offset per (world, slot): equal within a slot...
-    np.testing.assert_allclose(d[:, 0], d[:, 1], atol=1e-6)
-    np.testing.assert_allclose(d[:, 3], d[:, 5], atol=1e-6)
-    # ...independent across slots, worlds and axes, N(0, 0.2^2)
-    per_slot = d[:, [0, 2, 3]]  # (nworld, nslot, 3)
-    assert abs(per_slot.mean()) < 5e-3 and abs(per_slot.std() - 0.2) < 5e-3
-    assert abs(np.corrcoef(per_slot[:, 0, 0], per_slot[:, 1, 0])[0, 1]) < 0.05
-    assert abs(np.corrcoef(per_slot[:, 0, 0], per_slot[:, 0, 1])[0, 1]) < 0.05
-    ref = K.add_shared_offset_noise_np(x, slot_of, nslot, 0.2, np.random.default_rng(0)) - x
-    np.testing.assert_allclose(ref[:, 3], ref[:, 4], atol=1e-6)
-
-
-def test_reset_noise(dev):
-    nworld, nq, nv = 2000, 9, 8  # e.g. a free root (7 qpos / 6 dof) + 2 hinges
-    qpos0 = np.tile(np.arange(nq, dtype=np.float32), (nworld, 1))
-    qvel0 = np.zeros((nworld, nv), dtype=np.float32)
-    qadr, dadr = np.array([7, 8], dtype=np.int32), np.array([6, 7], dtype=np.int32)
-    wq, wv = arr(qpos0, float, dev), arr(qvel0, float, dev)
-    K.add_reset_noise(wq, wv, arr(qadr, wp.int32, dev), arr(dadr, wp.int32, dev), 0.001, seed=3)
-    q, v = wq.numpy(), wv.numpy()
-    np.testing.assert_array_equal(q[:, :7], qpos0[:, :7])  # root untouched
-    np.testing.assert_array_equal(v[:, :6], 0.0)
-    dq, dv = q[:, 7:] - qpos0[:, 7:], v[:, 6:]
-    for n in (dq, dv):
-        assert abs(n.std() - 0.001) < 5e-5 and abs(n.mean()) < 5e-5
-    assert abs(np.corrcoef(dq[:, 0], dv[:, 0])[0, 1]) < 0.08
-    wq2, wv2 = arr(qpos0, float, dev), arr(qvel0, float, dev)
-    K.add_reset_noise(wq2, wv2, arr(qadr, wp.int32, dev), arr(dadr, wp.int32, dev), 0.001, seed=3)
-    np.testing.assert_array_equal(wq2.numpy(), q)
-    np.testing.assert_array_equal(wv2.numpy(), v)
-    rq, rv = K.add_reset_noise_np(qpos0, qvel0, qadr, dadr, 0.001, np.random.default_rng(0))
-    np.testing.assert_array_equal(rq[:, :7], qpos0[:, :7])
-    assert abs((rv[:, 6:]).std() - 0.001) < 5e-5
 
 
 def test_flag_unstable(dev):
@@ -243,12 +180,16 @@ def test_flag_unstable(dev):
     assert flags.numpy()[3, 1] == 1
 
 
-def test_random_streams_distinct_across_kernels(dev):
-    """One seed reused by two kernels must not give the same numbers (per-kernel salts)."""
-    x = wp.zeros((100, 1, 3), dtype=float, device=dev)
-    a = K.add_state_noise(x, 1.0, seed=1).numpy()[:, 0, :]
-    b = K.add_shared_offset_noise(x, wp.zeros(1, dtype=wp.int32, device=dev), 1, 1.0, seed=1).numpy()[:, 0, :]
-    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 0.3
+def test_seed_salts_are_distinct():
+    """Each random kernel has its own salt, so one seed reused by two kernels gives two streams."""
+    from tame_warp.kernels import seeds
+
+    salts = [v for k, v in vars(seeds).items() if k.startswith("SALT_")]
+    assert len(salts) >= 2 and len(set(salts)) == len(salts)
+    mixed = {K.stream_seed(s, salt) for s in (0, 1, 7, 2**40, -3) for salt in salts}
+    assert len(mixed) == 5 * len(salts)  # no two (seed, salt) pairs collide here
+    assert all(0 <= v < 2**31 for v in mixed)  # a valid int32 launch argument
+    assert K.stream_seed(7, seeds.SALT_LABELS) == K.stream_seed(7, seeds.SALT_LABELS)
 
 
 def test_on_mujoco_warp_data(dev):
@@ -272,10 +213,6 @@ def test_on_mujoco_warp_data(dev):
         K.gather_body_xyz(data.xpos, arr(ids, wp.int32, dev)).numpy(), np.tile(d.xpos[1:], (nworld, 1, 1)), atol=1e-6
     )
     np.testing.assert_allclose(K.gather_body_xyz(data.xipos, arr(ids, wp.int32, dev)).numpy()[0], d.xipos[1:], atol=1e-6)
-    qadr = arr(m.jnt_qposadr.astype(np.int32), wp.int32, dev)
-    dadr = arr(m.jnt_dofadr.astype(np.int32), wp.int32, dev)
-    K.add_reset_noise(data.qpos, data.qvel, qadr, dadr, 0.01, seed=0)
-    assert np.abs(data.qpos.numpy() - d.qpos).max() > 0
     labels = arr(np.array([[0, 3]] * nworld), wp.int32, dev)
     t = wp.zeros(1, dtype=wp.int32, device=dev)
     K.primitive_ctrl(labels, arr(np.ones(m.nu), float, dev), t, "constant", data.ctrl)

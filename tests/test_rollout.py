@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bodies import arm, walker
-from tame_warp import rollout
+from tame_warp import rollout, sim
 from tame_warp.scenarios import load_scenario
 
 E = 4
@@ -125,11 +125,11 @@ def test_overflow_is_detected_and_grown():
     labels = _labels(bodies)
     kw = dict(backend="mjwarp", device="cpu", labels=labels, reset_noise=False)
     ref = rollout.collect(bodies, sc, E, np.random.default_rng(0), **kw)
-    tiny = rollout.BufferSizes(nconmax=1, njmax=4)
+    tiny = sim.BufferSizes(nconmax=1, njmax=4)
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), buffers=tiny, **kw)
     assert r.overflow_retries >= 1
     assert np.allclose(r.states[0], ref.states[0], atol=1e-5)
-    with pytest.raises(rollout.PhysicsOverflowError, match="overflow"):
+    with pytest.raises(sim.PhysicsOverflowError, match="overflow at nconmax=1, njmax=4 per world after 0 doublings"):
         rollout.collect(bodies, sc, E, np.random.default_rng(0), buffers=tiny, max_overflow_retries=0, **kw)
 
 

@@ -8,6 +8,8 @@ the observation. All of it is one captured Warp graph (a CUDA graph on GPU, Warp
 the CPU device): per step the host copies the action tensor in, replays the graph and reads
 nothing back. Observations, rewards and dones are torch views of the Warp arrays
 (`wp.to_torch`, no copies); `step` returns clones because the next replay overwrites them.
+The mujoco_warp model and data, the graph capture and the buffer growth are a
+`tame_warp.sim.WarpSim` (``env.sim``), the same runtime as the mjwarp rollouts.
 
 Worlds reset themselves when done (rsl-rl's convention): the returned observation of a done
 world is its new episode's first. ``extras["time_outs"]`` marks time-limit ends (bootstrapped by
@@ -23,12 +25,13 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from ..kernels import _util
+from ..kernels import advance_step, stream_seed
 from ..kernels import env as K
+from ..kernels.seeds import SALT_ENV_RESET
 from ..morphology import Morphology
-from ..rollout import BufferSizes, PhysicsOverflowError, _capture, _hard_overflow_bits, init_warp
 from ..scenarios import Scenario
 from ..scene import body_model
+from ..sim import UNSTABLE_THRESHOLD, BufferSizes, WarpSim, init_warp
 from .tasks import Task, table
 
 try:  # rsl-rl's abstract base; the env works without it (e.g. for the notebook)
@@ -36,7 +39,6 @@ try:  # rsl-rl's abstract base; the env works without it (e.g. for the notebook)
 except ImportError:  # pragma: no cover
     _VecEnvBase = object
 
-UNSTABLE_AT = 1e4  # |qpos| or |qvel| beyond this ends the episode as unstable (same as rollouts)
 MAX_OVERFLOW_GROWTHS = 5
 
 
@@ -60,8 +62,6 @@ class BodyVecEnv(_VecEnvBase):
     def __init__(self, body: Morphology, sc: Scenario, tasks: list[Task], num_envs: int, *, device: str | None = None,
                  seed: int = 0, reset_noise: float | None = None, cycle: bool = False, onehot: bool = False,
                  capture: bool = True, terrain: np.ndarray | None = None):
-        import mujoco_warp as mjw
-
         if not tasks:
             raise ValueError("tasks: need at least one task")
         if len({t.kind for t in tasks}) != 1:
@@ -69,7 +69,6 @@ class BodyVecEnv(_VecEnvBase):
         if num_envs < 1:
             raise ValueError(f"envs: {num_envs} is out of range [1, 1000000]")
         wp = init_warp()
-        self._wp, self._mjw = wp, mjw
         self.wp_device = wp.get_device(device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
         self.device = "cuda:%d" % self.wp_device.ordinal if self.wp_device.is_cuda else "cpu"
         self.body, self.scenario, self.tasks = body, sc, list(tasks)
@@ -80,7 +79,7 @@ class BodyVecEnv(_VecEnvBase):
         self.cfg = {"scenario": sc.name, "tasks": [t.name for t in tasks], "num_envs": num_envs, "cycle": cycle,
                     "onehot": onehot, "reset_noise": reset_noise}
         self.stats = EnvStats()
-        self._seed = _util.stream_seed(seed, K.SALT_ENV_RESET)
+        self._seed = stream_seed(seed, SALT_ENV_RESET)
         self._reset_noise = float(reset_noise)
         self._onehot = bool(onehot)
 
@@ -92,133 +91,69 @@ class BodyVecEnv(_VecEnvBase):
         self._table, nxt = table(self.tasks, cycle=cycle)
         kind = int(self._table.kind[0])
         self.num_obs = K.obs_dim(len(self._layout["limbs"]), len(self._layout["joint_qadr"]), kind, len(tasks), onehot)
-        self._buffers = BufferSizes.for_model(pm)
-        self._buffers = BufferSizes(self._buffers.nconmax * 2, self._buffers.njmax * 2)  # one body: headroom is cheap
 
         with wp.ScopedDevice(self.wp_device):
-            f = wp.float32
             N = self.num_envs
-            L = self._layout
-            self._a = {
-                "actuator": wp.array(L["actuator"], dtype=wp.int32),
-                "limbs": wp.array(L["limbs"], dtype=wp.int32),
-                "joint_qadr": wp.array(L["joint_qadr"], dtype=wp.int32),
-                "joint_dadr": wp.array(L["joint_dadr"], dtype=wp.int32),
-                "box_ids": wp.array(L["box_ids"], dtype=wp.int32),
-                "noise_qpos": wp.array(L["noise_qpos"], dtype=wp.int32),
-                "noise_dof": wp.array(L["noise_dof"], dtype=wp.int32),
-                "qpos0": wp.array(m.qpos0.astype(np.float32), dtype=f),
-                "kind": wp.array(self._table.kind, dtype=wp.int32),
-                "direction": wp.array(self._table.direction, dtype=wp.vec3),
-                "clip": wp.array(self._table.clip, dtype=wp.vec2),
-                "goal_lo": wp.array(self._table.goal_lo, dtype=wp.vec3),
-                "goal_hi": wp.array(self._table.goal_hi, dtype=wp.vec3),
-                "box": wp.array(self._table.box, dtype=wp.int32),
-                "radius": wp.array(self._table.radius, dtype=f),
-                "bonus": wp.array(self._table.bonus, dtype=f),
-                "terminal": wp.array(self._table.terminal, dtype=wp.int32),
-                "task_next": wp.array(nxt, dtype=wp.int32),
-                "counter": wp.zeros(1, dtype=wp.int32),
-            }
+            self._body = K.BodyArrays.from_layout(self._layout, m.qpos0)
+            self._tasks = K.TaskArrays.from_table(self._table, nxt)
             # worlds spread round-robin over the tasks; the reset kernel moves them on (cycle)
             # from the *previous* task, so start each world one task back
             start = (np.arange(N) % len(tasks)).astype(np.int32)
             if cycle:
                 start = nxt.argsort().astype(np.int32)[start]
-            self._a["task_of"] = wp.array(start, dtype=wp.int32)
-            self._a["goal"] = wp.zeros(N, dtype=wp.vec3)
-            self._a["prev_dist"] = wp.zeros(N, dtype=f)
-            self._a["ep_step"] = wp.zeros(N, dtype=wp.int32)
-            self._a["ep_return"] = wp.zeros(N, dtype=f)
-            for name in ("reward", "done", "time_out", "success", "unstable", "last_return"):
-                self._a[name] = wp.zeros(N, dtype=f)
-            self._a["last_length"] = wp.zeros(N, dtype=wp.int32)
-            self._a["obs"] = wp.zeros((N, self.num_obs), dtype=f)
+            self._ep = K.EpisodeArrays.zeros(start, self.num_obs)
             self._actions = torch.zeros((N, self.num_actions), dtype=torch.float32, device=self.device)
-            self._a["actions"] = wp.from_torch(self._actions)
-            self._mw = mjw.put_model(m)
-            self._mw.opt.warn_overflow = 0  # Data.overflow is read by check_overflow instead
-            self._make_data()
-        t = lambda name: wp.to_torch(self._a[name])  # noqa: E731  zero-copy views
+            self._actions_wp = wp.from_torch(self._actions)
+        # one body: headroom is cheap
+        self.sim = WarpSim(m, self.num_envs, BufferSizes.for_model(pm).doubled(), self.wp_device)
+        t = lambda name: wp.to_torch(getattr(self._ep, name))  # noqa: E731  zero-copy views
         self._obs_t, self._rew_t, self._done_t = t("obs"), t("reward"), t("done")
         self._timeout_t, self._success_t, self._unstable_t = t("time_out"), t("success"), t("unstable")
         self._last_return_t, self._last_length_t = t("last_return"), t("last_length")
         self.episode_length_buf = t("ep_step")
         self._task_of_t = t("task_of")
         self._capture = capture
-        self._graph = None
         if capture:
             self._build_graph(warm=True)
         self.reset()
 
-    # ------------------------------------------------------------------ construction helpers
-    def _make_data(self) -> None:
-        m, b = self.pm.model, self._buffers
-        self._dw = self._mjw.make_data(m, nworld=self.num_envs, nconmax=b.nconmax, njmax=b.njmax)
-
-    def _kin(self) -> None:
-        mjw, mw, dw = self._mjw, self._mw, self._dw
-        mjw.kinematics(mw, dw)
-        mjw.com_pos(mw, dw)
-        mjw.com_vel(mw, dw)
-        mjw.subtree_vel(mw, dw)
-
-    def _state_args(self):
-        d = self._dw
-        return [d.qpos, d.qvel, d.xpos, d.xipos, d.xmat, d.subtree_linvel]
-
+    # ------------------------------------------------------------------ the step
     def _observe(self) -> None:
-        wp, a, L, d = self._wp, self._a, self._layout, self._dw
-        wp.launch(K._observe, dim=self.num_envs, inputs=[
-            d.qpos, d.qvel, d.xpos, d.xipos, d.xmat, d.subtree_linvel, L["root"], a["limbs"], a["joint_qadr"],
-            a["joint_dadr"], L["tip_body"], wp.vec3(*L["tip_local"]), a["box_ids"], a["task_of"], a["kind"], a["box"],
-            a["goal"], int(self._onehot), len(self.tasks), a["prev_dist"]], outputs=[a["obs"]])
+        K.observe(self.sim.data, self._body, self._tasks, self._ep, self._onehot, len(self.tasks))
 
     def _reset_done(self) -> None:
-        wp, a, d = self._wp, self._a, self._dw
-        wp.launch(K._reset_done, dim=self.num_envs, inputs=[
-            a["done"], a["qpos0"], a["noise_qpos"], a["noise_dof"], self._reset_noise, a["task_next"], a["goal_lo"],
-            a["goal_hi"], self._seed, a["counter"]], outputs=[d.qpos, d.qvel, d.act, a["task_of"], a["goal"],
-                                                            a["ep_step"], a["ep_return"]])
+        K.reset_done(self.sim.data, self._body, self._tasks, self._ep, self._reset_noise, self._seed)
 
     def _step_body(self) -> None:
-        wp, a, L, d = self._wp, self._a, self._layout, self._dw
-        K.apply_actions(a["actions"], a["actuator"], d.ctrl)
-        self._mjw.step(self._mw, d)
-        self._kin()
-        wp.launch(K._reward_done, dim=self.num_envs, inputs=[
-            *self._state_args(), L["root"], L["tip_body"], wp.vec3(*L["tip_local"]), a["box_ids"], a["task_of"],
-            a["kind"], a["direction"], a["clip"], a["box"], a["radius"], a["bonus"], a["terminal"], a["goal"],
-            int(self.max_episode_length), UNSTABLE_AT, a["prev_dist"], a["ep_step"], a["ep_return"]],
-            outputs=[a["reward"], a["done"], a["time_out"], a["success"], a["unstable"], a["last_return"],
-                     a["last_length"]])
+        sim = self.sim
+        K.apply_actions(self._actions_wp, self._body.actuator, sim.data.ctrl)
+        sim.step()
+        sim.kinematics(velocities=True)
+        K.reward_done(sim.data, self._body, self._tasks, self._ep, self.max_episode_length, UNSTABLE_THRESHOLD)
         self._reset_done()
-        wp.launch(K._advance, dim=1, inputs=[a["counter"]])
-        self._kin()
+        advance_step(self._ep.counter)
+        sim.kinematics(velocities=True)
         self._observe()
 
     def _build_graph(self, warm: bool) -> None:
-        wp = self._wp
-        with wp.ScopedDevice(self.wp_device):
-            if warm:  # one step compiles / loads every kernel (capture cannot); reset() follows
-                self._step_body()
-            self._graph = _capture(self._step_body, self.wp_device)
-        self.stats.graph_captured = self._graph is not None
-        if self._graph is None:
+        # warm: one step compiles / loads every kernel (capture cannot); reset() follows
+        captured = self.sim.capture(self._step_body, warm_up=self._step_body if warm else None)
+        self.stats.graph_captured = captured
+        if not captured:
             self._capture = False  # capture failed (warned): step uncaptured from now on
 
     def _reset_all(self) -> None:
-        self._a["done"].fill_(1.0)
+        self._ep.done.fill_(1.0)
         self._reset_done()
-        self._wp.launch(K._advance, dim=1, inputs=[self._a["counter"]])
-        self._kin()
+        advance_step(self._ep.counter)
+        self.sim.kinematics(velocities=True)
         self._observe()
-        self._a["done"].zero_()
+        self._ep.done.zero_()
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> TensorDict:
-        with self._wp.ScopedDevice(self.wp_device):
-            self._mjw.reset_data(self._mw, self._dw)
+        with self.sim.scope():
+            self.sim.reset()
             self._reset_all()
         return self.get_observations()
 
@@ -226,14 +161,10 @@ class BodyVecEnv(_VecEnvBase):
         return TensorDict({"policy": self._obs_t.clone()}, batch_size=[self.num_envs], device=self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        if self._graph is None and self._capture:
+        if self.sim.graph is None and self._capture:
             self._build_graph(warm=False)  # after a buffer growth: same kernels, new arrays
         self._actions.copy_(actions.reshape(self.num_envs, self.num_actions))
-        with self._wp.ScopedDevice(self.wp_device):
-            if self._graph is not None:
-                self._wp.capture_launch(self._graph)
-            else:
-                self._step_body()
+        self.sim.launch(self._step_body)
         self.stats.steps += self.num_envs
         done = self._done_t.clone()
         extras = {"time_outs": self._timeout_t.clone(),
@@ -254,36 +185,32 @@ class BodyVecEnv(_VecEnvBase):
         """Read mujoco_warp's overflow flags (one host sync). On a hard overflow double the
         contact/constraint buffers, keep every world's state and re-capture; returns True then.
         Raises PhysicsOverflowError after MAX_OVERFLOW_GROWTHS doublings."""
-        ov = self._dw.overflow.numpy()
-        hard = ov & _hard_overflow_bits()
-        if not hard.any():
+        if not self.sim.overflow().hard:
             return False
-        if self.stats.overflow_growths >= MAX_OVERFLOW_GROWTHS:
-            raise PhysicsOverflowError(
-                f"evaluate env: contact/constraint buffers overflow at nconmax={self._buffers.nconmax}, "
-                f"njmax={self._buffers.njmax} per world after {MAX_OVERFLOW_GROWTHS} doublings")
-        wp = self._wp
-        with wp.ScopedDevice(self.wp_device):
-            old = self._dw
-            self._buffers = BufferSizes(self._buffers.nconmax * 2, self._buffers.njmax * 2)
-            self._make_data()
-            for name in ("qpos", "qvel", "act", "ctrl", "time"):
-                wp.copy(getattr(self._dw, name), getattr(old, name))
-            self._kin()
-            self._graph = None
-            self.stats.graph_captured = False
+        self.sim.grow(MAX_OVERFLOW_GROWTHS, "evaluate env", keep_state=True)
+        with self.sim.scope():
+            self.sim.kinematics(velocities=True)
+        self.stats.graph_captured = False
         self.stats.overflow_growths += 1
         return True
 
+    def qpos(self) -> np.ndarray:
+        """(num_envs, nq) host copy of every world's qpos (videos of a policy)."""
+        return self.sim.data.qpos.numpy().copy()
+
     def data(self) -> dict[str, np.ndarray]:
         """Host copies of the state and env arrays (tests, debugging)."""
-        d = self._dw
+        d = self.sim.data
         out = {k: getattr(d, k).numpy().copy() for k in ("qpos", "qvel", "xpos", "xipos", "xmat", "subtree_linvel", "ctrl")}
         out["xmat"] = out["xmat"].reshape(self.num_envs, -1, 9)
-        out.update({k: v.numpy().copy() for k, v in self._a.items() if k in (
-            "goal", "task_of", "ep_step", "ep_return", "prev_dist", "obs", "reward", "done", "time_out", "success",
-            "unstable", "last_return", "last_length")})
+        out.update(self._ep.host())
         return out
+
+    def assign(self, name: str, values: np.ndarray) -> None:
+        """Overwrite one state array (``qpos``, ``qvel``, ...) or episode array (``goal``, ...) of
+        every world (tests: a chosen goal, an exploded state)."""
+        target = getattr(self._ep, name) if hasattr(self._ep, name) else getattr(self.sim.data, name)
+        target.assign(values)
 
     @property
     def layout(self) -> dict:
@@ -309,7 +236,7 @@ class BodyVecEnv(_VecEnvBase):
                 "joint_nodes": [int(n.rsplit("_a", 1)[1]) for n in names]}
 
     def close(self) -> None:
-        self._graph = None
+        self.sim.graph = None
 
 
 def _layout(pm, body: Morphology, sc: Scenario) -> dict:
@@ -340,4 +267,4 @@ def _layout(pm, body: Morphology, sc: Scenario) -> dict:
     }
 
 
-__all__ = ["BodyVecEnv", "EnvStats", "UNSTABLE_AT"]
+__all__ = ["MAX_OVERFLOW_GROWTHS", "BodyVecEnv", "EnvStats"]

@@ -173,7 +173,7 @@ def policy_rollout(env: BodyVecEnv, alg, steps: int) -> np.ndarray:
     out = []
     for _ in range(steps):
         obs, _, _, _ = env.step(policy(obs))
-        out.append(env._dw.qpos.numpy().copy())
+        out.append(env.qpos())
     return np.stack(out)
 
 
