@@ -40,37 +40,35 @@ def native(pms, labels, steps, primitive, pool):
 
 
 def mjwarp(pm, lab, steps, primitive, device):
-    import mujoco_warp as mjw
     import warp as wp
 
     from tame_warp import kernels as K
-    from tame_warp.rollout import BufferSizes, _capture, _graph_chunk
+    from tame_warp.sim import BufferSizes, WarpSim, graph_chunk
 
-    with wp.ScopedDevice(device):
-        sizes = BufferSizes.for_model(pm)
-        mw = mjw.put_model(pm.model)
-        mw.opt.warn_overflow = 0
-        dw = mjw.make_data(pm.model, nworld=lab.shape[0], nconmax=sizes.nconmax, njmax=sizes.njmax)
+    sim = WarpSim(pm.model, lab.shape[0], BufferSizes.for_model(pm), device)
+    with sim.scope():
         labw = wp.array(lab, dtype=wp.int32)
         act = wp.array(pm.actuator_active, dtype=wp.float32)
         t = wp.zeros(1, dtype=wp.int32)
-        chunk = _graph_chunk(steps)
+    chunk = graph_chunk(steps)
 
-        def run(n):
-            for _ in range(n):
-                K.primitive_ctrl(labw, act, t, primitive, dw.ctrl)
-                mjw.step(mw, dw)
-                K.advance_step(t)
+    def run(n):
+        for _ in range(n):
+            K.primitive_ctrl(labw, act, t, primitive, sim.data.ctrl)
+            sim.step()
+            K.advance_step(t)
 
+    def warm_up():
         run(1)
-        mjw.reset_data(mw, dw)
+        sim.reset()
         t.zero_()
-        graph = _capture(lambda: run(chunk), device)
-        t0 = time.perf_counter()
-        for _ in range(steps // chunk):
-            wp.capture_launch(graph) if graph is not None else run(chunk)
-        wp.synchronize_device(device)
-        return time.perf_counter() - t0, int(np.bitwise_or.reduce(dw.overflow.numpy()))
+
+    sim.capture(lambda: run(chunk), warm_up=warm_up)
+    t0 = time.perf_counter()
+    for _ in range(steps // chunk):
+        sim.launch(lambda: run(chunk))
+    sim.wp.synchronize_device(sim.device)
+    return time.perf_counter() - t0, sim.overflow().hard_bits
 
 
 def main() -> None:
@@ -100,7 +98,7 @@ def main() -> None:
         print(f"native, one body per world, {mode}: {work / dt:,.0f} body-steps/s")
         if not a.skip_mjwarp:
             dt, ovf = mjwarp(pop, lab.astype(np.int32), steps, sc.rollout.primitive, a.mjwarp_device)
-            print(f"mjwarp on {a.mjwarp_device}, {mode}: {work / dt:,.0f} body-steps/s (overflow bits {ovf})")
+            print(f"mjwarp on {a.mjwarp_device}, {mode}: {work / dt:,.0f} body-steps/s (hard overflow bits {ovf})")
     m = scene.build_population(bodies, sc, terrains=terr).model
     q = slice(1, 1 + m.nq)
     diff = np.abs(res["bits"][:, q] - res["pairs"][:, q])

@@ -4,10 +4,10 @@
     python benchmarks/profile_step.py --episodes 1024 --kernels      # per-kernel GPU time of one step
 
 The rollout's episode (primitive_ctrl -> mjw.step -> advance_step -> flag_unstable) on one random
-24-body 2d population with terrain, as `rollout._run_mjwarp` runs it: 25 steps captured in one
-graph and replayed. Each variant changes one thing against `base` (the rollout as shipped), on
-the same bodies and terrains, and reports world-steps/s and body-steps/s (real bodies x worlds x
-steps / s) plus the solver's iteration count. Variants that change sizes or compile-time options
+24-body 2d population with terrain, as the mjwarp rollout backend runs it (a `tame_warp.sim.WarpSim`):
+25 steps captured in one graph and replayed. Each variant changes one thing against `base` (the
+rollout as shipped), on the same bodies and terrains, and reports world-steps/s and body-steps/s
+(real bodies x worlds x steps / s) plus the solver's iteration count. Variants that change sizes or compile-time options
 recompile some kernels; that time is reported apart, not in the rate.
 """
 
@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tame_warp import morphology as M
-from tame_warp import rollout, scene
+from tame_warp import scene
 from tame_warp.scenarios import load_scenario
+from tame_warp.sim import UNSTABLE_THRESHOLD, BufferSizes, WarpSim, init_warp, round_up
 
 
 @dataclass
@@ -82,13 +83,12 @@ def buffers_for(pm, kind: str):
         return None
     if kind == "tight":
         nlimb = int(pm.node_active.sum())
-        ncon = rollout._round_up(max(32, nlimb))
-        return rollout.BufferSizes(ncon, rollout._round_up(max(64, 3 * ncon + int(pm.joint_active.sum()))))
-    return rollout.BufferSizes.for_model(pm)
+        ncon = round_up(max(32, nlimb))
+        return BufferSizes(ncon, round_up(max(64, 3 * ncon + int(pm.joint_active.sum()))))
+    return BufferSizes.for_model(pm)
 
 
 def setup(v: Variant, sc, bodies, terrains, E: int, device):
-    import mujoco_warp as mjw
     import warp as wp
 
     from tame_warp import kernels as K
@@ -98,13 +98,10 @@ def setup(v: Variant, sc, bodies, terrains, E: int, device):
     for k, val in v.opt.items():
         setattr(m.opt, k, val)
     sizes = buffers_for(pm, v.buffers)
-    with wp.ScopedDevice(device):
-        mw = mjw.put_model(m)
-        mw.opt.warn_overflow = 0
-        for k, val in v.mw_opt.items():
-            setattr(mw.opt, k, val)
-        kw = {} if sizes is None else dict(nconmax=sizes.nconmax, njmax=sizes.njmax)
-        dw = mjw.make_data(m, nworld=E, **kw)
+    sim = WarpSim(m, E, sizes, device)
+    for k, val in v.mw_opt.items():
+        setattr(sim.model.opt, k, val)
+    with sim.scope():
         active = wp.array(pm.actuator_active, dtype=wp.float32)
         lab = wp.empty((E, m.nu), dtype=wp.int32)
         K.draw_labels(lab, active, 7, same_for_all_joints=False)
@@ -113,46 +110,50 @@ def setup(v: Variant, sc, bodies, terrains, E: int, device):
         flags = wp.zeros((E, pm.slots), dtype=wp.int32)
         t = wp.zeros(1, dtype=wp.int32)
         if not v.ours:
-            dw.ctrl.fill_(0.5)
+            sim.data.ctrl.fill_(0.5)
 
-        def step(n):
-            for _ in range(n):
-                if v.ours:
-                    K.primitive_ctrl(lab, active, t, sc.rollout.primitive, dw.ctrl)
-                mjw.step(mw, dw)
-                if v.ours:
-                    K.advance_step(t)
-                    K.flag_unstable(dw.qpos, dw.qvel, qslot, dslot, flags, rollout.UNSTABLE_THRESHOLD)
+    def step(n):
+        for _ in range(n):
+            if v.ours:
+                K.primitive_ctrl(lab, active, t, sc.rollout.primitive, sim.data.ctrl)
+            sim.step()
+            if v.ours:
+                K.advance_step(t)
+                K.flag_unstable(sim.data.qpos, sim.data.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
 
     info = dict(nv=int(m.nv), nbody=int(m.nbody), nu=int(m.nu),
                 nconmax=None if sizes is None else sizes.nconmax, njmax=None if sizes is None else sizes.njmax)
-    return pm, mw, dw, step, info
+    return pm, sim, step, info
 
 
 def measure(v: Variant, sc, bodies, terrains, E: int, steps: int, device) -> dict:
     import warp as wp
 
     t0 = time.perf_counter()
-    pm, mw, dw, step, info = setup(v, sc, bodies, terrains, E, device)
-    with wp.ScopedDevice(device):
+    pm, sim, step, info = setup(v, sc, bodies, terrains, E, device)
+    with sim.scope():
         step(1)  # loads / compiles every kernel of the step
         wp.synchronize_device(device)
-        compile_s = time.perf_counter() - t0
-        chunk = 25
-        with wp.ScopedCapture(device=device, force_module_load=False) as cap:
-            step(chunk)
-        reps = max(1, steps // chunk)
-        wp.capture_launch(cap.graph)  # one replay to settle
-        wp.synchronize_device(device)
-        t1 = time.perf_counter()
-        for _ in range(reps):
-            wp.capture_launch(cap.graph)
-        wp.synchronize_device(device)
-        sec = time.perf_counter() - t1
-        niter = dw.solver_niter.numpy()
-        ncon = dw.ncon.numpy() if hasattr(dw, "ncon") else None
-        nefc = dw.nefc.numpy()
-        overflow = int(np.bitwise_or.reduce(dw.overflow.numpy())) if hasattr(dw, "overflow") else 0
+    compile_s = time.perf_counter() - t0
+    chunk = 25
+
+    def replay():
+        step(chunk)
+
+    sim.capture(replay)
+    reps = max(1, steps // chunk)
+    sim.launch(replay)  # one replay to settle
+    wp.synchronize_device(device)
+    t1 = time.perf_counter()
+    for _ in range(reps):
+        sim.launch(replay)
+    wp.synchronize_device(device)
+    sec = time.perf_counter() - t1
+    dw = sim.data
+    niter = dw.solver_niter.numpy()
+    ncon = dw.ncon.numpy() if hasattr(dw, "ncon") else None
+    nefc = dw.nefc.numpy()
+    overflow = int(np.bitwise_or.reduce(dw.overflow.numpy())) if hasattr(dw, "overflow") else 0
     real = min(v.slots, len(bodies))
     ws = E * reps * chunk / sec
     out = dict(variant=v.name, what=v.what, episodes=E, world_steps_per_s=ws, body_steps_per_s=ws * real,
@@ -168,8 +169,8 @@ def kernel_breakdown(sc, bodies, terrains, E: int, device, top: int = 40, varian
     """GPU time per kernel name over 5 uncaptured steps of `variant` (after warm-up)."""
     import warp as wp
 
-    pm, mw, dw, step, info = setup(VARIANTS[variant], sc, bodies, terrains, E, device)
-    with wp.ScopedDevice(device):
+    pm, sim, step, info = setup(VARIANTS[variant], sc, bodies, terrains, E, device)
+    with sim.scope():
         step(30)
         wp.synchronize_device(device)
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_GRAPH)
@@ -199,8 +200,7 @@ def main() -> None:
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
-    rollout.init_warp()
-    import warp as wp
+    wp = init_warp()
 
     device = a.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     sc, bodies, terrains = population()
