@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from ..schema import key
 from .env import BodyVecEnv
 
 MA_WINDOW = 25
@@ -29,17 +30,18 @@ class PPOConfig:
     """rsl-rl PPO settings tuned for many parallel worlds (SPEC 6 lists the paper's one-env SB3
     settings: those do not carry over to batches of thousands of steps)."""
 
-    envs: int = 64
-    steps_per_env: int = 32  # rollout length per iteration; batch = envs x steps_per_env
-    epochs: int = 5
-    minibatches: int = 4
-    lr: float = 1e-3
+    envs: int = key(64, "parallel worlds (see \"How many worlds\" below)", lo=1, hi=65536)
+    steps_per_env: int = key(32, "PPO rollout length per iteration; batch = envs x steps_per_env", lo=1, hi=10000)
+    epochs: int = key(5, "PPO learning epochs per iteration", lo=1, hi=100)
+    minibatches: int = key(4, "PPO minibatches per epoch", lo=1, hi=1024)
+    lr: float = key(1e-3, "PPO learning rate (adaptive: it follows the KL to desired_kl)", lo=1e-7, hi=1.0,
+                    shown="`1e-3`")
     schedule: str = "adaptive"  # rsl-rl: lr follows the KL to desired_kl
     desired_kl: float = 0.01
     gamma: float = 0.99
     lam: float = 0.95
     clip: float = 0.2
-    entropy: float = 0.001  # the paper's entropy coefficient
+    entropy: float = key(0.001, "PPO entropy coefficient (the paper's)", lo=0.0, hi=1.0)
     value_coef: float = 1.0
     max_grad_norm: float = 1.0
     hidden: tuple[int, ...] = (256, 256)  # the paper's 2 x 256
