@@ -106,6 +106,10 @@ class RunConfig:
         return self.out or f"runs/{self.scenario}-{self.algo}-s{self.seed}"
 
 
+KEYS = specs(RunConfig)
+"""The evolve command's run keys (scenario keys such as rollout.steps come from the scenario YAML)."""
+
+
 PRESET_VALUES = {
     # a few seconds of everything: small population, few episodes, short training
     "smoke": {"generations": 3, "population": 8, "episodes": 8, "epochs": 2, "tamr_bodies": 24, "tamr_epochs": 2},

@@ -17,14 +17,17 @@ import math
 import os
 import sys
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Sequence
 
 import mujoco
 import numpy as np
 
-from .cli import BodyEntry, Key, load_source, main_guard, parse_words
+from .cli import main_guard
 from .morphology import Morphology
+from .runs import BodyEntry, load_source
 from .scenarios import ConfigError, Scenario
+from .schema import key, parse_words, specs
 from .scene import PopulationModel, body_model
 from .trajectory import Recording, frames_per_episode, record
 
@@ -309,19 +312,25 @@ def save_png(img: np.ndarray, path: str | os.PathLike) -> None:
 
 
 # ---- command line ------------------------------------------------------------------------------
-KEYS = {
-    "body": Key("str | None", None, help="a body JSON (best.json, a bodies.jsonl record) or a run directory"),
-    "out": Key("str | None", None, help="x.png (image; for a run: the gallery) or x.mp4 (video); default <body>.png / <run>/gallery.png"),
-    "episodes": Key("int", 2, 1, 100, help="video: random-primitive episodes, one after the other"),
-    "seed": Key("int", 0, 0, 2**31 - 1, help="video: primitives, start noise and terrain"),
-    "width": Key("int", 640, 64, 3840, help="pixels (even, for H.264); a gallery tile is width/2 x height/2"),
-    "height": Key("int", 480, 64, 2160, help="pixels (even)"),
-    "top": Key("int", 6, 1, 30, help="gallery: the run's best k bodies"),
-    "cols": Key("int", 3, 1, 10, help="gallery: columns"),
-    "every": Key("int", 2, 1, 100, help="video: simulation steps per frame"),
-    "fps": Key("int | None", None, 1, 240, help="video: frames per second (default real time)"),
-    "terrain": Key("bool", True, help="video: the scenario's terrain (false: flat ground)"),
-}
+@dataclass
+class RenderArgs:
+    body: str | None = key(None, "body JSON, run directory, or a predefined body (`cheetah`, `reacher`)",
+                           shown="required", text="any")
+    out: str | None = key(None, "`.png` or `.mp4`; the folder must exist", shown="`<body>.png`, `<run>/gallery.png`",
+                          text="any")
+    episodes: int = key(2, "video: random-primitive episodes, played one after the other", lo=1, hi=100)
+    seed: int = key(0, "video: the seed of the primitives, start noise and terrain", lo=0, hi=2**31 - 1)
+    width: int = key(640, "pixels, even (H.264); a gallery tile is half of it", lo=64, hi=3840)
+    height: int = key(480, "pixels, even (H.264); a gallery tile is half of it", lo=64, hi=2160)
+    top: int = key(6, "gallery: the run's best k bodies", lo=1, hi=30)
+    cols: int = key(3, "gallery: columns", lo=1, hi=10)
+    every: int = key(2, "video: simulation steps per frame", lo=1, hi=100)
+    fps: int | None = key(None, "video: frames per second (default `1 / (every * timestep)`, 50 in 2d)",
+                          shown="real time", lo=1, hi=240)
+    terrain: bool = key(True, "video: the scenario's terrain (a fresh height field from `seed`); false = flat ground")
+
+
+KEYS = specs(RenderArgs)
 SUFFIXES = (".png", ".mp4")
 
 
@@ -337,27 +346,27 @@ def _out_path(src, out: str | None) -> Path:
 
 
 def _run(words: list[str]) -> int:
-    a = parse_words(words, KEYS)
+    a = parse_words(RenderArgs, words)
     for k in ("width", "height"):
-        if a[k] % 2:
-            raise ConfigError(f"{k}: {a[k]} must be even (H.264 needs even frame sizes)")
-    src = load_source(a["body"])
-    out = _out_path(src, a["out"])
+        if getattr(a, k) % 2:
+            raise ConfigError(f"{k}: {getattr(a, k)} must be even (H.264 needs even frame sizes)")
+    src = load_source(a.body)
+    out = _out_path(src, a.out)
     try:
         if out.suffix.lower() == ".mp4":
             e = src.entries[0]
-            n = body_video(e.body, src.scenario, out, a["episodes"], a["seed"], a["width"], a["height"], a["every"],
-                           a["terrain"], a["fps"])
+            n = body_video(e.body, src.scenario, out, a.episodes, a.seed, a.width, a.height, a.every,
+                           a.terrain, a.fps)
             print(f"wrote {out}: {n} frames of {e.title()}")
         elif src.is_run:
-            ents = src.top(a["top"])
-            img = gallery(ents, src.scenario, a["cols"], (a["width"] // 2 // 2 * 2, a["height"] // 2 // 2 * 2),
+            ents = src.top(a.top)
+            img = gallery(ents, src.scenario, a.cols, (a.width // 2 // 2 * 2, a.height // 2 // 2 * 2),
                           title=f"{src.run_dir.name}: top {len(ents)} of {len(src.entries)} bodies ({src.scenario.name})")
             save_png(img, out)
             print(f"wrote {out}: gallery of {len(ents)} bodies")
         else:
             e = src.entries[0]
-            save_png(body_image(e.body, src.scenario, a["width"], a["height"], title=e.title()), out)
+            save_png(body_image(e.body, src.scenario, a.width, a.height, title=e.title()), out)
             print(f"wrote {out}: {e.title()}")
     except RenderError as exc:
         print(f"error: render: {exc}", file=sys.stderr)

@@ -15,36 +15,29 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from .cli import Key, load_source, main_guard, parse_words
+from .cli import main_guard
+from .runs import load_source, read_json, read_jsonl
 from .scenarios import ConfigError
-
-KEYS = {
-    "run": Key("str | None", None, help="the run directory (also the first bare word)"),
-    "out": Key("str | None", None, help="report folder (default <run>/report)"),
-    "top": Key("int", 6, 1, 30, help="bodies in the gallery and the table"),
-    "gallery": Key("bool", True, help="render the gallery (needs OpenGL: EGL or OSMesa)"),
-}
+from .schema import key, parse_words, specs
 
 
-def read_jsonl(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        if line.strip():
-            try:
-                rows.append(json.loads(line))
-            except ValueError:  # a line cut by a kill mid-write: skip it (files are replaced atomically)
-                continue
-    return rows
+@dataclass
+class ReportArgs:
+    run: str | None = key(None, "the run directory (also the first bare word)", shown="required", text="any")
+    out: str | None = key(None, "report folder", shown="`<run>/report`", text="any")
+    top: int = key(6, "bodies in the gallery and the table", lo=1, hi=30)
+    gallery: bool = key(True, "render the gallery (needs OpenGL: EGL or OSMesa)")
+
+
+KEYS = specs(ReportArgs)
 
 
 def _num(v) -> float:
@@ -186,8 +179,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
     run = src.run_dir
     out = Path(out) if out is not None else run / "report"
     out.mkdir(parents=True, exist_ok=True)
-    gens = read_jsonl(run / "generations.jsonl")
-    bodies = read_jsonl(run / "bodies.jsonl")
+    gens = read_jsonl(run / "generations.jsonl", tolerant=True)
+    bodies = read_jsonl(run / "bodies.jsonl", tolerant=True)
     plots = {"fitness": plot_fitness(gens, bodies), "sizes": plot_sizes(bodies)}
     if gens:
         plots["accuracy"] = plot_accuracy(gens)
@@ -205,9 +198,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
             gallery_html = _img_tag((out / "gallery.png").read_bytes(), "gallery of the best bodies")
         except RenderError as exc:
             gallery_html = f"<p>gallery: not rendered ({html.escape(str(exc))})</p>"
-    cfg = {}
-    if (run / "config.json").is_file():
-        cfg = json.loads((run / "config.json").read_text()).get("run", {})
+    saved = read_json(run / "config.json") if (run / "config.json").is_file() else {}
+    cfg = saved.get("run", {}) if isinstance(saved, dict) else {}
     split = time_split(gens) if gens else {}
     last = gens[-1] if gens else {}
     summary = [
@@ -252,14 +244,14 @@ details {{ margin-bottom: 1.5em; }}
 
 
 def _run(words: list[str]) -> int:
-    a = parse_words(words, KEYS, positional="run")
-    if a["run"] is None:
+    a = parse_words(ReportArgs, words, positional="run")
+    if a.run is None:
         raise ConfigError("run: missing; give the run directory: python -m tame_warp.report <run dir>")
-    out = a["out"]
+    out = a.out
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         raise ConfigError(f"out: {out} exists and is not a folder")
     try:
-        page = write_report(a["run"], out, a["top"], a["gallery"])
+        page = write_report(a.run, out, a.top, a.gallery)
     except OSError as exc:
         print(f"error: out: writing the report failed: {exc.strerror or exc}", file=sys.stderr)
         return 1

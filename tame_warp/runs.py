@@ -1,4 +1,6 @@
-"""The run directory (docs/runs.md): atomic file writes, checkpoints, and the files other tools read.
+"""The run directory (docs/runs.md): atomic file writes, checkpoints, and the one reader of run
+directories and body sources (best.json, a body JSON, a run directory, a study cell, the predefined
+bodies by name) for every command.
 
 Every file is written whole to a temporary file and moved into place (``os.replace``), so a
 crash or kill leaves either the old or the new version, never half of one. The checkpoint keeps
@@ -16,13 +18,18 @@ import math
 import os
 import pickle
 import shutil
+import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
 import torch
+import yaml
 
-from . import faults
+from . import experiment, faults
 from .atomic import atomic_write_bytes, atomic_write_text
+from .morphology import Morphology, MorphologyError, cheetah, parse_body, reacher
+from .scenarios import ConfigError, Scenario, load_scenario
 
 CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_PREV = "checkpoint.prev.pt"
@@ -32,29 +39,60 @@ class RunDirError(RuntimeError):
     """The run directory cannot be used (exists, read-only, full, corrupt); one-line message."""
 
 
-def _clean(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
     """JSON-safe: non-finite floats become null (JSON has no inf/nan)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if hasattr(obj, "item") and callable(obj.item):  # numpy / torch scalars
-        return _clean(obj.item())
+        return json_safe(obj.item())
     return obj
 
 
 def write_json(path: Path, obj: Any) -> None:
-    atomic_write_text(path, json.dumps(_clean(obj), indent=1) + "\n")
+    atomic_write_text(path, json.dumps(json_safe(obj), indent=1) + "\n")
 
 
 def write_jsonl(path: Path, rows: Iterable[Any]) -> None:
-    atomic_write_text(path, "".join(json.dumps(_clean(r)) + "\n" for r in rows))
+    atomic_write_text(path, "".join(json.dumps(json_safe(r)) + "\n" for r in rows))
 
 
-def read_jsonl(path: Path) -> list[Any]:
-    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+def read_jsonl(path: Path, tolerant: bool = False) -> list[Any]:
+    """Every row of a JSONL file. `tolerant` (the read-only tools): a missing file is no rows and
+    a line that is not JSON is skipped; the writer replaces files atomically, so such a line is
+    never a half-written row of ours."""
+    path = Path(path)
+    if tolerant and not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            if not tolerant:
+                raise
+    return rows
+
+
+def read_json(path: Path) -> Any:
+    """A JSON file's contents, None when it is missing or not JSON (the read-only tools)."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_yaml(path: Path) -> Any:
+    """A YAML file's contents, None when it is missing or not YAML (a run's config.yaml)."""
+    try:
+        return yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return None
 
 
 def _existing_parent(path: Path) -> Path:
@@ -191,8 +229,6 @@ def save_checkpoint(out: Path, state: dict[str, Any]) -> None:
 
 
 def _mkstemp(out: Path, name: str):
-    import tempfile
-
     return tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".tmp")
 
 
@@ -249,3 +285,181 @@ def load_checkpoint(out: Path, warn=print) -> dict[str, Any]:
     if errors:
         raise RunDirError(f"out: no readable checkpoint in {out} ({'; '.join(errors)})")
     raise RunDirError(f"out: {out} has no checkpoint to resume from")
+
+
+# ---- reading run directories and body sources -------------------------------------------------
+PREDEFINED = {"cheetah": "cheetah", "reacher": "reach"}
+"""The hand-designed bodies by name, with the scenario each is shown in by default."""
+
+
+def predefined_body(name: str, scenario: str | None = None) -> tuple[Morphology, str]:
+    """-> (body, scenario name) of a predefined body; the reacher is an arm (reach or push)."""
+    if name == "cheetah":
+        return cheetah(), scenario or "cheetah"
+    sc = scenario or PREDEFINED["reacher"]
+    if sc not in ("reach", "push"):
+        raise ConfigError(f"scenario: the reacher is an arm; use reach or push, not {sc!r}")
+    return reacher(sc), sc
+
+
+def is_finished(cell: Path) -> bool:
+    """A study cell is finished when its evaluation wrote a score (`<cell>/eval/eval.json`)."""
+    report = read_json(Path(cell) / "eval" / "eval.json")
+    return isinstance(report, dict) and "score" in report
+
+
+def evolve_seconds(run_dir: Path) -> float | None:
+    """The evolution's own time: every generation's seconds plus the initial population's rollouts."""
+    path = Path(run_dir) / "generations.jsonl"
+    if not path.is_file():
+        return None
+    rows = read_jsonl(path, tolerant=True)
+    return sum(float(r.get("seconds") or 0.0) + float(r.get("initial_sim_seconds") or 0.0) for r in rows)
+
+
+@dataclass
+class BodyEntry:
+    """A body with what the source knows about it (a run's record: id, generation, fitness)."""
+
+    body: Morphology
+    id: int | None = None
+    generation: int | None = None
+    fitness: float | None = None
+    parent_id: int | None = None
+
+    def title(self) -> str:
+        parts = []
+        if self.id is not None:
+            parts.append(f"body {self.id}")
+        if self.generation is not None:
+            parts.append(f"gen {self.generation}")
+        parts.append(f"{self.body.num_joints} joints")
+        if self.fitness is not None:
+            parts.append(f"fitness {self.fitness:.3f}")
+        return ", ".join(parts)
+
+
+@dataclass
+class Source:
+    """Bodies from a body JSON or a predefined body (one) or a run directory (every body, best first)."""
+
+    path: Path
+    scenario: Scenario
+    entries: list[BodyEntry] = field(default_factory=list)
+    run_dir: Path | None = None
+
+    @property
+    def is_run(self) -> bool:
+        return self.run_dir is not None
+
+    def top(self, k: int) -> list[BodyEntry]:
+        return self.entries[:k]
+
+
+def _fitness(v: Any) -> float | None:
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
+
+
+def run_scenario(run_dir: Path) -> Scenario | None:
+    """The scenario a run used: its name and overrides from config.json, None without one."""
+    cfg = run_dir / "config.json"
+    if not cfg.is_file():
+        return None
+    try:
+        data = json.loads(cfg.read_text())
+        sc = load_scenario(data["scenario"]["name"], data.get("scenario_overrides", []))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"body: {cfg} is not a run's config.json ({type(exc).__name__}: {exc})") from None
+    experiment.note_if_old(run_dir, data)  # an old run is still shown, with a note on stderr
+    return sc
+
+
+def _entry(rec: Any, scenario: Scenario | None, where: str) -> BodyEntry:
+    data = rec.get("morphology", rec) if isinstance(rec, dict) else rec
+    try:
+        body = parse_body(data, scenario)
+    except MorphologyError as exc:
+        raise ConfigError(f"body: {where}: {exc}") from None
+    except ConfigError as exc:  # the body names a scenario that does not exist
+        raise ConfigError(f"body: {where}: {exc}") from None
+    if not isinstance(rec, dict) or "morphology" not in rec:
+        return BodyEntry(body)
+    return BodyEntry(body, rec.get("id"), rec.get("generation"), _fitness(rec.get("fitness")), rec.get("parent_id"))
+
+
+def load_source(path: str | None) -> Source:
+    """`body=` of the viewing commands: a predefined body by name (cheetah, reacher), a body JSON
+    (best.json, a bodies.jsonl record, a bare morphology), a bodies.jsonl, or a run directory.
+    Errors are ConfigErrors naming `body`."""
+    if path is None:
+        raise ConfigError("body: missing; give body=<best.json | body JSON | run directory>")
+    p = Path(path)
+    if path in PREDEFINED and not p.exists():
+        body, sc_name = predefined_body(path)
+        return Source(p, load_scenario(sc_name), [BodyEntry(body)])
+    if not p.exists():
+        raise ConfigError(f"body: no such file or directory: {path}")
+    if p.is_dir() or p.suffix == ".jsonl":
+        run_dir = p if p.is_dir() else p.parent
+        bodies_file = run_dir / "bodies.jsonl" if p.is_dir() else p
+        if not bodies_file.is_file():
+            raise ConfigError(f"body: {path} is not a run directory (no bodies.jsonl)")
+        sc = run_scenario(run_dir)
+        entries = []
+        try:
+            lines = bodies_file.read_text().splitlines()
+        except OSError as exc:
+            raise ConfigError(f"body: cannot read {bodies_file}: {exc.strerror or exc}") from None
+        for i, line in enumerate(lines):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except ValueError as exc:
+                raise ConfigError(f"body: {bodies_file} line {i + 1} is not JSON ({exc})") from None
+            entries.append(_entry(rec, sc, f"{bodies_file.name} line {i + 1}"))
+        if not entries:
+            raise ConfigError(f"body: {bodies_file} holds no body")
+        if sc is None:
+            sc = load_scenario(entries[0].body.scenario)
+        # best first; bodies without a fitness (no valid episode) last, then by id
+        entries.sort(key=lambda e: (e.fitness is None, -(e.fitness or 0.0), e.id if e.id is not None else 0))
+        return Source(p, sc, entries, run_dir)
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"body: {path} is not a JSON file ({exc})") from None
+    sc = run_scenario(p.parent)  # best.json sits in its run directory: use the run's overrides
+    entry = _entry(data, sc, p.name)
+    return Source(p, sc or load_scenario(entry.body.scenario), [entry])
+
+
+def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tuple[Morphology, str, str]:
+    """The evaluation's body: -> (body, scenario name, label). A run directory means its
+    best.json. Evolved bodies are checked against their scenario's ranges; the human designs are
+    not (they are outside the evolved ranges by design)."""
+    if isinstance(spec, Morphology):
+        return spec, scenario or spec.scenario, spec.scenario
+    s = str(spec)
+    if s in PREDEFINED:
+        body, sc_name = predefined_body(s, scenario)
+        return body, sc_name, s
+    path = Path(s)
+    if path.is_dir():
+        path = path / "best.json"
+    if not path.is_file():
+        raise ConfigError(f"body: {s!r} is not a file, a run directory with best.json, cheetah or reacher")
+    made = experiment.read_record(path.parent / "config.json")  # a run's best.json: say if it is an old run's
+    if made is not None:
+        experiment.note_if_old(path.parent, made)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"body: cannot read {str(path)!r} as JSON ({exc})") from None
+    if isinstance(data, dict) and "morphology" in data:
+        data = data["morphology"]
+    body = parse_body(data)
+    if scenario is not None and scenario != body.scenario:
+        raise ConfigError(f"scenario: the body was made for {body.scenario!r}, not {scenario!r}")
+    label = path.parent.name if path.name == "best.json" else path.stem
+    return body, body.scenario, label

@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 
+MISSING = dataclasses.MISSING  # a key without a default: the command must be given it
+
+
 class ConfigError(ValueError):
     """A bad config value or key; the message is one line naming the key and the allowed range."""
 
@@ -35,7 +38,8 @@ class Spec:
     hi: float | None = None
     choices: tuple | None = None
     # "number": a number given for a text key is its text (Hydra reads out=123 as an int);
-    # "any": every value is taken as text (a path or a name: body=true is the file True)
+    # "any": every value is taken as text (a path or a name: body=true is the file True);
+    # "exact": only a string is text (YAML values, where 123 means a number)
     text: str = "number"
     shown: str | None = None  # the default as the docs and -h write it, where repr would mislead
     convert: Callable[[str, Any], Any] | None = None  # replaces the annotation check (lists, mappings)
@@ -133,7 +137,8 @@ def _check(spec: Spec, value: Any, name: str) -> Any:
     if spec.convert is not None:
         value = spec.convert(name, value)
     else:
-        if spec.type.replace("| None", "").strip() == "str" and value is not None and not isinstance(value, str):
+        if (spec.type.replace("| None", "").strip() == "str" and value is not None and not isinstance(value, str)
+                and spec.text != "exact"):
             if spec.text == "any" or (isinstance(value, (int, float)) and not isinstance(value, bool)):
                 value = str(value)
         value = coerce(name, spec.type, value)
@@ -221,24 +226,39 @@ def pairs_from_words(words: Sequence[str], positional: str | None = None) -> lis
     return pairs
 
 
-def from_pairs(cls: type, pairs: Sequence[tuple[str, Any]] | dict[str, Any], single: str = SINGLE, **fixed: Any):
+def from_pairs(cls: type, pairs: Sequence[tuple[str, Any]] | dict[str, Any], single: str = SINGLE,
+               nested: dict[str, type] | None = None):
     """(key, value) pairs (or a dict: the study's) -> a `cls` with every key checked and the rest
-    at their defaults; `fixed` are constructor arguments that are not command keys."""
-    keys = specs(cls)
+    at their defaults. `nested` maps a field of `cls` to a config class whose keys the command
+    takes as its own (the evaluation's PPO keys: `lr=`, not `ppo.lr=`)."""
+    nested = nested or {}
+    owners = {name: None for name in specs(cls)}
+    for field_name, sub in nested.items():
+        owners.update({name: field_name for name in specs(sub)})
+    all_specs = {**specs(cls), **{k: s for sub in nested.values() for k, s in specs(sub).items()}}
     items = list(pairs.items()) if isinstance(pairs, dict) else list(pairs)
-    values: dict[str, Any] = {}
+    values: dict[str | None, dict[str, Any]] = {None: {}, **{f: {} for f in nested}}
     for key_, value in items:
-        if key_ not in keys:
-            raise ConfigError(f"{key_}: unknown key; allowed: {', '.join(keys)}")
+        if key_ not in owners:
+            raise ConfigError(f"{key_}: unknown key; allowed: {', '.join(owners)}")
         if isinstance(value, Sweep):
             raise ConfigError(f"{key_}: {single}")
-        values[key_] = check(keys[key_], value)
-    return cls(**values, **fixed)
+        values[owners[key_]][key_] = check(all_specs[key_], value)
+    return cls(**values[None], **{f: sub(**values[f]) for f, sub in nested.items()})
 
 
-def parse_words(cls: type, words: Sequence[str], positional: str | None = None, single: str = SINGLE):
+def keys_of(cls: type, nested: dict[str, type] | None = None) -> dict[str, Spec]:
+    """Every command key of `cls` and its `nested` config classes."""
+    out = dict(specs(cls))
+    for sub in (nested or {}).values():
+        out.update(specs(sub))
+    return out
+
+
+def parse_words(cls: type, words: Sequence[str], positional: str | None = None, single: str = SINGLE,
+                nested: dict[str, type] | None = None):
     """Command words -> a `cls` instance (see `pairs_from_words`, `from_pairs`)."""
-    return from_pairs(cls, pairs_from_words(words, positional), single)
+    return from_pairs(cls, pairs_from_words(words, positional), single, nested)
 
 
 # ---- -h and the docs -------------------------------------------------------------------------
@@ -257,25 +277,23 @@ def shown_default(spec: Spec) -> str:
     return str(d)
 
 
-def usage(doc: str, *classes: type, extra: str = "") -> str:
+def usage(doc: str, keys: dict[str, Spec], extra: str = "") -> str:
     """-h: the command's docstring, then one line per key (default, choices, help)."""
     lines = [doc.strip(), "", "keys:"]
-    for cls in classes:
-        for k, s in specs(cls).items():
-            allowed = f" ({', '.join(map(_shown, s.choices))})" if s.choices else ""
-            lines.append(f"  {k}={shown_default(s)}{allowed}  {s.help}")
+    for k, s in keys.items():
+        allowed = f" ({', '.join(map(_shown, s.choices))})" if s.choices else ""
+        lines.append(f"  {k}={shown_default(s)}{allowed}  {s.help}".replace("`", ""))
     if extra:
         lines.append(extra)
     return "\n".join(lines)
 
 
-def key_table(*classes: type) -> str:
+def key_table(keys: dict[str, Spec]) -> str:
     """The markdown key table of a command, as the docs hold it between
-    ``<!-- keys: <command> -->`` markers (tests/test_docs_keys.py checks they agree)."""
+    ``<!-- keys: <command> -->`` markers (tests/test_schema.py checks they agree)."""
     rows = ["| key | default | meaning |", "|---|---|---|"]
-    for cls in classes:
-        for k, s in specs(cls).items():
-            rows.append(f"| `{k}` | {_md_default(s)} | {s.help} |")
+    for k, s in keys.items():
+        rows.append(f"| `{k}` | {_md_default(s)} | {s.help} |")
     return "\n".join(rows)
 
 

@@ -26,11 +26,20 @@ import os
 import sys
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+import yaml
+
+from . import runs, table
+from .config import ALGOS, build
+from .evaluate import config_from_pairs, evaluate
+from .evaluate.tasks import resolve
+from .experiment import check_run_dir
+from .runs import RunDirError, is_finished
 from .scenarios import SCENARIOS, ConfigError, load_scenario
+from .schema import MISSING, Sweep, check, key, parse_overrides, specs, to_word, usage
 
 HUMAN = "human"
 HUMAN_BODY = {"2d": "cheetah", "cheetah": "cheetah", "reach": "reacher", "push": "reacher"}  # 3d: none (paper: -)
@@ -51,33 +60,101 @@ DEVICES = ("auto", "cpu", "cuda")
 DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.md)
 
 
-def evolve_algos() -> tuple[str, ...]:
-    from .config import ALGOS
+def _str_list(allowed: Sequence[str]):
+    def convert(where: str, value: Any) -> list[str]:
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list) or not value:
+            raise ConfigError(f"{where}: a non-empty list of {', '.join(allowed)}")
+        out = []
+        for v in value:
+            if not isinstance(v, str) or v not in allowed:
+                raise ConfigError(f"{where}: {v!r} is not one of {', '.join(allowed)}")
+            if v not in out:
+                out.append(v)
+        return out
 
-    return tuple(ALGOS)
+    return convert
+
+
+def _mapping(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: a mapping of key: value")
+    return {str(k): v for k, v in value.items()}
+
+
+def _seeds(where: str, value: Any) -> list[int]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        if not 1 <= value <= 10000:
+            raise ConfigError(f"{where}: an integer in [1, 10000]")
+        return list(range(value))
+    if isinstance(value, list) and value:
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 2**31 - 1:
+                raise ConfigError(f"{where}: an integer in [0, {2**31 - 1}]")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{where}: distinct seeds")
+        return list(value)
+    raise ConfigError(f"{where}: a count n (seeds 0..n-1) or a list of distinct integers")
+
+
+def _non_empty(where: str, value: str) -> None:
+    if not value.strip():
+        raise ConfigError(f"{where}: a non-empty path")
 
 
 @dataclass
 class StudyConfig:
-    out: str
-    scenarios: list[str]
-    algos: list[str]
-    seeds: list[int]
-    ablations: list[str] = field(default_factory=list)
-    ablation_scenarios: list[str] | None = None
-    evolve: dict[str, Any] = field(default_factory=dict)
-    eval: dict[str, Any] = field(default_factory=dict)
-    per_scenario: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
-    device: str = "auto"
-    cpus_per_run: float = 1.0
-    runs_per_gpu: int = DEFAULT_RUNS_PER_GPU
-    retries: int = 1
-    address: str | None = None
-    num_cpus: int | None = None
-    num_gpus: int | None = None
-    object_store_mb: int | None = None
-    video: bool = False
-    fresh_worker: bool = True  # a new worker process per run (false: Ray reuses workers, saving the imports)
+    out: str = key(MISSING, "the study folder", shown="`studies/<file name>`", text="exact", refine=_non_empty,
+                   refusal="a non-empty path")
+    scenarios: list[str] = key(MISSING, "any of `2d`, `3d`, `reach`, `push`, `cheetah`", convert=_str_list(SCENARIOS))
+    algos: list[str] = key(MISSING, "any `evolve` algo (`tame`, `tamr`, `random`, `varea`, `nge`, `nge_prune`) and "
+                           "`human`: the predefined body evaluated (the cheetah for 2d/cheetah, the reacher for "
+                           "reach/push; none for 3d, the paper's \"-\")", shown="`[tame]`",
+                           convert=_str_list(ALGOS + (HUMAN,)))
+    seeds: list[int] = key(MISSING, "a count n (seeds 0..n-1) or a list; the seed of the evolution and of PPO",
+                           shown="1", convert=_seeds)
+    ablations: list[str] = key(None, "TAME variants, each a set of evolve keys: `swapped_primitive` (`primitive=` "
+                               "the other one than the scenario's), `same_primitive` (`same_primitive=true`), "
+                               "`no_terrain` (`terrain=false`; skipped for arms, which have none), `no_resets` "
+                               "(`reset_every=0`), `lambda_1` (`lam=1.0`), `varea` (`algo=varea`)", shown="none",
+                               convert=lambda where, v: [] if v is None else _str_list(tuple(ABLATIONS))(where, v))
+    ablation_scenarios: list[str] | None = key(None, "the scenarios that get the ablations (some of `scenarios`)",
+                                               shown="all", convert=lambda where, v: v)
+    evolve: dict[str, Any] = key(None, "evolve keys for every run (docs/runs.md), e.g. `{generations: 16, "
+                                 "tamr_bodies: 408}`; `scenario`, `algo`, `seed`, `out` are the study's",
+                                 shown="`{}`", convert=_mapping)
+    eval: dict[str, Any] = key(None, "evaluation keys: `steps` (per task) or `scale` (x the paper's budgets), "
+                               "`envs`, `tasks`, and PPO's `steps_per_env`, `lr`, `epochs`, `minibatches`, `entropy`",
+                               shown="`{}`", convert=_mapping)
+    per_scenario: dict[str, dict[str, dict[str, Any]]] = key(None, "`{<scenario>: {evolve: {...}, eval: {...}}}` "
+                                                             "over the two above", shown="`{}`", convert=_mapping)
+    device: str = key("auto", "`auto`: CUDA when the Ray cluster has GPUs, else CPU; `cpu`; `cuda`", choices=DEVICES,
+                      text="exact")
+    cpus_per_run: float = key(1.0, "CPUs each run asks Ray for (also torch's threads in it)", shown="1", lo=0.01,
+                              hi=1024, refusal="a number of CPUs in [0.01, 1024]")
+    runs_per_gpu: int = key(DEFAULT_RUNS_PER_GPU, "runs sharing one GPU: each run asks for `1/runs_per_gpu` GPU "
+                            "(pending measurement, below)", lo=1, hi=256, refusal="an integer in [1, 256]")
+    retries: int = key(1, "a failed run is tried this many more times in the same call", lo=0, hi=10,
+                       refusal="an integer in [0, 10]")
+    address: str | None = key(None, "a Ray address to join (`auto`, `host:port`, `ray://...`); null starts a local Ray",
+                              text="exact", refusal="a Ray address (auto, host:port, ray://host:port) or null for a "
+                              "local Ray")
+    num_cpus: int | None = key(None, "the local Ray's CPUs (the tests use `num_cpus: 2`)", shown="Ray's", lo=1,
+                               hi=100000, refusal="an integer in [1, 100000] or null")
+    num_gpus: int | None = key(None, "the local Ray's GPUs", shown="Ray's", lo=0, hi=10000,
+                               refusal="an integer in [0, 10000] or null")
+    object_store_mb: int | None = key(None, "the local Ray's object store in MiB (the tests use "
+                                      "`object_store_mb: 100`)", shown="Ray's", lo=80, hi=10**7,
+                                      refusal="an integer in [80, 10000000] or null")
+    video: bool = key(False, "videos of the trained policies", refusal="true or false")
+    fresh_worker: bool = key(True, "a new worker process per run; false lets Ray reuse workers (saves ~15 s of "
+                             "imports per run: the smoke grid)", refusal="true or false")
+
+
+KEYS = specs(StudyConfig)
 
 
 @dataclass
@@ -90,57 +167,24 @@ class RunSpec:
     algo: str
     ablation: str | None
     seed: int
-    evolve_words: list[str] | None  # key=value words for tame_warp.evolve (None: human)
+    evolve: dict[str, Any] | None  # the evolve keys (None: human), handed to config.build as they are
     body: str | None  # predefined body for human
     eval: dict[str, Any]
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """study.json's `spec` and study.resolved.yaml's runs: the evolve keys as the words of the
+        equivalent `python -m tame_warp.evolve` command, as the record always held them."""
+        words = None if self.evolve is None else [f"{k}={to_word(v)}" for k, v in self.evolve.items()]
+        return {"id": self.id, "scenario": self.scenario, "method": self.method, "algo": self.algo,
+                "ablation": self.ablation, "seed": self.seed, "evolve_words": words, "body": self.body,
+                "eval": dict(self.eval)}
 
 
 # ---- the YAML ---------------------------------------------------------------------------------
 
-_TOP = [f.name for f in dataclasses.fields(StudyConfig)]
-
-
-def _fail(where: str, what: str) -> ConfigError:
-    return ConfigError(f"{where}: {what}")
-
-
-def _str_list(where: str, value: Any, allowed: Sequence[str]) -> list[str]:
-    if isinstance(value, str):
-        value = [value]
-    if not isinstance(value, list) or not value:
-        raise _fail(where, f"a non-empty list of {', '.join(allowed)}")
-    out = []
-    for v in value:
-        if not isinstance(v, str) or v not in allowed:
-            raise _fail(where, f"{v!r} is not one of {', '.join(allowed)}")
-        if v not in out:
-            out.append(v)
-    return out
-
-
-def _mapping(where: str, value: Any) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise _fail(where, "a mapping of key: value")
-    return {str(k): v for k, v in value.items()}
-
-
-def _int(where: str, value: Any, lo: int, hi: int, none: bool = False) -> int | None:
-    if value is None and none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _fail(where, f"an integer in [{lo}, {hi}]" + (" or null" if none else ""))
-    return value
-
-
 def load_study(path: str | Path, overrides: Sequence[str] = ()) -> StudyConfig:
-    """study.yaml (+ ``key=value`` overrides) -> a validated StudyConfig (ConfigError names the field)."""
-    import yaml
-
+    """study.yaml (+ ``key=value`` overrides in Hydra's grammar, dotted keys for nested ones) -> a
+    validated StudyConfig (ConfigError names the field)."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"study: {str(p)!r} is not a file (a study YAML, e.g. studies/smoke.yaml)")
@@ -150,115 +194,63 @@ def load_study(path: str | Path, overrides: Sequence[str] = ()) -> StudyConfig:
         raise ConfigError(f"study: {str(p)!r} is not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(raw, dict):
         raise ConfigError(f"study: {str(p)!r} must hold a mapping of keys (out, scenarios, algos, seeds, ...)")
-    for word in overrides:
-        if "=" not in word:
-            raise ConfigError(f"{word}: expected key=value")
-        key, text = word.split("=", 1)
-        try:
-            value = yaml.safe_load(text) if text else None
-        except yaml.YAMLError:
-            value = text
-        node, parts = raw, key.split(".")
+    for name, value in parse_overrides(overrides):
+        if isinstance(value, Sweep):
+            raise ConfigError(f"{name}: several values given; this command takes one")
+        node, parts = raw, name.split(".")
         for part in parts[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"{key}: {part} is not a mapping")
-        node[parts[-1]] = value
+                raise ConfigError(f"{name}: {part} is not a mapping")
+        node[parts[-1]] = None if value == "" else value  # key= is null, as an empty YAML value
     return parse_study(raw, default_out=f"studies/{p.stem}")
 
 
 def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> StudyConfig:
-    for key in raw:
-        if key not in _TOP:
-            raise _fail(str(key), f"unknown key; allowed: {', '.join(_TOP)}")
-    algos_allowed = list(evolve_algos()) + [HUMAN]
-    out = raw.get("out") or default_out
-    if not isinstance(out, str) or not out.strip():
-        raise _fail("out", "a non-empty path")
-    scenarios = _str_list("scenarios", raw.get("scenarios"), SCENARIOS)
-    algos = _str_list("algos", raw.get("algos", ["tame"]), algos_allowed)
-    seeds_raw = raw.get("seeds", 1)
-    if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
-        _int("seeds", seeds_raw, 1, 10000)
-        seeds = list(range(seeds_raw))
-    elif isinstance(seeds_raw, list) and seeds_raw:
-        seeds = [_int("seeds", s, 0, 2**31 - 1) for s in seeds_raw]
-        if len(set(seeds)) != len(seeds):
-            raise _fail("seeds", "distinct seeds")
-    else:
-        raise _fail("seeds", "a count n (seeds 0..n-1) or a list of distinct integers")
-    ablations = [] if raw.get("ablations") is None else _str_list("ablations", raw.get("ablations"), list(ABLATIONS))
-    abl_sc = raw.get("ablation_scenarios")
-    abl_sc = None if abl_sc is None else _str_list("ablation_scenarios", abl_sc, scenarios)
-    device = raw.get("device", "auto")
-    if device not in DEVICES:
-        raise _fail("device", f"{device!r} is not one of {', '.join(DEVICES)}")
-    cpus = raw.get("cpus_per_run", 1.0)
-    if isinstance(cpus, bool) or not isinstance(cpus, (int, float)) or not 0.01 <= cpus <= 1024:
-        raise _fail("cpus_per_run", "a number of CPUs in [0.01, 1024]")
-    per = _mapping("per_scenario", raw.get("per_scenario"))
+    for name in raw:
+        if name not in KEYS:
+            raise ConfigError(f"{name}: unknown key; allowed: {', '.join(KEYS)}")
+    given = {**raw, "out": raw.get("out") or default_out, "algos": raw.get("algos", ["tame"]),
+             "seeds": raw.get("seeds", 1)}
+    values = {name: check(spec, given.get(name, None if spec.default is MISSING else spec.default))
+              for name, spec in KEYS.items()}
+    scenarios = values["scenarios"]
+    if values.get("ablation_scenarios") is not None:
+        values["ablation_scenarios"] = _str_list(scenarios)("ablation_scenarios", values["ablation_scenarios"])
     per_sc: dict[str, dict[str, dict[str, Any]]] = {}
-    for s, v in per.items():
+    for s, v in values.get("per_scenario", {}).items():
         if s not in scenarios:
-            raise _fail(f"per_scenario.{s}", f"not a scenario of this study; allowed: {', '.join(scenarios)}")
+            raise ConfigError(f"per_scenario.{s}: not a scenario of this study; allowed: {', '.join(scenarios)}")
         v = _mapping(f"per_scenario.{s}", v)
         for k in v:
             if k not in ("evolve", "eval"):
-                raise _fail(f"per_scenario.{s}.{k}", "unknown key; allowed: evolve, eval")
+                raise ConfigError(f"per_scenario.{s}.{k}: unknown key; allowed: evolve, eval")
         per_sc[s] = {"evolve": _mapping(f"per_scenario.{s}.evolve", v.get("evolve")),
                      "eval": _mapping(f"per_scenario.{s}.eval", v.get("eval"))}
-    obj = raw.get("object_store_mb")
-    video = raw.get("video", False)
-    if not isinstance(video, bool):
-        raise _fail("video", "true or false")
-    fresh = raw.get("fresh_worker", True)
-    if not isinstance(fresh, bool):
-        raise _fail("fresh_worker", "true or false")
-    address = raw.get("address")
-    if address is not None and not isinstance(address, str):
-        raise _fail("address", "a Ray address (auto, host:port, ray://host:port) or null for a local Ray")
-    cfg = StudyConfig(
-        out=out, scenarios=scenarios, algos=algos, seeds=seeds, ablations=ablations, ablation_scenarios=abl_sc,
-        evolve=_mapping("evolve", raw.get("evolve")), eval=_mapping("eval", raw.get("eval")), per_scenario=per_sc,
-        device=device, cpus_per_run=float(cpus),
-        runs_per_gpu=_int("runs_per_gpu", raw.get("runs_per_gpu", DEFAULT_RUNS_PER_GPU), 1, 256),
-        retries=_int("retries", raw.get("retries", 1), 0, 10), address=address,
-        num_cpus=_int("num_cpus", raw.get("num_cpus"), 1, 100000, none=True),
-        num_gpus=_int("num_gpus", raw.get("num_gpus"), 0, 10000, none=True),
-        object_store_mb=_int("object_store_mb", obj, 80, 10**7, none=True), video=video, fresh_worker=fresh)
+    values["per_scenario"] = per_sc
+    cfg = StudyConfig(**values)
     plan(cfg)  # every run's evolve and eval keys are checked before anything starts
     return cfg
 
 
 # ---- the grid ---------------------------------------------------------------------------------
 
-def _words(keys: dict[str, Any]) -> list[str]:
-    from .config import _to_hydra
-
-    return [f"{k}={_to_hydra(v)}" for k, v in keys.items()]
-
-
 def _check_evolve(where: str, keys: dict[str, Any], scenario: str) -> None:
-    from .config import build, parse_overrides
-
     for k in keys:
         if k in STUDY_SET:
-            raise _fail(f"{where}.{k}", "set by the study (use scenarios:, algos:, seeds:, out:)")
+            raise ConfigError(f"{where}.{k}: set by the study (use scenarios:, algos:, seeds:, out:)")
     try:
-        build(parse_overrides([f"scenario={scenario}"] + _words(keys)))
+        build(list({"scenario": scenario, **keys}.items()))
     except ConfigError as exc:
         raise ConfigError(f"{where}.{exc}") from None
 
 
 def _check_eval(where: str, keys: dict[str, Any], scenario: str) -> None:
-    from .evaluate import config_from_words
-    from .evaluate.tasks import resolve
-
     for k in keys:
         if k not in EVAL_KEYS:
-            raise _fail(f"{where}.{k}", f"unknown key; allowed: {', '.join(EVAL_KEYS)}")
+            raise ConfigError(f"{where}.{k}: unknown key; allowed: {', '.join(EVAL_KEYS)}")
     try:
-        config_from_words(["body=cheetah"] + _words(keys))
+        config_from_pairs({"body": "cheetah", **keys})
         resolve(scenario, keys.get("tasks"))
     except ConfigError as exc:
         raise ConfigError(f"{where}.{exc}") from None
@@ -304,26 +296,16 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
                 if algo == HUMAN:
                     specs.append(RunSpec(rid, s, method, algo, None, seed, None, HUMAN_BODY[s], ev))
                     continue
-                words = _words({**base, **keys}) + [f"scenario={s}", f"algo={algo}", f"seed={seed}", "progress=false"]
-                specs.append(RunSpec(rid, s, method, algo, abl, seed, words, None, ev))
+                run_keys = {**base, **keys, "scenario": s, "algo": algo, "seed": seed, "progress": False}
+                specs.append(RunSpec(rid, s, method, algo, abl, seed, run_keys, None, ev))
     return specs
-
-
-def is_finished(run_dir: Path) -> bool:
-    try:
-        return "score" in json.loads((run_dir / "eval" / "eval.json").read_text())
-    except (OSError, ValueError, TypeError):
-        return False
 
 
 # ---- one run (inside a Ray task) --------------------------------------------------------------
 
-def run_one(spec: dict[str, Any], run_dir: str, device: str, threads: int | None, video: bool) -> dict[str, Any]:
+def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video: bool) -> dict[str, Any]:
     """Evolve (resuming a killed evolution) then evaluate one grid cell; never raises: returns
     {"ok", "stage", "error", "traceback", "seconds", "score"}. Logs go to <run_dir>/study.log."""
-    from . import runs
-
-    spec = RunSpec(**spec)
     rd = Path(run_dir)
     rd.mkdir(parents=True, exist_ok=True)
     stage, t_start = "setup", time.time()
@@ -342,11 +324,11 @@ def run_one(spec: dict[str, Any], run_dir: str, device: str, threads: int | None
             meta = {"spec": spec.to_dict(), "device": device}
             runs.write_json(rd / "study.json", meta)
             t_evo = 0.0
-            if spec.evolve_words is not None:
+            if spec.evolve is not None:
                 stage = "evolve"
                 if not (rd / "evolved.json").is_file():
                     t0 = time.perf_counter()
-                    _evolve(spec.evolve_words, rd, device, threads, log)
+                    _evolve(spec.evolve, rd, device, threads, log)
                     t_evo = time.perf_counter() - t0
                     runs.write_json(rd / "evolved.json", {"seconds": t_evo, "device": device})
                 else:
@@ -367,39 +349,30 @@ def run_one(spec: dict[str, Any], run_dir: str, device: str, threads: int | None
     return info
 
 
-def _evolve(words: list[str], rd: Path, device: str, threads: int | None, log) -> None:
-    from . import evolve, runs
-    from .config import build, parse_overrides
+def _evolve(keys: dict[str, Any], rd: Path, device: str, threads: int | None, log) -> None:
+    from . import evolve  # the loop's imports (torch, Warp) only inside the Ray task
 
-    words = list(words) + [f"out={rd}"]
+    pairs = list(keys.items()) + [("out", str(rd))]
     if device == "cpu":
-        words += ["backend=native", "device=cpu"]
+        pairs += [("backend", "native"), ("device", "cpu")]
     elif device == "cuda":
-        words += ["backend=mjwarp", "device=cuda:0"]
-    if threads and not any(w.startswith("threads=") for w in words):
-        words.append(f"threads={threads}")
+        pairs += [("backend", "mjwarp"), ("device", "cuda:0")]
+    if threads and "threads" not in keys:
+        pairs.append(("threads", threads))
     resume = (rd / runs.CHECKPOINT).exists() or (rd / runs.CHECKPOINT_PREV).exists() or (rd / "config.json").exists()
     if resume:
-        words.append("resume=true")
+        pairs.append(("resume", True))
         log("resuming the evolution from its checkpoint")
-    pairs = parse_overrides(words)
     cfg, sc, sc_overrides = build(pairs)
     evolve.run(cfg, sc, sc_overrides, log=log, given={k for k, _ in pairs})
 
 
 def _evaluate(spec: RunSpec, rd: Path, device: str, video: bool, log) -> dict[str, Any]:
-    from .evaluate import PPOConfig, evaluate
-
-    ev = dict(spec.eval)
-    ppo = {k: ev.pop(k) for k in ("steps_per_env", "lr", "epochs", "minibatches", "entropy") if k in ev}
-    envs = ev.pop("envs", None)
-    pc = dataclasses.replace(PPOConfig(), **ppo)
-    if envs is not None:
-        pc = dataclasses.replace(pc, envs=int(envs))
     body = spec.body if spec.body is not None else str(rd)
-    return evaluate(body, spec.scenario, rd / "eval", tasks=ev.get("tasks"), steps=ev.get("steps"),
-                    scale=ev.get("scale"), envs=pc.envs, seed=spec.seed, device="cuda:0" if device == "cuda" else "cpu",
-                    ppo=pc, video=video, progress=False, log=log)
+    cfg = config_from_pairs({**spec.eval, "body": body})
+    return evaluate(cfg.body, spec.scenario, rd / "eval", tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
+                    envs=cfg.ppo.envs, seed=spec.seed, device="cuda:0" if device == "cuda" else "cpu", ppo=cfg.ppo,
+                    video=video, progress=False, log=log)
 
 
 # ---- the driver ------------------------------------------------------------------------------
@@ -408,20 +381,18 @@ class Recorder:
     """The study folder's bookkeeping: status.json (one entry per run) and failures.jsonl."""
 
     def __init__(self, out: Path, specs: list[RunSpec]):
-        from . import runs
-
-        self.runs, self.out = runs, out
+        self.out = out
         (out / "errors").mkdir(parents=True, exist_ok=True)
         self.status: dict[str, dict[str, Any]] = {s.id: {"method": s.method, "scenario": s.scenario, "seed": s.seed,
                                                          "state": "pending", "attempts": 0} for s in specs}
 
     def set(self, rid: str, **kw) -> None:
         self.status[rid].update(kw)
-        self.runs.write_json(self.out / "status.json", self.status)
+        runs.write_json(self.out / "status.json", self.status)
 
     def failure(self, rid: str, attempt: int, stage: str, error: str, tb: str) -> None:
         name = f"errors/{rid}.attempt{attempt}.{time.strftime('%Y%m%d-%H%M%S')}.txt"
-        self.runs.atomic_write_text(self.out / name, tb)
+        runs.atomic_write_text(self.out / name, tb)
         row = {"run": rid, "attempt": attempt, "stage": stage, "error": error, "traceback": name,
                "time": time.strftime("%Y-%m-%d %H:%M:%S")}
         with open(self.out / "failures.jsonl", "a") as f:
@@ -461,12 +432,6 @@ def resources(cfg: StudyConfig, gpus_in_cluster: float) -> tuple[str, float, flo
 
 def execute(cfg: StudyConfig, log=print) -> int:
     """Run every unfinished run of the study; returns 0 when all are finished, 1 otherwise."""
-    import yaml
-
-    from . import runs, table
-
-    from .experiment import check_run_dir
-
     specs = plan(cfg)
     out = Path(cfg.out)
     for s in specs:  # a cell made under other rules is neither skipped as finished nor resumed
@@ -495,7 +460,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
         pending: dict[Any, tuple[RunSpec, int]] = {}
 
         def submit(s: RunSpec, attempt: int) -> None:
-            ref = task.remote(s.to_dict(), str(out / "runs" / s.id), device, threads, cfg.video)
+            ref = task.remote(s, str(out / "runs" / s.id), device, threads, cfg.video)
             pending[ref] = (s, attempt)
             rec.set(s.id, state="running", attempts=attempt)
 
@@ -541,15 +506,13 @@ def execute(cfg: StudyConfig, log=print) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or any(a in ("-h", "--help") for a in argv):
-        print(__doc__)
+        print(usage(__doc__, KEYS))
         return 0 if argv else 2
     try:
         cfg = load_study(argv[0], argv[1:])
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from .runs import RunDirError
-
     try:
         return execute(cfg)
     except (ConfigError, RunDirError) as exc:

@@ -13,6 +13,7 @@ mean +- standard error over seeds (n = runs with a score); cells without runs ar
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import sys
@@ -20,7 +21,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from .experiment import EXPERIMENT_VERSION
+from .cli import main_guard
+from .experiment import EXPERIMENT_VERSION, is_old, read_record
+from .runs import atomic_write_text, evolve_seconds, read_json, read_yaml
+from .scenarios import ConfigError, load_scenario
+from .schema import key, parse_words, specs
+
+
+def _non_empty(name: str, value: str | None) -> None:
+    if value is not None and not value.strip():
+        raise ConfigError(f"{name}: a non-empty folder")
+
+
+@dataclass
+class TableArgs:
+    study: str | None = key(None, "the study folder (the first bare word): its `runs/`, or run directories in it",
+                            shown="required", text="any")
+    out: str | None = key(None, "where results.md, results.csv and runs.csv go", shown="the study folder",
+                          text="any", refine=_non_empty)
+
+
+KEYS = specs(TableArgs)
 
 ENVS = ("cheetah", "2d", "3d", "reach", "push")
 METHODS = ("tame", "tamr", "random", "nge", "nge_prune", "human")
@@ -72,26 +93,8 @@ class Run:
         return self.method
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _read_yaml(path: Path) -> Any:
-    import yaml
-
-    try:
-        return yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError):
-        return None
-
-
 def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
     """The paper's ablations a run's config.yaml shows, compared with its scenario's defaults."""
-    from .scenarios import load_scenario
-
     run, sc = config.get("run", {}), config.get("scenario", {})
     try:
         default = load_scenario(run["scenario"])
@@ -115,25 +118,11 @@ def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
     return tuple(found)
 
 
-def _evolve_seconds(rd: Path) -> float | None:
-    path = rd / "generations.jsonl"
-    if not path.is_file():
-        return None
-    total = 0.0
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except ValueError:
-            continue
-        total += float(row.get("seconds") or 0.0) + float(row.get("initial_sim_seconds") or 0.0)
-    return total
-
-
 def read_run(rd: Path) -> Run | None:
     """One run directory -> Run (None when it is not a run of any kind)."""
-    config = _read_yaml(rd / "config.yaml")
-    ev = _read_json(rd / "eval" / "eval.json")
-    meta = _read_json(rd / "study.json") or {}
+    config = read_yaml(rd / "config.yaml")
+    ev = read_json(rd / "eval" / "eval.json")
+    meta = read_json(rd / "study.json") or {}
     spec = meta.get("spec") or {}
     if isinstance(config, dict) and isinstance(config.get("run"), dict):
         run = config["run"]
@@ -155,8 +144,8 @@ def read_run(rd: Path) -> Run | None:
         r.tasks = {k: (v or {}).get("max_ma25_return") for k, v in tasks.items()}
         secs = [(v or {}).get("seconds") for v in tasks.values()]
         r.eval_seconds = float(sum(x for x in secs if x is not None)) if secs else None
-    r.evolve_seconds = _evolve_seconds(rd)
-    best = _read_json(rd / "best.json")
+    r.evolve_seconds = evolve_seconds(rd)
+    best = read_json(rd / "best.json")
     if isinstance(best, dict) and best.get("fitness") is not None:
         r.best_fitness = float(best["fitness"])
     return r
@@ -182,8 +171,6 @@ def collect(study: str | Path) -> list[Run]:
 
 def _old_run(rd: Path) -> bool:
     """Whether a run's config.json or its evaluation's settings.json records another experiment version."""
-    from .experiment import is_old, read_record
-
     records = [read_record(rd / name) for name in ("config.json", "eval/settings.json")]
     return any(is_old(r) for r in records if r is not None)
 
@@ -346,8 +333,6 @@ def _hours(h: float | None) -> str:
 
 def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
     """Write results.md, results.csv and runs.csv into `out` (default: the study folder)."""
-    from .runs import atomic_write_text
-
     study = Path(study)
     out = Path(out) if out is not None else study
     out.mkdir(parents=True, exist_ok=True)
@@ -371,8 +356,6 @@ def _run_row(r: Run) -> dict[str, Any]:
 
 
 def _csv(rows: list[dict[str, Any]]) -> str:
-    import io
-
     buf = io.StringIO()
     if rows:
         w = csv.DictWriter(buf, fieldnames=list(rows[0]))
@@ -381,23 +364,21 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or any(a in ("-h", "--help") for a in argv):
-        print(__doc__)
-        return 0 if argv else 2
-    study, out = Path(argv[0]), None
-    for w in argv[1:]:
-        if not w.startswith("out=") or w == "out=":
-            print(f"error: {w.split('=', 1)[0]}: unknown argument; allowed: out=<dir>", file=sys.stderr)
-            return 2
-        out = w[4:]
-    if not study.is_dir():
-        print(f"error: study: {str(study)!r} is not a directory (a study folder, e.g. studies/reduced)", file=sys.stderr)
-        return 2
-    paths = write(study, out)
+def _run(words: list[str]) -> int:
+    a = parse_words(TableArgs, words, positional="study")
+    if a.study is None or not Path(a.study).is_dir():
+        raise ConfigError(f"study: {a.study!r} is not a directory (a study folder, e.g. studies/reduced)")
+    paths = write(Path(a.study), a.out)
     print("\n".join(str(p) for p in paths))
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        print(__doc__)
+        return 2
+    return main_guard(_run, argv, __doc__, KEYS)
 
 
 if __name__ == "__main__":

@@ -27,8 +27,10 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from .cli import Key, load_source, main_guard, parse_words
+from .cli import main_guard
+from .runs import load_source
 from .scenarios import ConfigError
+from .schema import key, parse_words, specs
 from .trajectory import Recording, record
 
 HOST = "127.0.0.1"
@@ -197,19 +199,26 @@ def play_server(path: str | Path, port: int | None = None):
 
 
 # ---- command line ------------------------------------------------------------------------------
-KEYS = {
-    "body": Key("str | None", None, help="a body JSON or a run directory (its top bodies side by side)"),
-    "top": Key("int", 6, 1, 30, help="a run: how many of its best bodies"),
-    "episodes": Key("int", 2, 1, 100, help="random-primitive episodes, one after the other"),
-    "seed": Key("int", 0, 0, 2**31 - 1, help="primitives, start noise and terrain"),
-    "every": Key("int", 2, 1, 100, help="simulation steps per frame"),
-    "terrain": Key("bool", True, help="the scenario's terrain (false: flat ground)"),
-    "viser": Key("str | None", None, help="write a Viser replay file (x.viser) and exit"),
-    "usd": Key("str | None", None, help="write a USD stage (x.usd / x.usda / x.usdc) and exit"),
-    "serve": Key("bool | None", None, help="live viewer at http://127.0.0.1:<port> (default when neither viser= nor usd=)"),
-    "port": Key("int", 8080, 1024, 65535, help="the live viewer's or play='s port"),
-    "play": Key("str | None", None, help="serve a Viser replay file written with viser= (nothing is simulated)"),
-}
+@dataclass
+class ViewerArgs:
+    body: str | None = key(None, "body JSON, run directory (its best `top` bodies side by side, as in one "
+                           "population model) or a predefined body (`cheetah`, `reacher`)", shown="required",
+                           text="any")
+    top: int = key(6, "a run: how many of its best bodies", lo=1, hi=30)
+    episodes: int = key(2, "random-primitive episodes, one after the other (as for `render` videos)", lo=1, hi=100)
+    seed: int = key(0, "the seed of the primitives, start noise and terrain", lo=0, hi=2**31 - 1)
+    every: int = key(2, "simulation steps per frame", lo=1, hi=100)
+    terrain: bool = key(True, "the scenario's terrain (false: flat ground)")
+    viser: str | None = key(None, "write a Viser replay file (`.viser`) and exit", shown="none", text="any")
+    usd: str | None = key(None, "write a USD stage (`.usd`, `.usda`, `.usdc`) and exit", shown="none", text="any")
+    serve: bool | None = key(None, "live viewer at http://127.0.0.1:<port>, replaying the episodes in a loop in real "
+                             "time until Ctrl-C", shown="true when neither `viser` nor `usd`")
+    port: int = key(8080, "the live viewer's or `play`'s port", lo=1024, hi=65535)
+    play: str | None = key(None, "serve a replay file written with `viser=`: nothing is simulated, no run directory "
+                           "needed", shown="none", text="any")
+
+
+KEYS = specs(ViewerArgs)
 
 
 def _check_out(key: str, path: str | None, suffixes: tuple[str, ...]) -> None:
@@ -240,37 +249,37 @@ def _wait_forever(msg: str) -> None:
 
 
 def _run(words: list[str]) -> int:
-    a = parse_words(words, KEYS)
-    if a["play"] is not None:
-        if a["body"] is not None:
+    a = parse_words(ViewerArgs, words)
+    if a.play is not None:
+        if a.body is not None:
             raise ConfigError("play: plays a replay file; give it without body=")
-        if not Path(a["play"]).is_file():
-            raise ConfigError(f"play: no such file: {a['play']}")
-        server, url = play_server(a["play"], a["port"])
-        _wait_forever(f"replay of {a['play']} at {url}  (Ctrl-C stops)")
+        if not Path(a.play).is_file():
+            raise ConfigError(f"play: no such file: {a.play}")
+        server, url = play_server(a.play, a.port)
+        _wait_forever(f"replay of {a.play} at {url}  (Ctrl-C stops)")
         server.shutdown()
         return 0
-    _check_out("viser", a["viser"], (".viser",))
-    _check_out("usd", a["usd"], (".usd", ".usda", ".usdc"))
-    serve = a["serve"] if a["serve"] is not None else (a["viser"] is None and a["usd"] is None)
-    src = load_source(a["body"])
-    entries = src.top(a["top"])
-    rec = record([e.body for e in entries], src.scenario, a["episodes"], np.random.default_rng(a["seed"]),
-                 flat=not a["terrain"], every=a["every"])
+    _check_out("viser", a.viser, (".viser",))
+    _check_out("usd", a.usd, (".usd", ".usda", ".usdc"))
+    serve = a.serve if a.serve is not None else (a.viser is None and a.usd is None)
+    src = load_source(a.body)
+    entries = src.top(a.top)
+    rec = record([e.body for e in entries], src.scenario, a.episodes, np.random.default_rng(a.seed),
+                 flat=not a.terrain, every=a.every)
     scene = newton_scene(rec)
     what = f"{len(entries)} bodies x {rec.episodes} episodes x {rec.frames} frames"
-    if a["viser"]:
-        n = record_viser(scene, a["viser"])
-        print(f"wrote {a['viser']}: {n} frames ({what}); open it with: python -m tame_warp.viewer play={a['viser']}")
-    if a["usd"]:
-        n = export_usd(scene, a["usd"])
-        print(f"wrote {a['usd']}: {n} frames ({what})")
+    if a.viser:
+        n = record_viser(scene, a.viser)
+        print(f"wrote {a.viser}: {n} frames ({what}); open it with: python -m tame_warp.viewer play={a.viser}")
+    if a.usd:
+        n = export_usd(scene, a.usd)
+        print(f"wrote {a.usd}: {n} frames ({what})")
     if serve:
-        v = viser_viewer(scene, a["port"])
+        v = viser_viewer(scene, a.port)
         stop = threading.Event()
         th = threading.Thread(target=replay, args=(v, scene, 0, True, stop), daemon=True)
         th.start()
-        _wait_forever(f"live viewer of {what} at http://{HOST}:{a['port']}  (Ctrl-C stops)")
+        _wait_forever(f"live viewer of {what} at http://{HOST}:{a.port}  (Ctrl-C stops)")
         stop.set()
         th.join(timeout=5)
         v.close()

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from tame_warp import evolve, experiment, runs, study, table
-from tame_warp.cli import load_source
+from tame_warp.runs import load_source
 from tame_warp.evaluate import _prepare_out
 from tame_warp.evaluate import main as evaluate_main
 from tame_warp.experiment import EXPERIMENT_VERSION

@@ -192,10 +192,13 @@ def test_plan_grid_ablations_and_human():
     assert "3d-human-s3" not in ids and "2d-human-s3" in ids and "reach-human-s3" in ids
     assert "reach-tame-no_terrain-s3" not in ids and "2d-tame-no_terrain-s3" in ids  # arms have no terrain
     specs = {s.id: s for s in study.plan(cfg)}
-    assert "primitive=constant" in specs["2d-tame-swapped_primitive-s3"].evolve_words
-    assert "primitive=cosine" in specs["reach-tame-swapped_primitive-s3"].evolve_words
-    assert "algo=varea" in specs["2d-varea-s3"].evolve_words and specs["2d-human-s3"].body == "cheetah"
-    assert specs["reach-human-s3"].body == "reacher" and specs["reach-human-s3"].evolve_words is None
+    assert specs["2d-tame-swapped_primitive-s3"].evolve["primitive"] == "constant"
+    assert specs["reach-tame-swapped_primitive-s3"].evolve["primitive"] == "cosine"
+    assert specs["2d-varea-s3"].evolve["algo"] == "varea" and specs["2d-human-s3"].body == "cheetah"
+    assert specs["reach-human-s3"].body == "reacher" and specs["reach-human-s3"].evolve is None
+    # the record (study.json, study.resolved.yaml) keeps the cell as the words of its evolve command
+    assert "primitive=constant" in specs["2d-tame-swapped_primitive-s3"].to_dict()["evolve_words"]
+    assert specs["reach-human-s3"].to_dict()["evolve_words"] is None
     dev, ncpu, ngpu = study.resources(cfg, gpus_in_cluster=1.0)
     assert (dev, ncpu, ngpu) == ("cuda", 1.0, 1 / study.DEFAULT_RUNS_PER_GPU)
     assert study.resources(cfg, 0.0) == ("cpu", 1.0, 0.0)

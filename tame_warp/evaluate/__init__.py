@@ -21,107 +21,62 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import experiment, runs
-from ..morphology import Morphology, MorphologyError, cheetah, parse_body, reacher
-from ..scenarios import SCENARIOS, ConfigError, _coerce, load_scenario
+from ..morphology import Morphology, MorphologyError
+from ..runs import PREDEFINED, load_body
+from ..scenarios import SCENARIOS, ConfigError, load_scenario
+from ..schema import key, keys_of, pairs_from_words, from_pairs, usage
 from .ppo import PPOConfig
 from .tasks import Task, resolve
 
-PREDEFINED = ("cheetah", "reacher")
-DEFAULT_ENVS = 64
+DEFAULT_ENVS = PPOConfig().envs
+
+
+def _task_words(name: str, value: Any) -> Any:
+    """tasks= as words: a name (paper, goals, a task) or a list of names; resolved per scenario."""
+    if isinstance(value, (list, tuple)):
+        return [str(v) for v in value]
+    return None if value is None else str(value)
 
 
 @dataclass
 class EvalConfig:
-    body: str | None = None  # best.json, a morphology JSON, a run dir, "cheetah" or "reacher"
-    scenario: str | None = None  # default: the body's own (a run's scenario)
-    tasks: Any = None  # None / "paper": the paper's tasks; "goals"; or a list of task names
-    steps: int | None = None  # env steps per task; default: the paper's budget per task
-    scale: float | None = None  # multiply the paper's budgets (instead of steps=)
-    envs: int = DEFAULT_ENVS
-    steps_per_env: int = 32
-    seed: int = 0
-    out: str | None = None  # default evals/<body>-<scenario>-s<seed>
-    device: str | None = None  # Warp device: cuda:0 when there is one, else cpu
-    lr: float = 1e-3
-    epochs: int = 5
-    minibatches: int = 4
-    entropy: float = 0.001
-    video: bool = True  # a short render of each trained policy (needs tame_warp.render)
-    progress: bool = True
+    body: str | None = key(None, "a `best.json`, a morphology JSON (docs/morphology.md), a run directory (its "
+                           "`best.json`), `cheetah` or `reacher`", shown="required", text="any")
+    scenario: str | None = key(None, "`cheetah` defaults to the cheetah scenario, `reacher` to `reach` "
+                               "(`scenario=push` for pushing); an evolved body must be evaluated in the scenario it "
+                               "was made for", shown="the body's", text="any", choices=SCENARIOS)
+    tasks: Any = key(None, "`paper` (the paper's tasks), `goals` (appendix C, 2d/3d), or a list of task names "
+                     "(below)", shown="`paper`", convert=_task_words)
+    steps: int | None = key(None, "env steps per task (absolute); give `steps` or `scale`, not both",
+                            shown="the paper's budgets", lo=1, hi=10**9)
+    scale: float | None = key(None, "a factor on the paper's budgets (instead of `steps`)", shown="1", lo=1e-6,
+                              hi=1e3)
+    seed: int = key(0, "PPO seed, reset noise and goals derive from it", lo=0, hi=2**31 - 1)
+    out: str | None = key(None, "evaluation directory", shown="`evals/<body>-<scenario>-s<seed>`", text="any")
+    device: str | None = key(None, "Warp device of the worlds; torch follows it", shown="`cuda:0` if present, else "
+                             "`cpu`", text="any")
+    video: bool = key(True, "a short MP4 of each trained policy (mean action, world 0), where the renderer works")
+    progress: bool = key(True, "a line per task every 10 s with the mean return of the episodes just finished")
+    ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)  # its keys are the command's: envs=, lr=, ...
 
 
-_RANGES = {"steps": (1, 10**9), "scale": (1e-6, 1e3), "envs": (1, 65536), "steps_per_env": (1, 10000),
-           "seed": (0, 2**31 - 1), "lr": (1e-7, 1.0), "epochs": (1, 100), "minibatches": (1, 1024),
-           "entropy": (0.0, 1.0)}
+NESTED = {"ppo": PPOConfig}
+KEYS = keys_of(EvalConfig, NESTED)
 
 
-def config_from_words(words: Sequence[str]) -> EvalConfig:
-    from ..config import parse_overrides, Sweep
-
-    fields = {f.name: f for f in dataclasses.fields(EvalConfig)}
-    values: dict[str, Any] = {}
-    for key, value in parse_overrides(words):
-        if key not in fields:
-            raise ConfigError(f"{key}: unknown key; allowed: {', '.join(fields)}")
-        if isinstance(value, Sweep):
-            raise ConfigError(f"{key}: one value expected (sweeps: use tame_warp.study)")
-        typ = fields[key].type
-        if key == "tasks":
-            if isinstance(value, (list, tuple)):
-                value = [str(v) for v in value]
-            elif value is not None:
-                value = str(value)
-        elif key in ("body", "scenario", "out", "device"):
-            value = None if value is None else str(value)
-        else:
-            value = _coerce(key, typ, value)
-        if key in _RANGES and value is not None:
-            lo, hi = _RANGES[key]
-            if not lo <= value <= hi:
-                raise ConfigError(f"{key}: {value} is out of range [{lo}, {hi}]")
-        values[key] = value
-    cfg = EvalConfig(**values)
+def config_from_pairs(pairs: Sequence[tuple[str, Any]] | dict[str, Any]) -> EvalConfig:
+    """(key, value) pairs or a dict (the study's eval keys) -> a checked EvalConfig."""
+    cfg = from_pairs(EvalConfig, pairs, "one value expected (sweeps: use tame_warp.study)", NESTED)
     if cfg.body is None:
         raise ConfigError("body: required; a best.json, a morphology JSON, a run directory, cheetah or reacher")
     if cfg.steps is not None and cfg.scale is not None:
         raise ConfigError("steps: give steps= or scale=, not both")
-    if cfg.scenario is not None and cfg.scenario not in SCENARIOS:
-        raise ConfigError(f"scenario: {cfg.scenario!r} is not one of {', '.join(SCENARIOS)}")
     return cfg
 
 
-def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tuple[Morphology, str, str]:
-    """-> (body, scenario name, label). Evolved bodies are checked against their scenario's
-    ranges; the human designs are not (they are outside the evolved ranges by design)."""
-    if isinstance(spec, Morphology):
-        return spec, scenario or spec.scenario, spec.scenario
-    s = str(spec)
-    if s == "cheetah":
-        return cheetah(), scenario or "cheetah", "cheetah"
-    if s == "reacher":
-        sc = scenario or "reach"
-        if sc not in ("reach", "push"):
-            raise ConfigError(f"scenario: the reacher is an arm; use reach or push, not {sc!r}")
-        return reacher(sc), sc, "reacher"
-    path = Path(s)
-    if path.is_dir():
-        path = path / "best.json"
-    if not path.is_file():
-        raise ConfigError(f"body: {s!r} is not a file, a run directory with best.json, cheetah or reacher")
-    made = experiment.read_record(path.parent / "config.json")  # a run's best.json: say if it is an old run's
-    if made is not None:
-        experiment.note_if_old(path.parent, made)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"body: cannot read {str(path)!r} as JSON ({exc})") from None
-    if isinstance(data, dict) and "morphology" in data:
-        data = data["morphology"]
-    body = parse_body(data)
-    if scenario is not None and scenario != body.scenario:
-        raise ConfigError(f"scenario: the body was made for {body.scenario!r}, not {scenario!r}")
-    label = path.parent.name if path.name == "best.json" else path.stem
-    return body, body.scenario, label
+def config_from_words(words: Sequence[str]) -> EvalConfig:
+    """The command's ``key=value`` words (Hydra's grammar) -> a checked EvalConfig."""
+    return config_from_pairs(pairs_from_words(words))
 
 
 def budget(task: Task, steps: int | None, scale: float | None) -> int:
@@ -203,7 +158,7 @@ def _prepare_out(out: Path, settings: dict) -> None:
     if spath.is_file():
         old = json.loads(spath.read_text())
         experiment.check_resumable(out, old)  # another experiment version: refused; other packages: a warning
-        new = json.loads(json.dumps(runs._clean(settings)))
+        new = json.loads(json.dumps(runs.json_safe(settings)))
         old.pop("experiment", None)
         new.pop("experiment", None)
         if old != new:
@@ -275,15 +230,12 @@ def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        print(__doc__)
-        print("keys:", ", ".join(f.name for f in dataclasses.fields(EvalConfig)))
+        print(usage(__doc__, KEYS))
         return 0
     try:
         cfg = config_from_words(argv)
-        ppo_cfg = PPOConfig(envs=cfg.envs, steps_per_env=cfg.steps_per_env, lr=cfg.lr, epochs=cfg.epochs,
-                            minibatches=cfg.minibatches, entropy=cfg.entropy)
         report = evaluate(cfg.body, cfg.scenario, cfg.out, tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
-                          envs=cfg.envs, seed=cfg.seed, device=cfg.device, ppo=ppo_cfg, video=cfg.video,
+                          envs=cfg.ppo.envs, seed=cfg.seed, device=cfg.device, ppo=cfg.ppo, video=cfg.video,
                           progress=cfg.progress)
     except (ConfigError, runs.RunDirError, MorphologyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -291,8 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:  # e.g. a device that does not exist
         print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
-    print(json.dumps(runs._clean({"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
+    print(json.dumps(runs.json_safe({"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
     return 0
 
 
-__all__ = ["EvalConfig", "PPOConfig", "config_from_words", "evaluate", "load_body", "main"]
+__all__ = ["EvalConfig", "PPOConfig", "PREDEFINED", "config_from_pairs", "config_from_words", "evaluate", "load_body", "main"]
