@@ -44,7 +44,7 @@ MAX_OVERFLOW_GROWTHS = 5
 
 @dataclass
 class EnvStats:
-    """Counters over the env's life (read with `EnvStats.as_dict`)."""
+    """Counters over the env's life."""
 
     steps: int = 0  # world-steps simulated
     overflow_growths: int = 0  # contact/constraint buffers doubled after an overflow
