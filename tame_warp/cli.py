@@ -31,7 +31,7 @@ COMMANDS = {
 """Each command's key schema: (module, name of its `{key: Spec}`)."""
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-MARKED = re.compile(r"(<!-- keys: (\w+) -->\n)(.*?)(\n<!-- /keys -->)", re.S)
+MARKED = re.compile(r"(<!-- keys: (\w+) -->)\n?((?:(?!<!-- ).)*?)\n?(<!-- /keys -->)", re.S)
 
 
 def command_keys(command: str) -> dict[str, Spec]:
@@ -46,7 +46,7 @@ def doc_tables(text: str) -> list[tuple[str, str]]:
 
 def with_tables(text: str) -> str:
     """A doc with every marked key table regenerated from its command's schema."""
-    return MARKED.sub(lambda m: m.group(1) + key_table(command_keys(m.group(2))) + m.group(4), text)
+    return MARKED.sub(lambda m: f"{m.group(1)}\n{key_table(command_keys(m.group(2)))}\n{m.group(4)}", text)
 
 
 def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: str, keys: dict[str, Spec]) -> int:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from .experiment import environment
-from .schema import ConfigError, Sweep, check, expand_sweeps, key, parse_overrides, specs, to_word
+from .schema import ConfigError, check, expand_sweeps, key, parse_overrides, specs, to_word
 from .scenarios import SCENARIOS, Scenario, load_scenario
 
 ALGOS = ("tame", "tamr", "random", "varea", "nge", "nge_prune")

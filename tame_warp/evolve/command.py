@@ -18,16 +18,16 @@ docs/reliability.md lists what is guaranteed.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 from pathlib import Path
 from typing import Sequence
 
 from .. import morphology as M
 from .. import runs
-from ..config import ConfigError, RunConfig, Sweep, build, expand_sweeps, parse_overrides
+from ..config import KEYS, RunConfig, build
 from ..rollout import PhysicsOverflowError
 from ..scenarios import Scenario
+from ..schema import ConfigError, Sweep, expand_sweeps, parse_overrides, usage
 from .loop import run
 
 
@@ -52,8 +52,7 @@ def runs_from_words(argv: Sequence[str]) -> list[tuple[set[str], RunConfig, Scen
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        print(__doc__)
-        print("keys:", ", ".join(f.name for f in dataclasses.fields(RunConfig)), "and scenario keys such as rollout.steps")
+        print(usage(__doc__, KEYS, "  and scenario keys such as rollout.steps=100 (scenarios/<name>.yaml)"))
         return 0
     try:
         planned = runs_from_words(argv)
