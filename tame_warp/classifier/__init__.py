@@ -19,7 +19,7 @@ from .config import (AGGRS, IGNORE_INDEX, MODELS, NUM_CLASSES, PRECISIONS, STATE
 from .inference import predict
 from .models import (DenseGraphConv, GraphClassifier, MLPClassifier, PygGraphClassifier, bf16_supported,
                      make_model, resolve_precision)
-from .trainer import GraphedStep, StepInputs, Trainer, TrainStats, as_generator, train_step
+from .trainer import Trainer, TrainStats, as_generator, train_step
 
 __all__ = [
     "AGGRS",
@@ -33,10 +33,8 @@ __all__ = [
     "ClassifierConfig",
     "DenseGraphConv",
     "GraphClassifier",
-    "GraphedStep",
     "MLPClassifier",
     "PygGraphClassifier",
-    "StepInputs",
     "TrainStats",
     "Trainer",
     "as_generator",

@@ -187,7 +187,7 @@ class MLPClassifier(nn.Module):
         return h.float().reshape(x.shape[0], self.num_joints, NUM_CLASSES)
 
 
-def make_model(buffer_or_sc: "ClassifierBuffer | Scenario", cfg: ClassifierConfig | None = None,
+def make_model(buffer_or_sc: ClassifierBuffer | Scenario, cfg: ClassifierConfig | None = None,
                seed: int | None = None, device: torch.device | str = "cpu") -> nn.Module:
     """A fresh q_phi for a scenario, its weights drawn from `seed` (torch's global generator;
     None: its current state) on the CPU before moving to `device`, so a seed gives the same
