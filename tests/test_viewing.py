@@ -151,6 +151,22 @@ def test_image_of_a_body_json(tmp_path):
     assert Image.open(tmp_path / "w.png").size == (200, 150)
 
 
+def test_predefined_bodies_by_name(tmp_path):
+    """body=cheetah / body=reacher mean what they mean to evaluate (runs.load_source)."""
+    from PIL import Image
+
+    for name, scenario in (("cheetah", "cheetah"), ("reacher", "reach")):
+        src = render.load_source(name)
+        assert src.scenario.name == scenario and not src.is_run and len(src.entries) == 1
+        out = tmp_path / f"{name}.png"
+        assert render.main([f"body={name}", f"out={out}", "width=200", "height=150"]) == 0
+        img = np.asarray(Image.open(out).convert("RGB"))
+        assert img.shape[1] == 200 and _limb_pixels(img) > 100
+    usd = tmp_path / "c.usda"
+    assert viewer.main(["body=cheetah", "episodes=1", "every=50", f"usd={usd}"]) == 0
+    assert usd.stat().st_size > 1000
+
+
 # ---- report -----------------------------------------------------------------------------------
 def test_report_writes_plots_and_a_self_contained_page(tmp_path, run_dir):
     assert report.main([str(run_dir), f"out={tmp_path / 'rep'}", "top=3"]) == 0
@@ -174,6 +190,7 @@ BAD = [
     (report, [], "run: missing"),
     (report, ["/no/such/run"], "run: no such file or directory"),
     (report, ["RUN", "top=0"], "top: 0 is out of range [1, 30]"),
+    (report, ["cheetah"], "run: cheetah is not a run directory"),
     (viewer, ["play=/no/such.viser"], "play: no such file"),
     (viewer, ["body=RUN", "viser=out.txt"], "viser: 'out.txt' must end in one of .viser"),
     (viewer, ["body=RUN", "port=80"], "port: 80 is out of range [1024, 65535]"),
