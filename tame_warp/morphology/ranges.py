@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
-from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, _number, Joint, Morphology, MorphologyError, Node, _show
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, MorphologyError, Node, cut_repr, finite_number
 from .predefined import structural_excludes
 from .validity import first_crossing
 
@@ -40,7 +40,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
     _check_contract(body)
     m = scenario.morphology
     if body.scenario != scenario.name:
-        raise MorphologyError(f"body.scenario: {_show(body.scenario)} does not match scenario {_show(scenario.name)}")
+        raise MorphologyError(f"body.scenario: {cut_repr(body.scenario)} does not match scenario {cut_repr(scenario.name)}")
     n = body.num_nodes
     if not m.min_nodes <= n <= m.max_nodes:
         raise MorphologyError(f"body.nodes: {n} nodes, out of range [{m.min_nodes}, {m.max_nodes}]")
@@ -78,7 +78,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         if j is not None:
             allowed = tuple(m.hinge_axes) + (("fixed",) if m.allow_fixed and i > 0 else ())
             if j.type not in allowed:
-                raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not allowed here; allowed: {', '.join(allowed)}")
+                raise MorphologyError(f"{w}.joint.type: {cut_repr(j.type)} is not allowed here; allowed: {', '.join(allowed)}")
             _range(f"{w}.joint.limit", j.limit, *m.limit)
             _range(f"{w}.joint.gear", j.gear, *m.gear)
             if j.gear != int(j.gear):
@@ -141,7 +141,7 @@ def _check_contract(body: Morphology) -> None:
     if not isinstance(body, Morphology):
         raise MorphologyError(f"body: expected a Morphology, got {type(body).__name__}")
     if body.scenario not in SCENARIOS:
-        raise MorphologyError(f"body.scenario: {_show(body.scenario)} is not one of {', '.join(SCENARIOS)}")
+        raise MorphologyError(f"body.scenario: {cut_repr(body.scenario)} is not one of {', '.join(SCENARIOS)}")
     if not body.nodes:
         raise MorphologyError("body.nodes: expected a non-empty list")
     for i, node in enumerate(body.nodes):
@@ -150,19 +150,19 @@ def _check_contract(body: Morphology) -> None:
             raise MorphologyError(f"{w}: expected a Node, got {type(node).__name__}")
         p = node.parent
         if isinstance(p, bool) or not isinstance(p, (int, np.integer)):
-            raise MorphologyError(f"{w}.parent: expected an integer, got {_show(p)}")
+            raise MorphologyError(f"{w}.parent: expected an integer, got {cut_repr(p)}")
         if i == 0 and p != -1:
             raise MorphologyError(f"{w}.parent: the root must have parent -1, got {p}")
         if i > 0 and not 0 <= p < i:
             raise MorphologyError(f"{w}.parent: must be in [0, {i - 1}] (a parent before its child), got {p}")
         e = np.asarray(node.extent)
         if e.shape != (3,) or e.dtype.kind not in "fiu":
-            raise MorphologyError(f"{w}.extent: expected 3 numbers, got {_show(node.extent)}")
+            raise MorphologyError(f"{w}.extent: expected 3 numbers, got {cut_repr(node.extent)}")
         for k in range(3):
-            _number(f"{w}.extent[{k}]", e[k])
-        if _number(f"{w}.radius", node.radius) <= 0:
+            finite_number(f"{w}.extent[{k}]", e[k])
+        if finite_number(f"{w}.radius", node.radius) <= 0:
             raise MorphologyError(f"{w}.radius: must be > 0, got {node.radius}")
-        if not 0.0 <= _number(f"{w}.attachment", node.attachment) <= 1.0:
+        if not 0.0 <= finite_number(f"{w}.attachment", node.attachment) <= 1.0:
             raise MorphologyError(f"{w}.attachment: must be in [0, 1], got {node.attachment}")
         j = node.joint
         if j is None:
@@ -172,9 +172,9 @@ def _check_contract(body: Morphology) -> None:
         if not isinstance(j, Joint):
             raise MorphologyError(f"{w}.joint: expected a Joint or None, got {type(j).__name__}")
         if j.type not in JOINT_TYPES:
-            raise MorphologyError(f"{w}.joint.type: {_show(j.type)} is not one of {', '.join(JOINT_TYPES)}")
-        _number(f"{w}.joint.limit", j.limit)
-        _number(f"{w}.joint.gear", j.gear)
+            raise MorphologyError(f"{w}.joint.type: {cut_repr(j.type)} is not one of {', '.join(JOINT_TYPES)}")
+        finite_number(f"{w}.joint.limit", j.limit)
+        finite_number(f"{w}.joint.gear", j.gear)
 
 
 def _check_structure(body: Morphology, scenario: Scenario) -> None:

@@ -145,7 +145,7 @@ class Morphology:
             raise MorphologyError(f"body.{extra[0]}: unknown field; allowed: scenario, nodes")
         scenario = data.get("scenario")
         if scenario not in SCENARIOS:
-            raise MorphologyError(f"body.scenario: {_show(scenario)} is not one of {', '.join(SCENARIOS)}")
+            raise MorphologyError(f"body.scenario: {cut_repr(scenario)} is not one of {', '.join(SCENARIOS)}")
         raw_nodes = data.get("nodes")
         if not isinstance(raw_nodes, list) or not raw_nodes:
             raise MorphologyError("body.nodes: expected a non-empty list")
@@ -160,7 +160,7 @@ class Morphology:
 _NODE_FIELDS = ("parent", "extent", "radius", "attachment", "joint")
 
 
-def _show(v: Any, width: int = 40) -> str:
+def cut_repr(v: Any, width: int = 40) -> str:
     """repr for an error line, cut to `width` characters (a JSON int may have 4000 digits)."""
     r = repr(v)
     return r if len(r) <= width else r[: width - 3] + "..."
@@ -168,18 +168,18 @@ def _show(v: Any, width: int = 40) -> str:
 
 def _key(k: Any) -> str:
     """An unknown field's name for an error line: plain if printable, else its (cut) repr."""
-    return k if isinstance(k, str) and k.isprintable() and 0 < len(k) <= 40 else _show(k)
+    return k if isinstance(k, str) and k.isprintable() and 0 < len(k) <= 40 else cut_repr(k)
 
 
-def _number(where: str, v: Any) -> float:
+def finite_number(where: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise MorphologyError(f"{where}: expected a number, got {_show(v)}")
+        raise MorphologyError(f"{where}: expected a number, got {cut_repr(v)}")
     try:
         f = float(v)  # an int beyond float range raises OverflowError
     except OverflowError:
         f = math.inf
     if not math.isfinite(f):
-        raise MorphologyError(f"{where}: must be finite, got {_show(v)}")
+        raise MorphologyError(f"{where}: must be finite, got {cut_repr(v)}")
     return f
 
 
@@ -195,19 +195,19 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
         raise MorphologyError(f"{where}.{missing[0]}: missing field")
     parent = raw["parent"]
     if isinstance(parent, bool) or not isinstance(parent, int):
-        raise MorphologyError(f"{where}.parent: expected an integer, got {_show(parent)}")
+        raise MorphologyError(f"{where}.parent: expected an integer, got {cut_repr(parent)}")
     if i == 0 and parent != -1:
-        raise MorphologyError(f"{where}.parent: the root must have parent -1, got {_show(parent)}")
+        raise MorphologyError(f"{where}.parent: the root must have parent -1, got {cut_repr(parent)}")
     if i > 0 and not 0 <= parent < i:
-        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {_show(parent)}")
+        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {cut_repr(parent)}")
     ext = raw["extent"]
     if not isinstance(ext, (list, tuple)) or len(ext) != 3:
-        raise MorphologyError(f"{where}.extent: expected 3 numbers, got {_show(ext)}")
-    extent = np.array([_number(f"{where}.extent[{k}]", v) for k, v in enumerate(ext)])
-    radius = _number(f"{where}.radius", raw["radius"])
+        raise MorphologyError(f"{where}.extent: expected 3 numbers, got {cut_repr(ext)}")
+    extent = np.array([finite_number(f"{where}.extent[{k}]", v) for k, v in enumerate(ext)])
+    radius = finite_number(f"{where}.radius", raw["radius"])
     if radius <= 0:
         raise MorphologyError(f"{where}.radius: must be > 0, got {radius}")
-    attachment = _number(f"{where}.attachment", raw["attachment"])
+    attachment = finite_number(f"{where}.attachment", raw["attachment"])
     if not 0.0 <= attachment <= 1.0:
         raise MorphologyError(f"{where}.attachment: must be in [0, 1], got {attachment}")
     j = raw["joint"]
@@ -222,8 +222,9 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
             if f not in j:
                 raise MorphologyError(f"{where}.joint.{f}: missing field")
         if j["type"] not in JOINT_TYPES:
-            raise MorphologyError(f"{where}.joint.type: {_show(j['type'])} is not one of {', '.join(JOINT_TYPES)}")
-        joint = Joint(j["type"], _number(f"{where}.joint.limit", j["limit"]), _number(f"{where}.joint.gear", j["gear"]))
+            raise MorphologyError(f"{where}.joint.type: {cut_repr(j['type'])} is not one of {', '.join(JOINT_TYPES)}")
+        joint = Joint(j["type"], finite_number(f"{where}.joint.limit", j["limit"]),
+                      finite_number(f"{where}.joint.gear", j["gear"]))
     elif i > 0:
         raise MorphologyError(f"{where}.joint: a non-root node needs a joint (use type fixed for a rigid link)")
     return Node(parent, extent, radius, attachment, joint)
