@@ -91,3 +91,15 @@ def test_usage_and_table_show_defaults_and_choices():
     assert "  name=a (a, b)  a name" in text and "  need=required  required" in text
     table = key_table(specs(Args))
     assert "| `count` | `1` | a count |" in table and "| `path` | `null` | a path |" in table
+
+
+def test_every_command_has_an_entry_point():
+    import importlib
+    import tomllib
+
+    project = tomllib.loads((DOCS.parent / "pyproject.toml").read_text())["project"]
+    scripts = project["scripts"]
+    assert set(scripts) == {f"tame-{c}" for c in cli.COMMANDS}
+    for name, target in scripts.items():
+        module, fn = target.split(":")
+        assert callable(getattr(importlib.import_module(module), fn)), name
