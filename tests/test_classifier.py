@@ -6,6 +6,7 @@ limb is a function of the label of the joint it hangs on, so the separability is
 
 from __future__ import annotations
 
+import io
 import math
 
 import numpy as np
@@ -547,6 +548,14 @@ def test_reset_is_a_fresh_model_and_a_fresh_adam(scenario):
     assert _same_weights(trainer.model, fresh.model) and (a.loss, a.accuracy) == (b.loss, b.accuracy)
 
 
+def _round_trip(obj):
+    """`obj` through torch.save / torch.load's bytes, as a checkpoint file holds it."""
+    f = io.BytesIO()
+    torch.save(obj, f)
+    f.seek(0)
+    return f
+
+
 def test_trainer_state_dict_resumes_exactly():
     """What a run checkpoints ("model", "optimizer") restores a Trainer that goes on exactly as the
     one that was saved."""
@@ -562,15 +571,6 @@ def test_trainer_state_dict_resumes_exactly():
     trainer.train(buf, epochs=1, generator=3)
     back.train(buf, epochs=1, generator=3)
     assert _same_weights(back.model, trainer.model)
-
-
-def _round_trip(obj):
-    import io
-
-    f = io.BytesIO()
-    torch.save(obj, f)
-    f.seek(0)
-    return f
 
 
 def test_padded_last_batch_changes_nothing():
