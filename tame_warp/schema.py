@@ -7,7 +7,8 @@ word parser (`parse_words`, Hydra's override grammar: ``key=value``, lists ``[a,
 ``python -m tame_warp.cli docs``). Bad input raises `ConfigError` with one line
 ``<key>: <what is allowed>``; the commands print it as ``error: ...`` and exit 2.
 
-Stdlib only, so `scenarios` (which validates its YAML leaves with `coerce`) can sit above it.
+Stdlib and Hydra's parser only, so `scenarios` (which validates its YAML leaves with `coerce`) can
+sit above it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
+
+from hydra.core.override_parser.overrides_parser import OverridesParser
 
 
 MISSING = dataclasses.MISSING  # a key without a default: the command must be given it
@@ -160,8 +163,6 @@ class Sweep(list):
 
 def parse_overrides(words: Sequence[str]) -> list[tuple[str, Any]]:
     """Hydra-grammar words -> [(key, value or Sweep of values)]; errors name the word."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     parser = OverridesParser.create()
     out = []
     for w in words:

@@ -15,12 +15,14 @@ interface); reach a remote machine through an SSH tunnel (``ssh -L 8080:127.0.0.
 
 from __future__ import annotations
 
+import signal
 import socket
 import sys
 import threading
 import time
 import warnings
 from dataclasses import dataclass
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Sequence
 
@@ -167,8 +169,6 @@ def export_usd(scene: NewtonScene, path: str | Path) -> int:
 def play_server(path: str | Path, port: int | None = None):
     """Serve the Viser client shipped with viser and the replay file on 127.0.0.1 in a thread.
     Returns (server, url); ``server.shutdown()`` stops it."""
-    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
-
     import newton
 
     data = Path(path).read_bytes()
@@ -233,8 +233,6 @@ def _check_out(key: str, path: str | None, suffixes: tuple[str, ...]) -> None:
 
 def _wait_forever(msg: str) -> None:
     """Block until Ctrl-C or SIGTERM (both end in a clean shutdown)."""
-    import signal
-
     def _stop(signum, frame):
         raise KeyboardInterrupt
 

@@ -240,3 +240,20 @@ def test_bad_input_on_the_command_line(tmp_path):
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [r.stderr.strip()] and "error: seeds: " in r.stderr
     r = subprocess.run([sys.executable, "-m", "tame_warp.table", str(tmp_path / "none")], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.startswith("error: study: ")
+
+
+def test_command_line_overrides_use_the_word_grammar(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("scenarios: [2d]\nout: studies/x\nevolve: {generations: 2}\n")
+    cfg = study.load_study(path, ["seeds=[0,3]", "evolve.population=4", "address=ray://1.2.3.4:10001",
+                                  "eval.tasks=[forward]", "out="])
+    assert cfg.seeds == [0, 3] and cfg.evolve == {"generations": 2, "population": 4}
+    assert cfg.address == "ray://1.2.3.4:10001" and cfg.eval == {"tasks": ["forward"]}
+    assert cfg.out == f"studies/{path.stem}"  # out= is null, as an empty YAML value: the default
+    spec = study.plan(cfg)[0]
+    assert spec.evolve == {"generations": 2, "population": 4, "scenario": "2d", "algo": "tame", "seed": 0,
+                           "progress": False}
+    with pytest.raises(study.ConfigError, match=r"^seeds: several values given; this command takes one$"):
+        study.load_study(path, ["seeds=0,1"])
+    with pytest.raises(study.ConfigError, match=r"^runs_per_gpu: an integer in \[1, 256\]$"):
+        study.load_study(path, ["runs_per_gpu=0.5"])

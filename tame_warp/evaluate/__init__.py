@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import experiment, runs
-from ..morphology import Morphology, MorphologyError
+from ..morphology import MorphologyError
 from ..runs import PREDEFINED, load_body
 from ..scenarios import SCENARIOS, ConfigError, load_scenario
 from ..schema import key, keys_of, pairs_from_words, from_pairs, usage
