@@ -151,8 +151,9 @@ def build(pairs: list[tuple[str, Any]]) -> tuple[RunConfig, Scenario, list[str]]
     return cfg, sc, sc_overrides
 
 
-def config_from_words(words: Sequence[str]) -> tuple[RunConfig, Scenario, list[str]]:
-    """For Python users and tests: one run's config from ``key=value`` words (no sweeps)."""
+def run_from_words(words: Sequence[str]) -> tuple[RunConfig, Scenario, list[str]]:
+    """For Python users and tests: one run's (config, scenario, scenario overrides) from ``key=value``
+    words (no sweeps). `evaluate.config_from_words` is the evaluation's."""
     (combo,) = expand_sweeps(parse_overrides(words), multirun=False)
     return build(combo)
 

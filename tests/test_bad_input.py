@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from tame_warp import evolve
-from tame_warp.config import RunConfig, config_from_words
+from tame_warp.config import RunConfig, run_from_words
 from tame_warp.morphology import MorphologyError, cheetah, load_json, parse_body
 from tame_warp.morphology.predefined import structural_excludes
 from tame_warp.morphology.validity import first_crossing
@@ -72,7 +72,7 @@ VALUES = st.one_of(st.integers(-10**9, 10**9), st.floats(allow_nan=True, allow_i
 def test_run_config_overrides_fail_with_one_line(key, value):
     word = f"{key}={value}"
     try:
-        config_from_words([word])
+        run_from_words([word])
     except ConfigError as exc:
         msg = str(exc)
         assert "\n" not in msg and key in msg, msg

@@ -23,7 +23,7 @@ import pytest
 
 from bodies import walker
 from tame_warp import evolve, faults, runs
-from tame_warp.config import config_from_words
+from tame_warp.config import run_from_words
 from tame_warp.rollout import PhysicsOverflowError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -238,7 +238,7 @@ def test_exploding_body_is_excluded_and_ranked_last(tmp_path, monkeypatch):
     monkeypatch.setattr(evolve.tame.M, "sample", sample)
     monkeypatch.setattr(evolve.tame, "collect", collect)
     out = tmp_path / "run"
-    cfg, sc, ov = config_from_words(["scenario=2d", "generations=3", "preset=smoke", "backend=native",
+    cfg, sc, ov = run_from_words(["scenario=2d", "generations=3", "preset=smoke", "backend=native",
                                      "progress=false", f"out={out}"])
     said = []
     evolve.run(cfg, sc, ov, log=said.append)
@@ -307,12 +307,12 @@ def test_enospc_mid_write_keeps_the_checkpoints_and_resumes(tmp_path, reference)
 
 def test_too_little_free_space_is_refused_before_writing(tmp_path):
     out = tmp_path / "run"
-    need = evolve.estimate_run_bytes(*config_from_words(["scenario=2d"])[:2])
+    need = evolve.estimate_run_bytes(*run_from_words(["scenario=2d"])[:2])
     assert 40 << 20 < need < 200 << 20  # a 60-generation 2d run: two 15 MB checkpoints and a temporary one
     fake = SimpleNamespace(total=1 << 30, used=(1 << 30) - (1 << 20), free=1 << 20)  # 1 MiB free
     with mock.patch.object(runs.shutil, "disk_usage", return_value=fake):
         with pytest.raises(runs.RunDirError, match=r"^out: .* has 1.0 MiB free; this run needs about"):
-            evolve.run(*config_from_words(["scenario=2d", f"out={out}"]), log=lambda m: None)
+            evolve.run(*run_from_words(["scenario=2d", f"out={out}"]), log=lambda m: None)
     assert not out.exists()
 
 

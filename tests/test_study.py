@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 from tame_warp import study, table
-from tame_warp.config import config_from_words, to_dict
+from tame_warp.config import run_from_words, to_dict
 
 REPO = Path(__file__).resolve().parents[1]
 SMOKE = REPO / "studies" / "smoke.yaml"
@@ -137,7 +137,7 @@ def test_grid_table_has_the_right_cells(grid):
 def _fake_run(root: Path, name: str, words: list[str], score, seconds=(10.0, 20.0)) -> Path:
     rd = root / "runs" / name
     (rd / "eval").mkdir(parents=True)
-    cfg, sc, ov = config_from_words(words)
+    cfg, sc, ov = run_from_words(words)
     (rd / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(to_dict(cfg, sc, ov)))))
     (rd / "generations.jsonl").write_text(json.dumps({"generation": 0, "seconds": seconds[0],
                                                       "initial_sim_seconds": seconds[1]}) + "\n")
