@@ -53,12 +53,10 @@ class Spec:
 def key(default: Any = dataclasses.MISSING, help: str = "", *, lo: float | None = None, hi: float | None = None,
         choices: Sequence | None = None, text: str = "number", shown: str | None = None,
         convert: Callable[[str, Any], Any] | None = None, refine: Callable[[str, Any], None] | None = None,
-        refusal: str | None = None, default_factory: Callable[[], Any] | None = None) -> Any:
+        refusal: str | None = None) -> Any:
     """A dataclass field that is a command key (the metadata `Spec` is built from)."""
     meta = {"help": help, "lo": lo, "hi": hi, "choices": None if choices is None else tuple(choices), "text": text,
             "shown": shown, "convert": convert, "refine": refine, "refusal": refusal}
-    if default_factory is not None:
-        return dataclasses.field(default_factory=default_factory, metadata={"key": meta})
     return dataclasses.field(default=default, metadata={"key": meta})
 
 
@@ -236,7 +234,7 @@ def from_pairs(cls: type, pairs: Sequence[tuple[str, Any]] | dict[str, Any], sin
     owners = {name: None for name in specs(cls)}
     for field_name, sub in nested.items():
         owners.update({name: field_name for name in specs(sub)})
-    all_specs = {**specs(cls), **{k: s for sub in nested.values() for k, s in specs(sub).items()}}
+    all_specs = keys_of(cls, nested)
     items = list(pairs.items()) if isinstance(pairs, dict) else list(pairs)
     values: dict[str | None, dict[str, Any]] = {None: {}, **{f: {} for f in nested}}
     for key_, value in items:
