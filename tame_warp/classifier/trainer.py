@@ -206,7 +206,9 @@ class Trainer:
         batch_size = self.cfg.batch_size
         self.model.train()
         t0 = time.perf_counter()
-        if self.graphed:
+        valid = buffer.valid_indices().to(self.device)
+        n = int(valid.shape[0])
+        if self.graphed and n:  # capturing needs a valid sample to warm up on
             step = self.captured_step(buffer)
             inputs, run = step.inputs, step.run
             # drawn from a copy of the caller's generator, so the shuffles stay the eager path's
@@ -219,8 +221,6 @@ class Trainer:
             def run(idx: torch.Tensor, pad: int) -> None:
                 inputs.load(idx, pad)
                 train_step(self.forward, self.optimizer, buffer, inputs, gen)
-        valid = buffer.valid_indices().to(self.device)
-        n = int(valid.shape[0])
         total = torch.zeros(3, dtype=torch.float64, device=self.device)
         last = total
         batches = 0
