@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 from .. import runs
-from ..config import ConfigError, RunConfig, to_dict
+from ..config import KEYS, PRESET_VALUES, ConfigError, RunConfig, to_dict
 from ..scenarios import Scenario, load_scenario
 from .strategy import extendable
 
@@ -22,9 +21,7 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
     `RESUME_FREE` the command names. A key the command names (every key when `given` is None)
     that differs from the run's is refused: ConfigError naming it. `generations` may grow for an
     algorithm whose strategy is `extendable`."""
-    from ..config import PRESET_VALUES
-
-    names = [f.name for f in dataclasses.fields(RunConfig)]
+    names = list(KEYS)
     old = saved["run"]
     explicit = set(names) if given is None else set(given)
     if "preset" in explicit:
