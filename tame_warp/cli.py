@@ -49,8 +49,10 @@ def with_tables(text: str) -> str:
     return MARKED.sub(lambda m: f"{m.group(1)}\n{key_table(command_keys(m.group(2)))}\n{m.group(4)}", text)
 
 
-def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: str, keys: dict[str, Spec]) -> int:
-    """Run ``fn(words)``: -h prints the keys; ConfigError -> ``error: ...`` on stderr, exit 2."""
+def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: str, keys: dict[str, Spec],
+               refusals: tuple[type[BaseException], ...] = ()) -> int:
+    """Run ``fn(words)``: -h prints the keys; ConfigError, MorphologyError and `refusals` (a
+    command's own, e.g. RunDirError) -> ``error: <first line>`` on stderr, exit 2."""
     from .morphology import MorphologyError
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -59,8 +61,8 @@ def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: 
         return 0
     try:
         return fn(argv)
-    except (ConfigError, MorphologyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (ConfigError, MorphologyError, *refusals) as exc:
+        print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2
 
 

@@ -33,6 +33,7 @@ from typing import Any, Sequence
 import yaml
 
 from . import runs, table
+from .cli import main_guard
 from .config import ALGOS, build
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
@@ -505,19 +506,10 @@ def execute(cfg: StudyConfig, log=print) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or any(a in ("-h", "--help") for a in argv):
+    if not argv:
         print(usage(__doc__, KEYS))
-        return 0 if argv else 2
-    try:
-        cfg = load_study(argv[0], argv[1:])
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        return execute(cfg)
-    except (ConfigError, RunDirError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return main_guard(lambda words: execute(load_study(words[0], words[1:])), argv, __doc__, KEYS, (RunDirError,))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import experiment, runs
-from ..morphology import MorphologyError
+from ..cli import main_guard
 from ..runs import PREDEFINED, load_body
 from ..scenarios import SCENARIOS, ConfigError, load_scenario
 from ..schema import key, keys_of, pairs_from_words, from_pairs, usage
@@ -227,24 +226,19 @@ def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
         return None
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in argv):
-        print(usage(__doc__, KEYS))
-        return 0
-    try:
-        cfg = config_from_words(argv)
-        report = evaluate(cfg.body, cfg.scenario, cfg.out, tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
-                          envs=cfg.ppo.envs, seed=cfg.seed, device=cfg.device, ppo=cfg.ppo, video=cfg.video,
-                          progress=cfg.progress)
-    except (ConfigError, runs.RunDirError, MorphologyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:  # e.g. a device that does not exist
-        print(f"error: {str(exc).splitlines()[0]}", file=sys.stderr)
-        return 2
-    print(json.dumps(runs.json_safe({"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
+def _run(words: list[str]) -> int:
+    cfg = config_from_words(words)
+    report = evaluate(cfg.body, cfg.scenario, cfg.out, tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
+                      envs=cfg.ppo.envs, seed=cfg.seed, device=cfg.device, ppo=cfg.ppo, video=cfg.video,
+                      progress=cfg.progress)
+    print(json.dumps(runs.json_safe({"score": report["score"],
+                                     "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    # ValueError: e.g. a device that does not exist
+    return main_guard(_run, argv, __doc__, KEYS, (runs.RunDirError, ValueError))
 
 
 __all__ = ["EvalConfig", "PPOConfig", "PREDEFINED", "config_from_pairs", "config_from_words", "evaluate", "load_body", "main"]
