@@ -14,7 +14,7 @@
 #             default .gpustate (carried in), unused when it holds no manifest
 #   RECORD    a committed record whose finished cells the study skips; default studies/record/<name>
 #   WORK      where the study folder lives on this machine; default /tmp/gpu_study/<name>
-#   MARGIN    seconds kept for stopping and packing; default 40
+#   MARGIN    seconds kept for stopping, packing and the record; default 60
 #   PYTHON    default python3
 #
 # In $OUT: state.manifest.json + state.part00.. (the pack, fit=true: it always fits), record.tar.gz
@@ -28,7 +28,7 @@ die() { echo "error: $1" >&2; exit 2; }
 yaml=$1; budget=$2; shift 2
 [ -f "$yaml" ] || die "study: '$yaml' is not a file (a study YAML, e.g. studies/smoke.yaml)"
 [ -n "${OUT:-}" ] && [ -d "$OUT" ] || die "OUT: the call's output folder must be set and exist"
-margin=${MARGIN:-40}
+margin=${MARGIN:-60}
 [[ $margin =~ ^[0-9]+$ ]] || die "MARGIN: '$margin' is not a whole number of seconds"
 [[ $budget =~ ^[0-9]+$ ]] && [ "$budget" -gt "$margin" ] || die "seconds: '$budget' must be a whole number above MARGIN ($margin)"
 name=$(basename "$yaml" .yaml)
@@ -64,6 +64,7 @@ killed=0
 while kill -0 "$sid" 2>/dev/null; do
     if [ "$(date +%s)" -ge "$deadline" ]; then
         echo "deadline: stopping the study after $(( $(date +%s) - t0 )) s"
+        disown "$sid" 2>/dev/null  # its end is ours: no job-killed notice from bash
         kill -KILL -- "-$sid" 2>/dev/null
         for _ in $(seq 60); do  # Ray's workers have process groups of their own in the same session
             pids=$(ps -e -o pid=,sid= | awk -v s="$sid" '$2 == s {print $1}')
@@ -81,6 +82,7 @@ rc=$?
 [ "$killed" = 1 ] && rc=1
 tail -n 30 "$log"
 
+# the pack first: it is what the next call needs; the record (slower: it writes the table) after it
 $py -m tame_warp.shipping pack "$work" "$OUT" fit=true || exit 2
 rec=$(mktemp -d)
 $py -m tame_warp.shipping record "$work" "$rec/$name" >/dev/null || exit 2

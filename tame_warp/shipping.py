@@ -441,6 +441,7 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
         if old is not None and new is not None and json.dumps(old, sort_keys=True) != json.dumps(new, sort_keys=True):
             raise ShippingError(f"record_dir: runs/{rd.name} in {str(dest)!r} was recorded with another "
                                 f"{_first_difference(old, new)!r}; record this study into another folder")
+    dest.mkdir(parents=True, exist_ok=True)  # a record before any cell finished holds the study's files
     for rd in cells:
         for rel in RECORD_CELL_FILES:
             if (rd / rel).is_file():

@@ -166,6 +166,9 @@ def test_record_holds_the_finished_cells_small_files_and_no_checkpoints(tmp_path
     (rec / "runs" / DONE / "study.json").write_text(json.dumps(spec))
     with pytest.raises(shipping.ShippingError, match=f"^record_dir: runs/{DONE} .* another 'seed'"):
         shipping.record(src, rec)
+    # before any cell finished, a record holds the study's own files
+    (src / "runs" / DONE / "eval" / "eval.json").unlink()
+    assert shipping.record(src, tmp_path / "early") == [] and (tmp_path / "early" / "status.json").is_file()
 
 
 def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
