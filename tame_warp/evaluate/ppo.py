@@ -12,9 +12,12 @@ the random start lengths that spread the worlds over the episode, so it is left 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -100,69 +103,127 @@ def max_moving_average(returns: np.ndarray, window: int = MA_WINDOW) -> tuple[fl
     return float(ma.max()), float(ma[-1])
 
 
-def make_algorithm(env: BodyVecEnv, cfg: PPOConfig, device: str):
+def construct_algorithm(env: BodyVecEnv, rsl: dict):
+    """rsl-rl's PPO from its config dict (`PPOConfig.rsl_cfg` layout) on the env's device."""
     from rsl_rl.algorithms import PPO
 
-    import contextlib
-    import io
-
     with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
-        return PPO.construct_algorithm(env.get_observations(), env, cfg.rsl_cfg(), device)
+        return PPO.construct_algorithm(env.get_observations(), env, rsl, env.device)
 
 
-def train(env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "",
-          progress=None) -> tuple[TrainResult, object]:
-    """Train a fresh PPO policy for at least `steps` environment steps. -> (result, algorithm)."""
+@dataclass
+class PPORun:
+    """One PPO training: the counted episodes' returns in the order they finished (step, then
+    world) and what it cost."""
+
+    returns: np.ndarray
+    iterations: int
+    env_steps: int
+    unstable_episodes: int
+    seconds: float  # the iterations, after construction and reset
+    setup_seconds: float  # construction and reset
+    sim_seconds: float  # env.step
+    policy_seconds: float  # act, process_env_step, compute_returns
+    train_seconds: float  # PPO updates
+
+
+def run_ppo(env: BodyVecEnv, rsl: dict, steps: int, *, seed: int, spread_starts: bool = False,
+            skip_first_episodes: bool = False, start: Callable[[Any], None] | None = None,
+            on_iteration: Callable[[int, int, np.ndarray, dict], None] | None = None) -> tuple[PPORun, Any]:
+    """The PPO loop of the evaluation (`train`) and of NGE's fine-tuning: rsl-rl's PPO built
+    from `rsl` after ``torch.manual_seed(seed)``, then `start(alg)` (a policy to continue from),
+    then whole iterations of ``rsl["num_steps_per_env"]`` steps on every world until at least
+    `steps` env steps are done. -> (the run, the algorithm).
+
+    spread_starts: the worlds start spread over the episode (start lengths drawn from `seed`);
+    skip_first_episodes: each world's first episode, cut short by that spread, is not counted.
+    on_iteration(iteration, iterations, returns it finished, update losses) after each update."""
+    t0 = time.perf_counter()
     torch.manual_seed(seed)
+    alg = construct_algorithm(env, rsl)
+    if start is not None:
+        start(alg)
     device = env.device
-    alg = make_algorithm(env, cfg, device)
-    per_iter = env.num_envs * cfg.steps_per_env
+    T, N = int(rsl["num_steps_per_env"]), env.num_envs
+    per_iter = N * T
     iterations = max(1, math.ceil(steps / per_iter))
-    gen = torch.Generator().manual_seed(seed)
-    env.reset()
-    env.randomize_episode_lengths(gen)
-    obs = env.get_observations()
+    if spread_starts:
+        env.reset()
+        env.randomize_episode_lengths(torch.Generator().manual_seed(seed))
+        obs = env.get_observations()
+    else:
+        obs = env.reset()
     alg.train_mode()
-    T, N = cfg.steps_per_env, env.num_envs
     done_buf = torch.zeros((T, N), dtype=torch.bool, device=device)
     ret_buf = torch.zeros((T, N), dtype=torch.float32, device=device)
     unstable = torch.zeros((), dtype=torch.float64, device=device)
-    seen_first = torch.zeros(N, dtype=torch.bool, device=device)  # first (truncated) episode over
+    seen_first = torch.ones(N, dtype=torch.bool, device=device)
+    if skip_first_episodes:
+        seen_first.zero_()  # set once a world's first episode is over
     returns: list[np.ndarray] = []
-    t0 = time.perf_counter()
+    sim = policy = train = 0.0
+    t1 = time.perf_counter()
+    setup = t1 - t0
     for it in range(iterations):
         with torch.inference_mode():
             for s in range(T):
+                ta = time.perf_counter()
                 actions = alg.act(obs)
+                tb = time.perf_counter()
                 obs, rew, dones, extras = env.step(actions)
+                tc = time.perf_counter()
                 alg.process_env_step(obs, rew, dones, extras)
                 d = dones > 0
                 done_buf[s] = d & seen_first
                 seen_first |= d
                 ret_buf[s] = extras["episode_return"]
-                unstable += extras["unstable"].sum()
+                unstable += extras["unstable"].sum()  # an unstable step ends its episode
+                sim += tc - tb
+                policy += (tb - ta) + (time.perf_counter() - tc)
+            ta = time.perf_counter()
             alg.compute_returns(obs)
+            policy += time.perf_counter() - ta
+        ta = time.perf_counter()
         loss = alg.update()
+        train += time.perf_counter() - ta
         env.check_overflow()
         fin = ret_buf[done_buf].cpu().numpy()  # finished in step order, then world order
         if fin.size:
             returns.append(fin)
+        if on_iteration is not None:
+            on_iteration(it + 1, iterations, fin, loss)
+    allr = np.concatenate(returns) if returns else np.zeros(0)
+    run = PPORun(returns=allr, iterations=iterations, env_steps=iterations * per_iter,
+                 unstable_episodes=int(unstable.item()), seconds=time.perf_counter() - t1, setup_seconds=setup,
+                 sim_seconds=sim, policy_seconds=policy, train_seconds=train)
+    return run, alg
+
+
+def train(env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "",
+          progress=None) -> tuple[TrainResult, object]:
+    """Train a fresh PPO policy for at least `steps` environment steps (the evaluation: worlds
+    spread over the episode, first episodes left out). -> (result, algorithm)."""
+    per_iter = env.num_envs * cfg.steps_per_env
+
+    def report(it: int, iterations: int, fin: np.ndarray, loss: dict) -> None:
         if writer is not None:
-            step = (it + 1) * per_iter
+            step = it * per_iter
             for k, v in loss.items():
                 writer.add_scalar(f"{tag}loss/{k}", float(v), step)
             if fin.size:
                 writer.add_scalar(f"{tag}episode_return", float(fin.mean()), step)
         if progress is not None:
-            progress(it + 1, iterations, fin)
-    secs = time.perf_counter() - t0
-    allr = np.concatenate(returns) if returns else np.zeros(0)
-    best, last = max_moving_average(allr)
-    env_steps = iterations * per_iter
-    res = TrainResult(max_ma25_return=best, final_ma25_return=last, episodes=int(allr.size), env_steps=env_steps,
-                      iterations=iterations, seconds=secs, env_steps_per_s=env_steps / secs if secs > 0 else 0.0,
-                      unstable_episodes=int(unstable.item()), overflow_growths=env.stats.overflow_growths,
-                      graph_captured=env.stats.graph_captured, returns=allr.tolist())
+            progress(it, iterations, fin)
+
+    run, alg = run_ppo(env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=True, skip_first_episodes=True,
+                       on_iteration=report)
+    secs = run.seconds
+    best, last = max_moving_average(run.returns)
+    res = TrainResult(max_ma25_return=best, final_ma25_return=last, episodes=int(run.returns.size),
+                      env_steps=run.env_steps, iterations=run.iterations, seconds=secs,
+                      env_steps_per_s=run.env_steps / secs if secs > 0 else 0.0,
+                      unstable_episodes=run.unstable_episodes, overflow_growths=env.stats.overflow_growths,
+                      graph_captured=env.stats.graph_captured, returns=run.returns.tolist())
     return res, alg
 
 
@@ -179,4 +240,5 @@ def policy_rollout(env: BodyVecEnv, alg, steps: int) -> np.ndarray:
     return np.stack(out)
 
 
-__all__ = ["MA_WINDOW", "PPOConfig", "TrainResult", "make_algorithm", "max_moving_average", "policy_rollout", "train"]
+__all__ = ["MA_WINDOW", "PPOConfig", "PPORun", "TrainResult", "construct_algorithm", "max_moving_average", "policy_rollout",
+           "run_ppo", "train"]

@@ -37,8 +37,6 @@ Adam lr 0.025.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -109,14 +107,11 @@ def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: in
     mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
     on_terrain: the body stands on a terrain of its own (flat ground for scenarios without one).
     -> (the new state, stats); stats.fitness = mean return of the last `last` finished episodes."""
-    from rsl_rl.algorithms import PPO
-
     from ..evaluate.env import BodyVecEnv
-    from .graph_policy import graph_spec, rsl_cfg
-    from ..evaluate.ppo import PPOConfig
+    from ..evaluate.ppo import PPOConfig, run_ppo
     from ..scene import sample_terrain
+    from .graph_policy import graph_spec, rsl_cfg
 
-    st = PPOStats()
     t0 = time.perf_counter()
     tasks = tasks_for(sc)
     multi = len(tasks) > 1
@@ -125,54 +120,26 @@ def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: in
     terrain = sample_terrain(sc, np.random.default_rng([seed, 11])) if on_terrain else None
     env = BodyVecEnv(body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi, terrain=terrain)
     ppo = replace(ppo or PPOConfig(), envs=envs, steps_per_env=steps_per_env)
-    torch.manual_seed(seed)
     cfg = rsl_cfg(ppo, graph_spec(body, sc, env.obs_layout()), hidden=hidden)
     cfg["algorithm"]["use_mixed_precision"] = bool(mixed_precision)
-    with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
-        alg = PPO.construct_algorithm(env.get_observations(), env, cfg, env.device)
-    if state is not None:
-        alg.actor.load_state_dict(state["actor"])
-        alg.critic.load_state_dict(state["critic"])
-        alg.learning_rate = float(state["lr"])
-        for g in alg.optimizer.param_groups:
-            g["lr"] = alg.learning_rate
-    obs = env.reset()
-    alg.train_mode()
-    st.setup_seconds = time.perf_counter() - t0
-    T, N = steps_per_env, envs
-    iterations = max(1, math.ceil(steps / (N * T)))
-    rets: list[np.ndarray] = []
-    unstable = torch.zeros((), dtype=torch.float64)
-    for _ in range(iterations):
-        with torch.inference_mode():
-            for _ in range(T):
-                t1 = time.perf_counter()
-                actions = alg.act(obs)
-                t2 = time.perf_counter()
-                obs, rew, dones, extras = env.step(actions)
-                t3 = time.perf_counter()
-                alg.process_env_step(obs, rew, dones, extras)
-                d = dones > 0
-                if d.any():  # finished in step order, then world order
-                    rets.append(extras["episode_return"][d].cpu().numpy())
-                    unstable += extras["unstable"].sum().cpu()
-                st.sim_seconds += t3 - t2
-                st.policy_seconds += (t2 - t1) + (time.perf_counter() - t3)
-            t1 = time.perf_counter()
-            alg.compute_returns(obs)
-            st.policy_seconds += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        alg.update()
-        st.train_seconds += time.perf_counter() - t1
-        env.check_overflow()
-    allr = np.concatenate(rets) if rets else np.zeros(0)
-    st.env_steps = iterations * N * T
-    st.episodes = int(allr.size)
-    st.returns = allr.tolist()
+    env_seconds = time.perf_counter() - t0
+
+    def start(alg) -> None:
+        if state is not None:
+            alg.actor.load_state_dict(state["actor"])
+            alg.critic.load_state_dict(state["critic"])
+            alg.learning_rate = float(state["lr"])
+            for g in alg.optimizer.param_groups:
+                g["lr"] = alg.learning_rate
+
+    run, alg = run_ppo(env, cfg, steps, seed=seed, start=start)
+    allr = run.returns
     tail = allr[-last:]
-    st.fitness = float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf")
-    st.unstable = int(unstable.item())
-    st.overflow_growths = env.stats.overflow_growths
+    st = PPOStats(env_steps=run.env_steps, episodes=int(allr.size), returns=allr.tolist(),
+                  fitness=float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf"),
+                  unstable=run.unstable_episodes, overflow_growths=env.stats.overflow_growths,
+                  sim_seconds=run.sim_seconds, policy_seconds=run.policy_seconds, train_seconds=run.train_seconds,
+                  setup_seconds=env_seconds + run.setup_seconds)
     new_state = {"actor": {k: v.detach().cpu().clone() for k, v in alg.actor.state_dict().items()},
                  "critic": {k: v.detach().cpu().clone() for k, v in alg.critic.state_dict().items()},
                  "lr": float(alg.learning_rate), "joint_nodes": body.joint_nodes()}
