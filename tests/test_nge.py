@@ -118,7 +118,7 @@ def test_node_inputs_gather_the_right_observations(scenario, body):
     assert isinstance(actor, GraphPolicyModel) and isinstance(alg.critic, GraphPolicyModel)
     obs = env.step(torch.rand(env.num_envs, env.num_actions) * 2 - 1)[0]["policy"]
     feats, _ = M.line_graph(body, sc)
-    x = actor._dynamic(obs)
+    x = actor.dynamic_features(obs)
     for k, node in enumerate(lay["joint_nodes"]):
         p = body.nodes[node].parent
         want_p = obs[:, 6 * p: 6 * p + 6] if p >= 0 else torch.zeros(env.num_envs, 6)

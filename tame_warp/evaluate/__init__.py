@@ -11,6 +11,7 @@ See docs/evaluation.md. From Python: `evaluate(body, scenario, out, ...)` -> the
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import time
 from dataclasses import dataclass
@@ -123,7 +124,7 @@ def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *
         import torch
 
         saved = alg.save()
-        buf = __import__("io").BytesIO()
+        buf = io.BytesIO()
         torch.save({"algorithm": saved, "obs_dim": env.num_obs, "num_actions": env.num_actions,
                     "ppo": dataclasses.asdict(cfg), "task": dataclasses.asdict(task)}, buf)
         runs.atomic_write_bytes(tdir / "policy.pt", buf.getvalue())

@@ -149,14 +149,15 @@ class GraphPolicyModel(MLPModel):
     def _flat(self, obs) -> torch.Tensor:
         return torch.cat([obs[g] for g in self.obs_groups], dim=-1)
 
-    def _dynamic(self, flat: torch.Tensor) -> torch.Tensor:
+    def dynamic_features(self, flat: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim) flat observations -> (B, J, dynamic_dim) per-joint dynamic inputs."""
         padded = F.pad(flat, (0, 1))  # the zero column for a missing parent limb
         return padded[:, self.gather]  # (B, J, d_dyn)
 
     def node_inputs(self, flat: torch.Tensor) -> torch.Tensor:
         """(B, obs_dim) flat observations -> (B, J, in_dim) node inputs."""
         B = flat.shape[0]
-        parts = [self.obs_normalizer(self._dynamic(flat))]
+        parts = [self.obs_normalizer(self.dynamic_features(flat))]
         if self.onehot_cols.numel():
             parts.append(flat[:, self.onehot_cols].unsqueeze(1).expand(B, self.num_nodes, -1))
         parts.append(self.static.unsqueeze(0).expand(B, -1, -1))
@@ -188,7 +189,7 @@ class GraphPolicyModel(MLPModel):
 
     def update_normalization(self, obs) -> None:
         if self.obs_normalization:
-            d = self._dynamic(self._flat(obs))
+            d = self.dynamic_features(self._flat(obs))
             self.obs_normalizer.update(d.reshape(-1, d.shape[-1]))
 
     def as_jit(self) -> nn.Module:  # pragma: no cover - export is not needed for NGE
