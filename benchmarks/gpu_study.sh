@@ -24,6 +24,9 @@
 set -uo pipefail
 
 die() { echo "error: $1" >&2; exit 2; }
+# the session of a process, from /proc (field 6 of stat, counted after the command's closing parenthesis)
+session_of() { awk '{sub(/.*\) /, ""); print $4}' "/proc/$1/stat" 2>/dev/null; }
+in_session() { for d in /proc/[0-9]*; do [ "$(session_of "${d#/proc/}")" = "$1" ] && echo "${d#/proc/}"; done; }
 [ $# -ge 2 ] || die "usage: bash benchmarks/gpu_study.sh <study.yaml> <seconds> [key=value ...]"
 yaml=$1; budget=$2; shift 2
 [ -f "$yaml" ] || die "study: '$yaml' is not a file (a study YAML, e.g. studies/smoke.yaml)"
@@ -57,7 +60,7 @@ fi
 setsid $py -u -m tame_warp.study "$yaml" "out=$work" "$@" >>"$log" 2>&1 &
 sid=$!
 sleep 1
-if kill -0 "$sid" 2>/dev/null && [ "$(ps -o sid= -p "$sid" | tr -d ' ')" != "$sid" ]; then
+if kill -0 "$sid" 2>/dev/null && [ "$(session_of "$sid")" != "$sid" ]; then
     die "setsid: the study did not become a session leader (pid $sid); it cannot be stopped at the deadline"
 fi
 killed=0
@@ -67,7 +70,7 @@ while kill -0 "$sid" 2>/dev/null; do
         disown "$sid" 2>/dev/null  # its end is ours: no job-killed notice from bash
         kill -KILL -- "-$sid" 2>/dev/null
         for _ in $(seq 60); do  # Ray's workers have process groups of their own in the same session
-            pids=$(ps -e -o pid=,sid= | awk -v s="$sid" '$2 == s {print $1}')
+            pids=$(in_session "$sid")
             [ -z "$pids" ] && break
             for p in $pids; do kill -KILL "$p" 2>/dev/null; done
             sleep 0.5

@@ -60,7 +60,7 @@ DEFAULT_PART_MIB = 16  # the largest file a device call brings back
 LEFT_OUT_RULES = (
     "tb/ (TensorBoard)",
     "*.mp4 (videos)",
-    "checkpoint.prev.pt (read only when checkpoint.pt is unreadable; that is written whole, the parts are sha256-checked)",
+    "checkpoint.prev.pt (read only when checkpoint.pt is unreadable: it is written whole, parts are sha256-checked)",
     "temporary files (.*.tmp, .write-probe)",
     "checkpoint.pt of cells whose evolution finished (evolved.json: never resumed)",
     "eval/tasks/*/policy.pt (a finished task's trained policy, ~2 MB: its result.json is what resumes)",
@@ -359,7 +359,8 @@ def verify(src: Path, manifest: Manifest) -> None:
     for p in manifest.parts:
         path = src / p.name
         if not path.is_file():
-            raise ShippingError(f"in_dir: {p.name} is missing from {str(src)!r} (the pack has {len(manifest.parts)} parts)")
+            raise ShippingError(f"in_dir: {p.name} is missing from {str(src)!r} "
+                                f"(the pack has {len(manifest.parts)} parts)")
         if path.stat().st_size != p.bytes:
             raise ShippingError(f"in_dir: {p.name} has {path.stat().st_size} bytes, the manifest says {p.bytes} "
                                 "(a partial copy)")
