@@ -35,6 +35,7 @@ import yaml
 from . import runs, table
 from .cli import main_guard
 from .config import ALGOS, build
+from .evaluate import KEYS as EVAL_SCHEMA
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
 from .experiment import check_run_dir
@@ -56,7 +57,8 @@ ABLATIONS = {
     "varea": {"algo": "varea"},
 }
 STUDY_SET = ("scenario", "algo", "seed", "out", "resume", "progress")  # evolve keys the study sets itself
-EVAL_KEYS = ("steps", "scale", "envs", "tasks", "steps_per_env", "lr", "epochs", "minibatches", "entropy")
+STUDY_EVAL_SET = ("body", "scenario", "seed", "out", "device", "video", "progress")  # evaluate keys the study sets
+EVAL_KEYS = tuple(k for k in EVAL_SCHEMA if k not in STUDY_EVAL_SET)  # the study YAML's eval: keys
 DEVICES = ("auto", "cpu", "cuda")
 DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.md)
 
