@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import experiment, runs
 from ..cli import main_guard
-from ..runs import PREDEFINED, load_body
+from ..runs import load_body
 from ..scenarios import SCENARIOS, ConfigError, load_scenario
 from ..schema import key, keys_of, pairs_from_words, from_pairs, usage
 from .ppo import PPOConfig
@@ -242,4 +242,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     return main_guard(_run, argv, __doc__, KEYS, (runs.RunDirError, ValueError))
 
 
-__all__ = ["EvalConfig", "PPOConfig", "PREDEFINED", "config_from_pairs", "config_from_words", "evaluate", "load_body", "main"]
+__all__ = ["EvalConfig", "PPOConfig", "config_from_pairs", "config_from_words", "evaluate", "load_body", "main"]
