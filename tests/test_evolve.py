@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+from bodies import walker
 from tame_warp import evolve
 from tame_warp.morphology import Morphology
 
@@ -47,6 +48,17 @@ def test_every_algo_the_config_accepts_is_a_registered_strategy():
         assert strategy_class(name).name == name
     with pytest.raises(ConfigError, match=r"^algo: 'nope' is not one of tame, tamr, random, varea, nge, nge_prune$"):
         strategy_class("nope")
+
+
+def test_best_body_ranks_non_finite_last_and_keeps_the_first_of_equals():
+    from tame_warp.evolve.records import BodyRecord, fitness_columns
+
+    body = walker()
+    recs = [BodyRecord(i, None, 0, body, f) for i, f in enumerate([float("nan"), 0.5, float("inf"), 0.7, 0.7])]
+    assert evolve.best_body(recs).id == 3
+    assert evolve.best_body(recs[:1]).id == 0  # nothing scored: the first body
+    cols = fitness_columns(recs)
+    assert cols["best_id"] == 3 and cols["best_fitness"] == 0.7 and cols["top5_mean_fitness"] == pytest.approx(0.6333333)
 
 
 def _check_run_dir(out: Path, scenario: str, algo: str = "tame"):
