@@ -59,26 +59,9 @@ def describe(version: str | None) -> str:
     return version if version is not None else f"none: made before {EXPERIMENT_VERSION}"
 
 
-def _stderr(msg: str) -> None:
+def to_stderr(msg: str) -> None:
+    """The default warning sink of the record checks: one flushed line on stderr."""
     print(msg, file=sys.stderr, flush=True)
-
-
-def check_resumable(where: Path | str, record: Any, packages: bool = True, warn: Callable[[str], None] = _stderr):
-    """Refuse to continue a run directory whose `record` (its config.json or settings.json dict)
-    was made with another experiment version, or none (made before versions were recorded):
-    `runs.RunDirError`, one line. With `packages`, other package or Python versions warn once."""
-    version = recorded_version(record)
-    if version != EXPERIMENT_VERSION:
-        from .runs import RunDirError
-
-        raise RunDirError(f"out: {where} was made with experiment version {describe(version)}, this is "
-                          f"{EXPERIMENT_VERSION}: other bodies, start pose, physics, state or classifier rules, so it "
-                          "is not continued; start the run fresh in a new out= directory")
-    if packages:
-        diff = package_differences(record)
-        if diff:
-            warn(f"warning: {where} was made with {', '.join(diff)}; the resumed part may not match an "
-                 "uninterrupted run exactly")
 
 
 def package_differences(record: Any) -> list[str]:
@@ -101,18 +84,6 @@ def read_record(path: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-RECORDS = ("config.json", "settings.json", "eval/settings.json")
-"""Where a directory records its experiment: an evolution, an evaluation, a study cell's evaluation."""
-
-
-def check_run_dir(rd: Path, packages: bool = False) -> None:
-    """`check_resumable` for every record `rd` holds (an evolution's, its evaluation's)."""
-    for name in RECORDS:
-        record = read_record(Path(rd) / name)
-        if record is not None:
-            check_resumable(rd, record, packages=packages)
-
-
 def is_old(record: Any) -> bool:
     return recorded_version(record) != EXPERIMENT_VERSION
 
@@ -120,7 +91,7 @@ def is_old(record: Any) -> bool:
 _noted: set[str] = set()
 
 
-def note_if_old(run_dir: Path | str, record: Any, warn: Callable[[str], None] = _stderr) -> None:
+def note_if_old(run_dir: Path | str, record: Any, warn: Callable[[str], None] = to_stderr) -> None:
     """Read-only tools: say once per directory (stderr) that a run was made under other rules."""
     if not is_old(record):
         return

@@ -21,7 +21,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import torch
 import yaml
@@ -37,6 +37,35 @@ CHECKPOINT_PREV = "checkpoint.prev.pt"
 
 class RunDirError(RuntimeError):
     """The run directory cannot be used (exists, read-only, full, corrupt); one-line message."""
+
+
+def check_resumable(where: Path | str, record: Any, packages: bool = True,
+                    warn: Callable[[str], None] = experiment.to_stderr) -> None:
+    """Refuse to continue a run directory whose `record` (its config.json or settings.json dict)
+    was made with another experiment version, or none (made before versions were recorded):
+    `RunDirError`, one line. With `packages`, other package or Python versions warn once."""
+    version = experiment.recorded_version(record)
+    if version != experiment.EXPERIMENT_VERSION:
+        raise RunDirError(f"out: {where} was made with experiment version {experiment.describe(version)}, this is "
+                          f"{experiment.EXPERIMENT_VERSION}: other bodies, start pose, physics, state or classifier "
+                          "rules, so it is not continued; start the run fresh in a new out= directory")
+    if packages:
+        diff = experiment.package_differences(record)
+        if diff:
+            warn(f"warning: {where} was made with {', '.join(diff)}; the resumed part may not match an "
+                 "uninterrupted run exactly")
+
+
+RECORDS = ("config.json", "settings.json", "eval/settings.json")
+"""Where a directory records its experiment: an evolution, an evaluation, a study cell's evaluation."""
+
+
+def check_run_dir(rd: Path, packages: bool = False) -> None:
+    """`check_resumable` for every record `rd` holds (an evolution's, its evaluation's)."""
+    for name in RECORDS:
+        record = experiment.read_record(Path(rd) / name)
+        if record is not None:
+            check_resumable(rd, record, packages=packages)
 
 
 def json_safe(obj: Any) -> Any:

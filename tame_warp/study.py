@@ -38,8 +38,7 @@ from .config import ALGOS, build
 from .evaluate import KEYS as EVAL_SCHEMA
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
-from .experiment import check_run_dir
-from .runs import RunDirError, is_finished
+from .runs import RunDirError, check_run_dir, is_finished
 from .scenarios import SCENARIOS, ConfigError, load_scenario
 from .schema import MISSING, Sweep, check, key, parse_overrides, specs, to_word, usage
 

@@ -157,7 +157,7 @@ def _prepare_out(out: Path, settings: dict) -> None:
     spath = out / "settings.json"
     if spath.is_file():
         old = json.loads(spath.read_text())
-        experiment.check_resumable(out, old)  # another experiment version: refused; other packages: a warning
+        runs.check_resumable(out, old)  # another experiment version: refused; other packages: a warning
         new = json.loads(json.dumps(runs.json_safe(settings)))
         old.pop("experiment", None)
         new.pop("experiment", None)

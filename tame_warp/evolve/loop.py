@@ -159,13 +159,13 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         # a run made under other rules (or before they were versioned) is never continued
         made = experiment.read_record(out / "config.json")
         if made is not None:
-            experiment.check_resumable(out, made)
+            runs.check_resumable(out, made)
         if exists:
             state = runs.load_checkpoint(out, warn=log)
             saved = state["config"]
         else:
             saved = read_config(out)
-        experiment.check_resumable(out, saved, packages=made is None)
+        runs.check_resumable(out, saved, packages=made is None)
         backend, device = cfg.backend, cfg.device
         cfg, sc, sc_overrides = resumed_config(saved, cfg, sc, sc_overrides, given)
         if (backend, device) != (saved["run"]["backend"], saved["run"]["device"]) and given is not None and (
