@@ -15,6 +15,7 @@ import pytest
 import yaml
 
 from bodies import walker
+from commands import run_module
 from tame_warp import evolve
 from tame_warp.morphology import Morphology
 
@@ -22,9 +23,7 @@ SMOKE = ["preset=smoke", "backend=native", "progress=false"]
 
 
 def _cli(*words, timeout=600):
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "tame_warp.evolve", *words], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return run_module("tame_warp.evolve", *words, timeout=timeout)
 
 
 def test_selection_rule_picks_the_spec_parents():

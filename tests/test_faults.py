@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from bodies import walker
+from commands import run_module
 from tame_warp import evolve, faults, runs
 from tame_warp.config import run_from_words
 from tame_warp.rollout import PhysicsOverflowError
@@ -32,12 +33,9 @@ TIMING = {"seconds", "sim_seconds", "train_seconds", "initial_sim_seconds"}
 
 
 def _cli(*words, fault=None, timeout=600):
-    env = dict(os.environ, MPLBACKEND="Agg")
-    env.pop(faults.ENV, None)
-    if fault:
-        env[faults.ENV] = fault
-    return subprocess.run([sys.executable, "-m", "tame_warp.evolve", *words], capture_output=True, text=True,
-                          timeout=timeout, env=env, cwd=REPO)
+    """The evolve command with `fault` injected (tame_warp.faults), or none even if this process has one."""
+    return run_module("tame_warp.evolve", *words, timeout=timeout, env={faults.ENV: fault} if fault else None,
+                      drop_env=() if fault else (faults.ENV,), cwd=REPO)
 
 
 def _snapshot(d: Path) -> dict[str, tuple[str, int]]:

@@ -23,10 +23,8 @@ CHI2_001 = {3: 16.266, 15: 37.697}
 
 
 @pytest.fixture(scope="module")
-def dev():
-    wp.config.log_level = wp.LOG_WARNING
-    wp.init()
-    return wp.get_device(DEVICE)
+def dev(warp_device):
+    return warp_device
 
 
 def arr(x, dtype, dev):

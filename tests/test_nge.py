@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import mujoco
@@ -17,6 +14,7 @@ import torch
 import yaml
 
 from bodies import arm, walker
+from commands import run_module
 from tame_warp import morphology as M
 from tame_warp.evolve import nge
 from tame_warp.evaluate.env import BodyVecEnv
@@ -29,18 +27,12 @@ SMOKE = ["preset=smoke", "generations=2", "progress=false"]
 
 
 @pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """As the NGE loop does: tiny GraphConv batches, and a second OpenMP thread spins on a busy CPU."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+def _nge_threads(one_torch_thread):
+    """Every test here runs torch on one thread, as the NGE loop does (conftest.one_torch_thread)."""
 
 
 def _cli(*words, timeout=900, env=None):
-    e = dict(os.environ, MPLBACKEND="Agg", **(env or {}))
-    return subprocess.run([sys.executable, "-m", "tame_warp.evolve", *words], capture_output=True, text=True,
-                          timeout=timeout, env=e)
+    return run_module("tame_warp.evolve", *words, timeout=timeout, env=env)
 
 
 # ---- node identity through mutation -------------------------------------------------------------
