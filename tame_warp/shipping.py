@@ -30,6 +30,7 @@ them (`tame_warp.study.is_finished`). Bad input: one line `error: <field>: <allo
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import hashlib
 import io
 import json
@@ -226,8 +227,6 @@ class PartWriter(io.RawIOBase):
 
 def _write_archive(study: Path, files: list[Path], sink: PartWriter) -> dict[Path, int]:
     """The tar.gz of `files` into `sink`; returns each file's compressed bytes (flushed per file)."""
-    import gzip
-
     cost: dict[Path, int] = {}
     with gzip.GzipFile(fileobj=sink, mode="wb", compresslevel=6, mtime=0) as gz:
         with tarfile.open(fileobj=gz, mode="w", format=tarfile.PAX_FORMAT) as tar:
