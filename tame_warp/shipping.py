@@ -24,7 +24,7 @@ naming the largest files.
 config, study.json; no checkpoints) and the study's resolved YAML and status into a folder meant
 to be committed (studies/record/<study>/); `python -m tame_warp.table <record dir>` reads it, and
 `restore` copies its finished cells into the study folder a YAML names, where the study skips
-them (`tame_warp.study.is_finished`). Bad input: one line `error: <field>: <allowed>`, exit 2.
+them (`tame_warp.runs.is_finished`). Bad input: one line `error: <field>: <allowed>`, exit 2.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ from typing import Any, BinaryIO, Sequence
 
 from .atomic import atomic_write_text
 from .experiment import EXPERIMENT_VERSION
+from .runs import is_finished
 from .scenarios import ConfigError
 
 FORMAT = "tame_warp.shipping/1"
@@ -430,8 +431,6 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
     """Copy the finished cells' small files and the study's YAML and status into `dest` (created or
     updated: cells recorded earlier stay); returns the cells written. Writes the table there too."""
     from . import table
-    from .study import is_finished
-
     study, dest = Path(study), Path(dest)
     if not (study / "study.resolved.yaml").is_file():
         raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no study.resolved.yaml)")
@@ -459,8 +458,6 @@ def _mark_recorded_finished(dest: Path) -> None:
     """status.json of a record says finished for every cell the record holds finished (cells
     recorded by an earlier session may be missing from this study folder's status)."""
     from .runs import write_json
-    from .study import is_finished
-
     try:
         status = json.loads((dest / "status.json").read_text())
     except (OSError, ValueError):
@@ -475,7 +472,7 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
     """Copy a record's finished cells into the out folder of the study `yaml_path` (+ overrides),
     where the study skips them; every copied cell must be planned by that study with the same
     spec. Returns the cells copied (a cell already finished there is kept as it is)."""
-    from .study import is_finished, load_study, plan
+    from .study import load_study, plan
 
     src = Path(src)
     if not (src / "runs").is_dir():
