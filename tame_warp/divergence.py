@@ -69,8 +69,110 @@ def compare(ref: Rollouts, other: Rollouts, sc: Scenario, valid_only: bool = Tru
     return Comparison(np.array(errs), np.array(views, dtype=bool))
 
 
-def chaos_rollouts(bodies: list[Morphology], sc: Scenario, labels, terrains, seed: int = 0, **kw) -> Rollouts:
-    """Native rollouts of the same episodes started `CHAOS_START` apart (hinge qpos and qvel)."""
+def chaos_rollouts(bodies: list[Morphology], sc: Scenario, labels, terrains, seed: int = 0,
+                   backend: str = "native", **kw) -> Rollouts:
+    """Rollouts of the same episodes started `CHAOS_START` apart (hinge qpos and qvel) on `backend`:
+    native's chaos is the float64 physics' own; mjwarp's also carries float32's rounding, which
+    decorrelates between the two runs once their states differ by an ulp (docs/rollouts.md)."""
     perturbed = dataclasses.replace(sc, rollout=dataclasses.replace(sc.rollout, reset_noise=CHAOS_START))
-    return collect(bodies, perturbed, labels[0].shape[0], np.random.default_rng(seed), backend="native",
+    return collect(bodies, perturbed, labels[0].shape[0], np.random.default_rng(seed), backend=backend,
                    labels=labels, terrains=terrains, reset_noise=True, **kw)
+
+
+@dataclass
+class StepAgreement:
+    """One step of both engines from the same states: how far the stepped states are apart."""
+
+    dqpos: np.ndarray  # (states,) max |qpos difference| after one step
+    dqvel: np.ndarray  # (states,) max |qvel difference| after one step
+    missing_contacts: np.ndarray  # (states,) per geom pair, |difference| of the penetrating contact counts
+
+    def summary(self) -> dict[str, float]:
+        return {"states": int(self.dqvel.size), "dqpos_max": float(self.dqpos.max()),
+                "dqvel_median": float(np.median(self.dqvel)), "dqvel_p90": float(np.percentile(self.dqvel, 90)),
+                "dqvel_max": float(self.dqvel.max()),
+                "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts))}
+
+
+PENETRATION = 1e-5  # m: contacts shallower than this may exist in one engine only (float32 rounding)
+
+
+def _penetrating(geoms: list, dists: list) -> dict[tuple[int, int], int]:
+    """Number of contacts deeper than PENETRATION per geom pair (a pair may have several)."""
+    counts: dict[tuple[int, int], int] = {}
+    for g, x in zip(geoms, dists):
+        if x < -PENETRATION:
+            counts[tuple(sorted(g))] = counts.get(tuple(sorted(g)), 0) + 1
+    return counts
+
+
+def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: np.ndarray | None = None,
+                   every: int = 25, device: str = "cpu") -> StepAgreement:
+    """Step native and mjwarp once from the same states (the native episode's states every `every`
+    steps, warm start zeroed in both) and compare the results.
+
+    A float32 engine stepping the same physics lands within float32 rounding of the float64 one
+    from every state; the final states of whole episodes are then apart only by that rounding
+    amplified by the body's chaos. A different physics (a wrong contact normal, gear or limit)
+    shows here as a large one-step difference or as penetrating contacts only one engine makes.
+    labels: (episodes, num_joints) primitive labels of the native episodes the states come from.
+    """
+    import mujoco
+
+    from . import scene
+    from .kernels import primitive_controls_np
+    from .rollout import native_trajectories
+    from .sim import BufferSizes, WarpSim
+
+    pm = scene.body_model(body, sc, terrain=terrain, flat=terrain is None)
+    m = pm.model
+    full = np.full((labels.shape[0], m.nu), -1, dtype=np.int64)
+    full[:, : labels.shape[1]] = labels
+    zeros = np.zeros((labels.shape[0], m.nv))
+    from mujoco import rollout as mj_rollout
+
+    pool = mj_rollout.Rollout(nthread=1)
+    try:
+        traj = native_trajectories(pm, full, np.tile(m.qpos0, (labels.shape[0], 1)), zeros, pool)
+    finally:
+        pool.close()
+    steps = sc.rollout.steps
+    ctrl = primitive_controls_np(full, steps, sc.rollout.primitive, pm.actuator_active)
+    picks = [(e, s) for e in range(labels.shape[0]) for s in range(every, steps, every)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    d = mujoco.MjData(m)
+    n = len(picks)
+    qpos0, qvel0 = np.zeros((n, m.nq)), np.zeros((n, m.nv))
+    ctrl0 = np.zeros((n, m.nu))
+    qpos1, qvel1 = np.zeros_like(qpos0), np.zeros_like(qvel0)
+    native_contacts = []
+    for i, (e, s) in enumerate(picks):
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_setState(m, d, traj[e, s - 1], spec)  # the state after step s
+        qpos0[i], qvel0[i], ctrl0[i] = d.qpos, d.qvel, ctrl[e, s]
+        d.ctrl[:] = ctrl[e, s]
+        d.qacc_warmstart[:] = 0
+        mujoco.mj_step(m, d)
+        qpos1[i], qvel1[i] = d.qpos, d.qvel
+        native_contacts.append(_penetrating(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist()))
+    sim = WarpSim(m, n, BufferSizes.for_model(pm), device)
+    wp = sim.wp
+    with sim.scope():
+        wp.copy(sim.data.qpos, wp.array(qpos0.astype(np.float32)))
+        wp.copy(sim.data.qvel, wp.array(qvel0.astype(np.float32)))
+        wp.copy(sim.data.ctrl, wp.array(ctrl0.astype(np.float32)))
+        sim.data.qacc_warmstart.zero_()
+        sim.step()
+        wq, wv = sim.data.qpos.numpy(), sim.data.qvel.numpy()
+        nc = int(sim.data.nacon.numpy()[0])
+        geom = sim.data.contact.geom.numpy()[:nc]
+        dist = sim.data.contact.dist.numpy()[:nc]
+        world = sim.data.contact.worldid.numpy()[:nc]
+    if sim.overflow().hard:
+        raise RuntimeError("step_agreement: mujoco_warp's contact buffers overflowed")
+    missing = np.zeros(n, dtype=np.int64)
+    for i, a in enumerate(native_contacts):
+        mine = world == i
+        b = _penetrating(geom[mine].tolist(), dist[mine].tolist())
+        missing[i] = sum(abs(a.get(k, 0) - b.get(k, 0)) for k in a.keys() | b.keys())
+    return StepAgreement(np.abs(wq - qpos1).max(1), np.abs(wv - qvel1).max(1), missing)

@@ -183,3 +183,44 @@ def test_sampled_bodies_stay_within_the_measured_parity_envelope():
         cmp = compare(runs[0], runs[1], sc)
         assert cmp.errors.size == 6
         assert np.median(cmp.errors) < bound, (name, cmp.errors)
+
+
+# One step from the same states (docs/rollouts.md "Parity"): over 200 sampled bodies per scenario
+# the largest qvel difference after one step was ~4e-4 (2d, flat) and ~1e-5 (reach); a 1% gear
+# error in one engine alone moves it to ~1e-2 and ~4e-3.
+STEP_BOUNDS = {"2d": 2e-3, "reach": 1e-4}
+
+
+def _step_agreements(name, over, n=6):
+    from tame_warp import morphology as M
+    from tame_warp.divergence import step_agreement
+
+    sc = load_scenario(name, over)
+    rng = np.random.default_rng(11)
+    bodies = [M.sample(sc, rng) for _ in range(n)]
+    return [step_agreement(b, sc, lab) for b, lab in zip(bodies, _labels(bodies, seed=3))]
+
+
+@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("reach", [])], ids=["2d", "reach"])
+def test_sampled_bodies_step_the_same_physics_in_both_backends(name, over):
+    """Both engines step once from the same states of sampled bodies' episodes: the results agree to
+    float32 rounding and neither makes a penetrating contact the other lacks. Whole episodes end
+    further apart than native's chaos (docs/rollouts.md): that is this difference amplified."""
+    for agreement in _step_agreements(name, over):
+        assert agreement.dqvel.size > 0
+        assert agreement.dqvel.max() < STEP_BOUNDS[name], (name, agreement.summary())
+        assert not agreement.missing_contacts.any(), (name, agreement.summary())
+
+
+def test_step_agreement_catches_a_one_percent_gear_error(monkeypatch):
+    from tame_warp import sim
+
+    made = sim.WarpSim.__init__
+
+    def wrong_gear(self, *a, **k):
+        made(self, *a, **k)
+        self.model.actuator_gear.assign(self.model.actuator_gear.numpy() * 1.01)
+
+    monkeypatch.setattr(sim.WarpSim, "__init__", wrong_gear)
+    for agreement in _step_agreements("2d", ["terrain.kind=none"], n=2):
+        assert agreement.dqvel.max() > 2 * STEP_BOUNDS["2d"], agreement.summary()
