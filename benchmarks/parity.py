@@ -85,6 +85,12 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
                            "max": float(dqvel.max())},
         "dqpos_max": float(dqpos.max()),
         "bodies_with_missing_contacts": int(sum(a.missing_contacts.any() for a in per_body)),
+        "bodies_with_crossing": int(sum(a.crossing.any() for a in per_body)),
+        "bodies_over_1e-2": int((dqvel > 1e-2).sum()),
+        "clean_bodies_over_1e-2": int(sum(a.dqvel[~a.crossing & (a.missing_contacts == 0)].max(initial=0) > 1e-2
+                                          for a in per_body)),
+        "clean_dqvel_max": float(max(a.dqvel[~a.crossing & (a.missing_contacts == 0)].max(initial=0)
+                                     for a in per_body)),
         "worst": [int(i) for i in np.argsort(dqvel)[::-1][:5]],
     }
 

@@ -86,15 +86,18 @@ class StepAgreement:
     dqpos: np.ndarray  # (states,) max |qpos difference| after one step
     dqvel: np.ndarray  # (states,) max |qvel difference| after one step
     missing_contacts: np.ndarray  # (states,) per geom pair, |difference| of the penetrating contact counts
+    crossing: np.ndarray  # (states,) bool: two capsules' centre lines meet (native contact depth = r1 + r2)
 
     def summary(self) -> dict[str, float]:
         return {"states": int(self.dqvel.size), "dqpos_max": float(self.dqpos.max()),
                 "dqvel_median": float(np.median(self.dqvel)), "dqvel_p90": float(np.percentile(self.dqvel, 90)),
                 "dqvel_max": float(self.dqvel.max()),
-                "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts))}
+                "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts)),
+                "states_with_crossing": int(np.count_nonzero(self.crossing))}
 
 
 PENETRATION = 1e-5  # m: contacts shallower than this may exist in one engine only (float32 rounding)
+CROSSING = 1e-4  # m: a capsule pair this close to depth r1 + r2 has (nearly) meeting centre lines
 
 
 def _penetrating(geoms: list, dists: list) -> dict[tuple[int, int], int]:
@@ -146,6 +149,8 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
     ctrl0 = np.zeros((n, m.nu))
     qpos1, qvel1 = np.zeros_like(qpos0), np.zeros_like(qvel0)
     native_contacts = []
+    crossing = np.zeros(n, dtype=bool)
+    capsule = m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
     for i, (e, s) in enumerate(picks):
         mujoco.mj_resetData(m, d)
         mujoco.mj_setState(m, d, traj[e, s - 1], spec)  # the state after step s
@@ -155,6 +160,11 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
         mujoco.mj_step(m, d)
         qpos1[i], qvel1[i] = d.qpos, d.qvel
         native_contacts.append(_penetrating(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist()))
+        for (g1, g2), x in zip(d.contact.geom[: d.ncon], d.contact.dist[: d.ncon]):
+            # the contact normal of meeting centre lines is undefined: MuJoCo C and mujoco_warp pick
+            # different ones (C out of a planar body's plane, mujoco_warp in it; docs/rollouts.md)
+            if capsule[g1] and capsule[g2] and x < -(m.geom_size[g1, 0] + m.geom_size[g2, 0]) + CROSSING:
+                crossing[i] = True
     sim = WarpSim(m, n, BufferSizes.for_model(pm), device)
     wp = sim.wp
     with sim.scope():
@@ -175,4 +185,4 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
         mine = world == i
         b = _penetrating(geom[mine].tolist(), dist[mine].tolist())
         missing[i] = sum(abs(a.get(k, 0) - b.get(k, 0)) for k in a.keys() | b.keys())
-    return StepAgreement(np.abs(wq - qpos1).max(1), np.abs(wv - qvel1).max(1), missing)
+    return StepAgreement(np.abs(wq - qpos1).max(1), np.abs(wv - qvel1).max(1), missing, crossing)
