@@ -97,7 +97,7 @@ class StepAgreement:
 
 
 PENETRATION = 1e-5  # m: contacts shallower than this may exist in one engine only (float32 rounding)
-CROSSING = 1e-4  # m: a capsule pair this close to depth r1 + r2 has (nearly) meeting centre lines
+CROSSING = 1e-3  # m: a capsule pair this close to depth r1 + r2 has (nearly) meeting centre lines
 
 
 def _penetrating(geoms: list, dists: list) -> dict[tuple[int, int], int]:

@@ -23,7 +23,8 @@ STAGES: list[tuple[str, ...]] = [
     # scenario config -> bodies; the command guard (it turns their errors into one line)
     ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli"),
     ("tame_warp.kernels", "tame_warp.scene", "tame_warp.runs"),  # -> one model; run directories, body sources
-    ("tame_warp.sim", "tame_warp.rollout", "tame_warp.trajectory", "tame_warp.divergence", "tame_warp.render"),
+    ("tame_warp.mjwarp_fixes", "tame_warp.sim", "tame_warp.rollout", "tame_warp.trajectory", "tame_warp.divergence",
+     "tame_warp.render"),
     ("tame_warp.classifier", "tame_warp.fitness", "tame_warp.evaluate"),  # -> classifier -> fitness; PPO
     ("tame_warp.config",),  # the evolve command's run keys
     ("tame_warp.evolve",),  # -> next population

@@ -185,10 +185,11 @@ def test_sampled_bodies_stay_within_the_measured_parity_envelope():
         assert np.median(cmp.errors) < bound, (name, cmp.errors)
 
 
-# One step from the same states (docs/rollouts.md "Parity"): over 200 sampled bodies per scenario
-# the largest qvel difference after one step was ~4e-4 (2d, flat) and ~1e-5 (reach); a 1% gear
-# error in one engine alone moves it to ~1e-2 and ~4e-3.
-STEP_BOUNDS = {"2d": 2e-3, "reach": 1e-4}
+# One step from the same states (docs/rollouts.md "Parity"): over 200 sampled bodies per scenario,
+# on states without crossing centre lines, the largest qvel difference after one step was 2.9e-3
+# (2d, flat) and 1.1e-4 (reach); the per-body median 2.6e-4 (2d), 1.8e-4 (3d, with
+# tame_warp.mjwarp_fixes), 4.9e-6 (reach). A 1% gear error in one engine alone gives ~1e-2 (2d).
+STEP_BOUNDS = {"2d": 2e-3, "3d": 2e-3, "reach": 1e-4}
 
 
 def _step_agreements(name, over, n=6):
@@ -201,7 +202,8 @@ def _step_agreements(name, over, n=6):
     return [step_agreement(b, sc, lab) for b, lab in zip(bodies, _labels(bodies, seed=3))]
 
 
-@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("reach", [])], ids=["2d", "reach"])
+@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", [])],
+                         ids=["2d", "3d", "reach"])
 def test_sampled_bodies_step_the_same_physics_in_both_backends(name, over):
     """Both engines step once from the same states of sampled bodies' episodes: the results agree to
     float32 rounding and neither makes a penetrating contact the other lacks. Whole episodes end

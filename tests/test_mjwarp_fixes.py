@@ -1,0 +1,53 @@
+"""mujoco_warp's plane-capsule contact frames are MuJoCo C's (tame_warp.mjwarp_fixes), on the Warp CPU device.
+
+Reference: plain MuJoCo C on an MJCF written here, a capsule standing on a plane at a tilt, whose
+contact's first tangent C aligns with the capsule axis projected on the plane."""
+
+import inspect
+
+import mujoco
+import numpy as np
+import pytest
+
+from tame_warp import mjwarp_fixes
+from tame_warp.sim import BufferSizes, WarpSim
+
+
+def tilted_capsule(tilt: float, heading: float = 0.7) -> mujoco.MjModel:
+    ax = np.array([np.sin(tilt) * np.cos(heading), np.sin(tilt) * np.sin(heading), np.cos(tilt)])
+    a, b = -0.2 * ax, 0.2 * ax
+    # the lower end sphere (radius 0.1) 5 mm into the plane
+    z = 0.2 * np.cos(tilt) + 0.1 - 0.005
+    return mujoco.MjModel.from_xml_string(f"""<mujoco><worldbody><geom type="plane" size="5 5 0.1"/>
+      <body pos="0 0 {z}"><freejoint/>
+        <geom type="capsule" fromto="{a[0]} {a[1]} {a[2]} {b[0]} {b[1]} {b[2]}" size="0.1"/></body>
+    </worldbody></mujoco>""")
+
+
+def frames(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 1
+    sim = WarpSim(m, 1, BufferSizes(32, 64), "cpu")
+    with sim.scope():
+        sim.mjw.forward(sim.model, sim.data)
+        assert int(sim.data.nacon.numpy()[0]) == 1
+        warp_frame = sim.data.contact.frame.numpy()[0]
+    return d.contact[0].frame.reshape(3, 3), warp_frame
+
+
+@pytest.mark.parametrize("tilt_deg", [5.0, 20.0, 29.0, 40.0])
+def test_plane_capsule_frames_are_mujoco_c_frames(tilt_deg):
+    c, w = frames(tilted_capsule(np.radians(tilt_deg)))
+    assert np.allclose(c[0], [0, 0, 1], atol=1e-6) and np.allclose(w[0], [0, 0, 1], atol=1e-6)
+    # the same tangents, so the same friction pyramid (mujoco_warp 4.0.0 unpatched: (0, 1, 0)
+    # below 30 degrees of tilt, C: the axis direction)
+    assert np.allclose(w[1:], c[1:], atol=1e-5), (tilt_deg, c, w)
+
+
+def test_the_patch_is_what_is_installed():
+    assert mjwarp_fixes.align_plane_capsule_frames()
+    from mujoco_warp._src import collision_primitive
+
+    assert collision_primitive.plane_capsule is mjwarp_fixes.plane_capsule_c_frames
+    assert "b_norm < AXIS_FLOOR" in inspect.getsource(mjwarp_fixes.plane_capsule_c_frames.func)
