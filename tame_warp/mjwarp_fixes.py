@@ -25,11 +25,13 @@ from typing import Tuple
 
 import warp as wp
 from mujoco_warp._src import collision_primitive, collision_primitive_core
-from mujoco_warp._src.collision_primitive_core import mat23f, plane_sphere
+from mujoco_warp._src.collision_primitive_core import capsule_capsule, mat23f, plane_sphere
 from mujoco_warp._src.math import normalize_with_norm
 
 REPLACED_LINE = "if b_norm < 0.5:"  # mujoco_warp 4.0.0's collision_primitive_core.plane_capsule
 AXIS_FLOOR = wp.constant(1e-6)  # below this projection length the capsule is vertical to float32 precision
+# centre lines closer than this meet, to float32 precision (C: float64's, ~1e-15)
+CENTRE_FLOOR = wp.constant(1e-6)
 
 
 @wp.func
@@ -59,11 +61,39 @@ def plane_capsule_c_frames(
     return dist, pos, frame
 
 
+@wp.func
+def capsule_capsule_c_normals(
+    cap1_pos: wp.vec3,
+    cap1_axis: wp.vec3,
+    cap1_radius: float,
+    cap1_half_length: float,
+    cap2_pos: wp.vec3,
+    cap2_axis: wp.vec3,
+    cap2_radius: float,
+    cap2_half_length: float,
+) -> Tuple[wp.vec2, mat23f, mat23f]:
+    dist, pos, normal = capsule_capsule(cap1_pos, cap1_axis, cap1_radius, cap1_half_length,
+                                        cap2_pos, cap2_axis, cap2_radius, cap2_half_length)
+    across = wp.cross(cap1_axis, cap2_axis)
+    across_len = wp.length(across)
+    for i in range(2):
+        if dist[i] < CENTRE_FLOOR - (cap1_radius + cap2_radius) and across_len > AXIS_FLOOR:
+            old = wp.vec3(normal[i, 0], normal[i, 1], normal[i, 2])
+            centre1 = wp.vec3(pos[i, 0], pos[i, 1], pos[i, 2]) - old * (cap1_radius + 0.5 * dist[i])
+            n = across / across_len
+            p = centre1 + n * (cap1_radius + 0.5 * dist[i])
+            for k in range(3):
+                normal[i, k] = n[k]
+                pos[i, k] = p[k]
+    return dist, pos, normal
+
+
 _applied = False
 
 
 def align_plane_capsule_frames() -> bool:
-    """Make mujoco_warp's plane-capsule contact frames MuJoCo C's (idempotent). Must run before
+    """Make mujoco_warp's plane-capsule contact frames and its normals of capsules whose centre
+    lines meet MuJoCo C's (idempotent). Must run before
     mujoco_warp builds its collision kernels (`sim.init_warp` calls it). False where the installed
     mujoco_warp is not the one this was written against (nothing is changed then)."""
     global _applied
@@ -74,8 +104,9 @@ def align_plane_capsule_frames() -> bool:
         warnings.warn("tame_warp.mjwarp_fixes: mujoco_warp's plane_capsule is not 4.0.0's; its contact "
                       "frames are left as they are (check tests/test_mjwarp_fixes.py)", stacklevel=2)
         return False
-    # the wrapper that calls it resolves the name from collision_primitive's globals when its
-    # kernels are generated, so replacing the module attribute is enough
+    # the wrappers that call them resolve the names from collision_primitive's globals when its
+    # kernels are generated, so replacing the module attributes is enough
     collision_primitive.plane_capsule = plane_capsule_c_frames
+    collision_primitive.capsule_capsule = capsule_capsule_c_normals
     _applied = True
     return True

@@ -1,7 +1,9 @@
-"""mujoco_warp's plane-capsule contact frames are MuJoCo C's (tame_warp.mjwarp_fixes), on the Warp CPU device.
+"""mujoco_warp's plane-capsule contact frames and its normals of capsules whose centre lines meet
+are MuJoCo C's (tame_warp.mjwarp_fixes), on the Warp CPU device.
 
-Reference: plain MuJoCo C on an MJCF written here, a capsule standing on a plane at a tilt, whose
-contact's first tangent C aligns with the capsule axis projected on the plane."""
+Reference: plain MuJoCo C on MJCFs written here: a capsule standing on a plane at a tilt (C aligns
+the contact's first tangent with the capsule axis projected on the plane), and two capsules whose
+centre lines cross (C's normal is then the axes' cross product, out of a planar body's plane)."""
 
 import inspect
 
@@ -45,9 +47,41 @@ def test_plane_capsule_frames_are_mujoco_c_frames(tilt_deg):
     assert np.allclose(w[1:], c[1:], atol=1e-5), (tilt_deg, c, w)
 
 
+CROSSINGS = {  # capsule 1 (radius 0.05), capsule 2 (radius 0.04), as MJCF fromto
+    "coplanar X": ("-0.3 0 0 0.3 0 0", "0.1 0 -0.2 0.1 0 0.2"),
+    "coplanar X, tilted": ("-0.3 0 0 0.3 0 0.1", "0.2 0 -0.2 -0.1 0 0.25"),
+    "3d X": ("-0.3 -0.1 0 0.3 0.1 0", "0 -0.3 -0.2 0 0.3 0.2"),
+    "end on the line": ("-0.3 0 0 0.3 0 0", "0.1 0 0 0.1 0 0.4"),
+    "0.1 mm apart": ("-0.3 0 0 0.3 0 0", "0.1 0 -0.2 0.1 0.0001 0.2"),  # not crossing: the closest-point normal
+}
+
+
+@pytest.mark.parametrize("name", list(CROSSINGS))
+def test_capsules_whose_centre_lines_meet_get_mujoco_c_normals(name):
+    a, b = CROSSINGS[name]
+    m = mujoco.MjModel.from_xml_string(f"""<mujoco><option gravity="0 0 0"/><worldbody>
+      <body><freejoint/><geom type="capsule" fromto="{a}" size="0.05"/></body>
+      <body><freejoint/><geom type="capsule" fromto="{b}" size="0.04"/></body></worldbody></mujoco>""")
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    sim = WarpSim(m, 1, BufferSizes(32, 64), "cpu")
+    with sim.scope():
+        sim.mjw.forward(sim.model, sim.data)
+        n = int(sim.data.nacon.numpy()[0])
+        assert n == d.ncon == 1
+        normal, pos = sim.data.contact.frame.numpy()[0][0], sim.data.contact.pos.numpy()[0]
+        dist = float(sim.data.contact.dist.numpy()[0])
+    assert abs(dist - d.contact[0].dist) < 1e-6
+    # 1e-3: float32's closest-point direction of centre lines 0.1 mm apart is good to ~2e-4
+    # (unpatched mujoco_warp is off by order 1 in the crossing cases)
+    assert np.allclose(normal, d.contact[0].frame[:3], atol=1e-3), (name, normal, d.contact[0].frame[:3])
+    assert np.allclose(pos, d.contact[0].pos, atol=1e-5), (name, pos, d.contact[0].pos)
+
+
 def test_the_patch_is_what_is_installed():
     assert mjwarp_fixes.align_plane_capsule_frames()
     from mujoco_warp._src import collision_primitive
 
     assert collision_primitive.plane_capsule is mjwarp_fixes.plane_capsule_c_frames
+    assert collision_primitive.capsule_capsule is mjwarp_fixes.capsule_capsule_c_normals
     assert "b_norm < AXIS_FLOOR" in inspect.getsource(mjwarp_fixes.plane_capsule_c_frames.func)
