@@ -55,13 +55,13 @@ def test_push_state_is_two_boxes():
 # Parity: float32 mujoco_warp vs float64 MuJoCo C on the same model, labels and noise-free start.
 # Tolerance: median |difference| of final body positions relative to the motion scale (median
 # |deviation| of the positions across episodes). Planar bodies on flat ground and arms agree to
-# <1% after a full episode; a free-floating 3d body tumbles chaotically, so float32 vs float64
-# rounding grows to ~10% over 350 steps. Height-field contacts are computed by different
-# algorithms in the two engines (docs/rollouts.md), so terrain parity is checked on the first
-# steps only, before the contact sequences diverge.
+# <1% after a full episode. The free 3d walker is chaotic at float32's last bit (two builds of
+# the same mujoco_warp kernels, one ulp apart at step 6, end 0.8 m apart after 350 steps), so its
+# final state bounds nothing: its one-step map is checked instead (test_3d_walker_steps_as_native_does).
+# Height-field contacts are computed by different algorithms in the two engines (docs/rollouts.md),
+# so terrain parity is checked on the first steps only, before the contact sequences diverge.
 PARITY = [
     ("2d", ["terrain.kind=none"], walker, 0.01),
-    ("3d", ["terrain.kind=none"], walker, 0.25),
     ("cheetah", ["terrain.kind=none"], None, 0.01),
     ("reach", [], arm, 0.01),
     ("push", [], arm, 0.01),
@@ -103,6 +103,17 @@ def _parity(name, overrides, make, tol):
 @pytest.mark.parametrize("name,overrides,make,tol", PARITY, ids=[p[0] for p in PARITY])
 def test_parity_native_vs_mjwarp(name, overrides, make, tol):
     _parity(name, overrides, make, tol)
+
+
+def test_3d_walker_steps_as_native_does():
+    from tame_warp.divergence import step_agreement
+
+    sc = load_scenario("3d", ["terrain.kind=none"])
+    body = walker("3d")
+    agreement = step_agreement(body, sc, _labels([body])[0], every=5)
+    # measured: 4.1e-5 at most over every step of its 4 episodes
+    assert agreement.dqvel.max() < 2e-4, agreement.summary()
+    assert not agreement.missing_contacts.any() and not agreement.crossing.any()
 
 
 def test_parity_on_terrain_before_contact_chaos():
