@@ -32,12 +32,18 @@ FLOOR = 1e-4  # relative error float32 stepping reaches on bodies with no chaos 
 FACTOR = 2.0
 
 
-def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
+def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
+    """The scenario, n sampled bodies, a terrain each (None without) and their episodes' labels."""
     sc = load_scenario(name, list(overrides))
     rng = np.random.default_rng(seed)
     bodies = [M.sample(sc, rng) for _ in range(n)]
     terrains = [scene.sample_terrain(sc, rng) for _ in bodies]
     labels = [rng.integers(0, 4, size=(episodes, b.num_joints)) for b in bodies]
+    return sc, bodies, terrains, labels
+
+
+def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
+    sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
     t0 = time.perf_counter()
     native = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels,
                      terrains=terrains)
@@ -69,11 +75,7 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
 def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
     """--step: the same bodies, terrains and labels as `measure`; both engines step once from the
     native episodes' states every 25 steps (`tame_warp.divergence.step_agreement`)."""
-    sc = load_scenario(name, list(overrides))
-    rng = np.random.default_rng(seed)
-    bodies = [M.sample(sc, rng) for _ in range(n)]
-    terrains = [scene.sample_terrain(sc, rng) for _ in bodies]
-    labels = [rng.integers(0, 4, size=(episodes, b.num_joints)) for b in bodies]
+    sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
     t0 = time.perf_counter()
     per_body = [step_agreement(b, sc, lab, terrain=t) for b, lab, t in zip(bodies, labels, terrains)]
     dqvel = np.array([a.dqvel.max() for a in per_body])
