@@ -105,7 +105,8 @@ def _penetrating(geoms: list, dists: list) -> dict[tuple[int, int], int]:
     counts: dict[tuple[int, int], int] = {}
     for g, x in zip(geoms, dists):
         if x < -PENETRATION:
-            counts[tuple(sorted(g))] = counts.get(tuple(sorted(g)), 0) + 1
+            pair = tuple(sorted(g))
+            counts[pair] = counts.get(pair, 0) + 1
     return counts
 
 
@@ -121,6 +122,7 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
     labels: (episodes, num_joints) primitive labels of the native episodes the states come from.
     """
     import mujoco
+    from mujoco import rollout as mj_rollout
 
     from . import scene
     from .kernels import primitive_controls_np
@@ -132,8 +134,6 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
     full = np.full((labels.shape[0], m.nu), -1, dtype=np.int64)
     full[:, : labels.shape[1]] = labels
     zeros = np.zeros((labels.shape[0], m.nv))
-    from mujoco import rollout as mj_rollout
-
     pool = mj_rollout.Rollout(nthread=1)
     try:
         traj = native_trajectories(pm, full, np.tile(m.qpos0, (labels.shape[0], 1)), zeros, pool)
@@ -161,8 +161,8 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
         qpos1[i], qvel1[i] = d.qpos, d.qvel
         native_contacts.append(_penetrating(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist()))
         for (g1, g2), x in zip(d.contact.geom[: d.ncon], d.contact.dist[: d.ncon]):
-            # the contact normal of meeting centre lines is undefined: MuJoCo C and mujoco_warp pick
-            # different ones (C out of a planar body's plane, mujoco_warp in it; docs/rollouts.md)
+            # the closest-point normal of meeting centre lines is undefined: C takes the axes' cross
+            # product, unpatched mujoco_warp did not (tame_warp.mjwarp_fixes; docs/rollouts.md)
             if capsule[g1] and capsule[g2] and x < -(m.geom_size[g1, 0] + m.geom_size[g2, 0]) + CROSSING:
                 crossing[i] = True
     sim = WarpSim(m, n, BufferSizes.for_model(pm), device)

@@ -1,20 +1,24 @@
-"""Where mujoco_warp 4.0.0 steps a different physics from MuJoCo C, and the one place we align it.
+"""Where mujoco_warp 4.0.0 steps a different physics from MuJoCo C, and the two places we align it.
 
-Found by `tame_warp.divergence.step_agreement` (docs/rollouts.md "Parity"): on flat ground, 129 of
-200 sampled 3d bodies stepped differently from the same state by up to 1 m/s in one step, with
-the same contacts at the same depths. The cause is the plane-capsule contact frame. MuJoCo C
-aligns both contacts' first tangent with the capsule axis projected on the plane, however short
-that projection (measured: down to |projection| ~ 2e-7); mujoco_warp 4.0.0 does so only while
-the projection is at least 0.5 long and otherwise uses a fixed tangent. With the pyramidal
-friction cone (MuJoCo's default, the release's) the friction pyramid's edges follow the tangents,
-so a capsule within 30 degrees of vertical gets a pyramid rotated about the normal: different
-friction forces. (2d bodies are unaffected: in their plane the fixed tangent and the axis are 90
-degrees apart, which maps a 4-edge pyramid onto itself.)
+Found by `tame_warp.divergence.step_agreement` (docs/rollouts.md "Parity"):
 
-`align_plane_capsule_frames()` replaces mujoco_warp's `plane_capsule` by the same function with
-C's rule (the fixed tangent only below 1e-6, float32's noise on a unit vector), before any
-collision kernel is built. It checks the source it replaces: on another mujoco_warp version it
-changes nothing and says so, and `tests/test_mjwarp_fixes.py` shows whether the frames agree.
+- Plane-capsule contact frames. On flat ground 129 of 200 sampled 3d bodies stepped differently
+  from the same state by up to 1 m/s in one step, with the same contacts at the same depths.
+  MuJoCo C aligns both contacts' first tangent with the capsule axis projected on the plane,
+  however short that projection (measured: down to |projection| ~ 2e-7); mujoco_warp 4.0.0 does
+  so only while the projection is at least 0.5 long and otherwise uses a fixed tangent. With the
+  pyramidal friction cone (MuJoCo's default, the release's) the pyramid's edges follow the
+  tangents, so a capsule within 30 degrees of vertical got a pyramid rotated about the normal.
+  (2d bodies are unaffected: in their plane the fixed tangent and the axis are 90 degrees apart,
+  which maps a 4-edge pyramid onto itself.) Replaced by the same function with C's rule (the
+  fixed tangent only below 1e-6, float32's noise on a unit vector).
+- Capsules whose centre lines meet. C's normal is then the axes' cross product (out of a planar
+  body's plane); mujoco_warp's sphere-sphere step took (1, 0, 0) or float32 noise, an in-plane
+  push of up to 49 m/s in one step. Wrapped: contacts within 1e-6 of depth r1 + r2 get C's normal.
+
+`align_with_mujoco_c()` installs both before any collision kernel is built (`WarpSim` calls it).
+It checks the source it replaces: on another mujoco_warp version it changes nothing and says so,
+and `tests/test_mjwarp_fixes.py` shows whether the contacts agree with plain MuJoCo C.
 """
 
 from __future__ import annotations
@@ -91,18 +95,18 @@ def capsule_capsule_c_normals(
 _applied = False
 
 
-def align_plane_capsule_frames() -> bool:
+def align_with_mujoco_c() -> bool:
     """Make mujoco_warp's plane-capsule contact frames and its normals of capsules whose centre
-    lines meet MuJoCo C's (idempotent). Must run before
-    mujoco_warp builds its collision kernels (`sim.init_warp` calls it). False where the installed
-    mujoco_warp is not the one this was written against (nothing is changed then)."""
+    lines meet MuJoCo C's (idempotent). Must run before mujoco_warp builds its collision kernels
+    (`sim.WarpSim` calls it). False where the installed mujoco_warp is not the one this was
+    written against (nothing is changed then; the check reads plane_capsule, the changed line)."""
     global _applied
     if _applied:
         return True
     original = collision_primitive_core.plane_capsule
     if REPLACED_LINE not in inspect.getsource(original.func):
         warnings.warn("tame_warp.mjwarp_fixes: mujoco_warp's plane_capsule is not 4.0.0's; its contact "
-                      "frames are left as they are (check tests/test_mjwarp_fixes.py)", stacklevel=2)
+                      "frames and crossing normals are left as they are (check tests/test_mjwarp_fixes.py)", stacklevel=2)
         return False
     # the wrappers that call them resolve the names from collision_primitive's globals when its
     # kernels are generated, so replacing the module attributes is enough

@@ -125,10 +125,10 @@ class WarpSim:
     def __init__(self, mj_model: "mujoco.MjModel", nworld: int, buffers: BufferSizes | None, device):
         import mujoco_warp as mjw
 
-        from .mjwarp_fixes import align_plane_capsule_frames
+        from .mjwarp_fixes import align_with_mujoco_c
 
         self.wp, self.mjw = init_warp(), mjw
-        align_plane_capsule_frames()
+        align_with_mujoco_c()
         self.mj_model, self.nworld, self.buffers = mj_model, int(nworld), buffers
         self.device = self.wp.get_device(device)
         self.growths = 0

@@ -79,7 +79,7 @@ def test_capsules_whose_centre_lines_meet_get_mujoco_c_normals(name):
 
 
 def test_the_patch_is_what_is_installed():
-    assert mjwarp_fixes.align_plane_capsule_frames()
+    assert mjwarp_fixes.align_with_mujoco_c()
     from mujoco_warp._src import collision_primitive
 
     assert collision_primitive.plane_capsule is mjwarp_fixes.plane_capsule_c_frames
