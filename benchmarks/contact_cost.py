@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections import Counter
 
 import mujoco
 import numpy as np
@@ -37,6 +38,19 @@ def world_steps_per_s(sim: WarpSim, ctrl: np.ndarray, steps: int) -> float:
     return sim.nworld * steps / (time.perf_counter() - t0)
 
 
+def native_contact_pairs(model: mujoco.MjModel, worlds: int, steps: int, rng: np.random.Generator) -> Counter:
+    """Contacts by geom-name pair after `steps` plain-MuJoCo steps of `worlds` random constant controls."""
+    pairs: Counter = Counter()
+    name = lambda g: mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g))  # noqa: E731
+    for _ in range(worlds):
+        d = mujoco.MjData(model)
+        d.ctrl[:] = rng.uniform(-1, 1, model.nu)
+        for _ in range(steps):
+            mujoco.mj_step(model, d)
+        pairs.update((name(c.geom1), name(c.geom2)) for c in d.contact[: d.ncon])
+    return pairs
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--device", default="cpu")
@@ -58,6 +72,11 @@ def main() -> None:
             rate = world_steps_per_s(sim, ctrl, args.steps)
             print(f"| {name} | {sc.physics.integrator} | {'on' if contacts else 'off'} | {rate:,.0f} | "
                   f"{int(sim.data.nacon.numpy()[0])} |", flush=True)
+    pm = body_model(reacher(), load_scenario("reach"), flat=True)
+    pairs = native_contact_pairs(pm.model, args.envs, 320, rng)
+    print(f"reacher, plain MuJoCo, {args.envs} worlds after 320 steps: {sum(pairs.values())} contacts, by geom pair "
+          f"({pm.model.ngeom} geoms: {', '.join(mujoco.mj_id2name(pm.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(pm.model.ngeom))}): "
+          f"{dict(pairs.most_common())}")
 
 
 if __name__ == "__main__":
