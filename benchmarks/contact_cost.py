@@ -5,8 +5,9 @@ contact flag disabled.
     python benchmarks/contact_cost.py [--device cpu] [--envs 64] [--steps 300]
 
 Why: the corrected arms (SPEC 2, a welded base that links fold back onto) evaluate slower than
-the arms without a base did; this separates the contacts' share from the rest of the step (the
-arms' RK4 integrator is the other part). Prints a markdown table.
+the arms without a base did; this separates the contacts' share from the rest of the step. Both
+rows of a body step the same controls. Prints a markdown table and the reacher's contacts by
+geom pair (plain MuJoCo).
 """
 
 from __future__ import annotations
@@ -58,22 +59,23 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     args = ap.parse_args()
     init_warp().config.quiet = True
-    rng = np.random.default_rng(0)
     print(f"| body | integrator | contacts | world-steps/s ({args.envs} worlds, {args.device}) | contacts in the last step |")
     print("|---|---|---|---|---|")
     for name, body, scenario in [("reacher", reacher(), "reach"), ("cheetah", cheetah(), "cheetah")]:
         sc = load_scenario(scenario)
+        ctrl = None
         for contacts in (True, False):
             pm = body_model(body, sc, flat=True)
             if not contacts:
                 pm.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
             sim = WarpSim(pm.model, args.envs, BufferSizes.for_model(pm).doubled(), args.device)
-            ctrl = rng.uniform(-1, 1, (args.envs, pm.model.nu)).astype(np.float32)
+            if ctrl is None:
+                ctrl = np.random.default_rng(0).uniform(-1, 1, (args.envs, pm.model.nu)).astype(np.float32)
             rate = world_steps_per_s(sim, ctrl, args.steps)
             print(f"| {name} | {sc.physics.integrator} | {'on' if contacts else 'off'} | {rate:,.0f} | "
                   f"{int(sim.data.nacon.numpy()[0])} |", flush=True)
     pm = body_model(reacher(), load_scenario("reach"), flat=True)
-    pairs = native_contact_pairs(pm.model, args.envs, 320, rng)
+    pairs = native_contact_pairs(pm.model, args.envs, 320, np.random.default_rng(1))
     print(f"reacher, plain MuJoCo, {args.envs} worlds after 320 steps: {sum(pairs.values())} contacts, by geom pair "
           f"({pm.model.ngeom} geoms: {', '.join(mujoco.mj_id2name(pm.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(pm.model.ngeom))}): "
           f"{dict(pairs.most_common())}")
