@@ -77,7 +77,7 @@ def main() -> None:
     ap.add_argument("--mjwarp-device", default="cpu")
     ap.add_argument("--skip-mjwarp", action="store_true")
     a = ap.parse_args()
-    sc = load_scenario("2d")
+    sc = load_scenario("2d", ["terrain.form=hfield"])  # explicit pairs need the height field
     rng = np.random.default_rng(0)
     bodies = [M.sample(sc, rng) for _ in range(24)]
     terr = [scene.sample_terrain(sc, rng) for _ in bodies]

@@ -2,6 +2,7 @@
 
     python benchmarks/rollouts.py                       # CPU: native (+ mjwarp on the Warp CPU device)
     python benchmarks/rollouts.py --backends mjwarp native --episodes 32 256 1024   # GPU machine
+    python benchmarks/rollouts.py --scenarios 2d 3d --forms boxes hfield --backends mjwarp native  # terrain forms
 
 Paper workload: 24 bodies x 32 episodes x 350 steps (2d with terrain); also reach and 3d.
 Each (scenario, backend, episodes) cell runs generation 0 (cold: includes Warp compile and graph
@@ -20,7 +21,7 @@ import time
 import numpy as np
 
 from tame_warp import morphology as M
-from tame_warp import rollout
+from tame_warp import rollout, scene
 from tame_warp.scenarios import load_scenario
 
 
@@ -36,8 +37,9 @@ def _warp_compiles() -> int:
     return len(seen)
 
 
-def bench(scenario: str, backend: str, episodes: int, population: int, generations: int, device: str | None):
-    sc = load_scenario(scenario)
+def bench(scenario: str, backend: str, episodes: int, population: int, generations: int, device: str | None,
+          form: str = "boxes", steps: int | None = None):
+    sc = load_scenario(scenario, [f"terrain.form={form}"] + ([f"rollout.steps={steps}"] if steps else []))
     rng = np.random.default_rng(0)
     rows = []
     compiles = []
@@ -57,6 +59,9 @@ def bench(scenario: str, backend: str, episodes: int, population: int, generatio
     steps = sum(x["body_steps"] for x in warm)
     return {
         "scenario": scenario,
+        "terrain": "none" if sc.terrain.kind == "none" else sc.terrain.form,
+        "steps": sc.rollout.steps,
+        "bodies_per_model": scene.slots_per_model(sc, population) if r.backend == "mjwarp" else 1,
         "backend": r.backend,
         "device": r.device,
         "episodes": episodes,
@@ -79,23 +84,30 @@ def main() -> None:
     ap.add_argument("--episodes", nargs="+", type=int, default=[32])
     ap.add_argument("--population", type=int, default=24)
     ap.add_argument("--generations", type=int, default=3, help="1 cold + (n-1) warm new populations")
+    ap.add_argument("--forms", nargs="+", default=["boxes"], choices=["boxes", "hfield"],
+                    help="terrain forms (terrain.form) to run; scenarios without terrain run once")
+    ap.add_argument("--steps", type=int, default=None, help="rollout.steps (default: the scenario's)")
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     results = []
     for sc in a.scenarios:
-        for be in a.backends:
-            for ep in a.episodes:
-                res = bench(sc, be, ep, a.population, a.generations, a.device)
-                results.append(res)
-                print(json.dumps(res), flush=True)
+        forms = a.forms if load_scenario(sc).terrain.kind != "none" else a.forms[:1]
+        for form in forms:
+            for be in a.backends:
+                for ep in a.episodes:
+                    res = bench(sc, be, ep, a.population, a.generations, a.device, form, a.steps)
+                    results.append(res)
+                    print(json.dumps(res), flush=True)
     machine = f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     print(f"\nmachine: {machine}")
-    print("| scenario | backend | device | episodes | body-steps/s (sim) | body-steps/s (wall) | cold gen 0 (s) | warm gen (s) | new compiles |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | terrain | backend | device | bodies/model | episodes | body-steps/s (sim) | body-steps/s (wall) | "
+          "cold gen 0 (s) | warm gen (s) | new compiles |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         print(
-            f"| {r['scenario']} | {r['backend']} | {r['device']} | {r['episodes']} | {r['body_steps_per_s_sim']:,.0f} | "
+            f"| {r['scenario']} | {r['terrain']} | {r['backend']} | {r['device']} | {r['bodies_per_model']} | "
+            f"{r['episodes']} | {r['body_steps_per_s_sim']:,.0f} | "
             f"{r['body_steps_per_s_wall']:,.0f} | {r['cold_first_generation_s']:.1f} | {r['warm_generation_s']:.2f} | "
             f"{r['new_compiles_after_gen0']} |"
         )

@@ -1,4 +1,4 @@
-"""Height field (the SPEC 3 Decision) vs the release's box columns: how far final states move.
+"""The release's box columns (the terrain) vs a height field of the same heights: how far final states move.
 
     python benchmarks/terrain_forms.py [--bodies 24] [--episodes 32] [--seed 0] [--out FILE.json]
 
@@ -45,15 +45,16 @@ def score(bodies, r, sc, seed: int) -> np.ndarray:
 
 
 def measure(name: str, n: int, episodes: int, seed: int) -> dict:
-    sc = load_scenario(name)
+    sc = load_scenario(name, ["terrain.form=hfield"])
+    sc_boxes = load_scenario(name, ["terrain.form=boxes"])
     rng = np.random.default_rng(seed)
     bodies = [M.sample(sc, rng) for _ in range(n)]
     terrains = [scene.sample_terrain(sc, rng) for _ in bodies]
     labels = [rng.integers(0, 4, size=(episodes, b.num_joints)) for b in bodies]
     t0 = time.perf_counter()
     hf = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains)
-    boxes = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels,
-                    terrains=terrains, terrain_form="boxes")
+    boxes = collect(bodies, sc_boxes, episodes, np.random.default_rng(1), backend="native", labels=labels,
+                    terrains=terrains)
     chaos = chaos_rollouts(bodies, sc, labels, terrains)
     sim = time.perf_counter() - t0
     f_hf, f_box, f_chaos = (score(bodies, r, sc, seed) for r in (hf, boxes, chaos))

@@ -60,5 +60,6 @@ terrain:
   max_height: 0.2
   half_size: [4.0, 0.25]          # points x_i = linspace(-4, 4, 60); columns 0.25 deep in y (SPEC 3)
   resolution: [60, 2]             # 60 points in x; its box columns: half-size 4/60 = 1/15
+  form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.25

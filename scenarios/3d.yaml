@@ -60,5 +60,6 @@ terrain:
   max_height: 0.25
   half_size: [4.0, 4.0]           # the release's 30 x 30 points over [-4, 4]^2 (SPEC 3 Terrain)
   resolution: [30, 30]            # points in x, y; its box columns: half-size 4/30 = 2/15
+  form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.2

@@ -60,5 +60,6 @@ terrain:
   max_height: 0.0
   half_size: [3.0, 3.0]
   resolution: [2, 2]
+  form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.4

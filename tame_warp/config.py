@@ -163,4 +163,4 @@ def to_dict(cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
     """config.json: the run keys, the scenario, its overrides and `experiment`, the environment the
     run was made with (`experiment.environment()`: the experiment version, Python, packages)."""
     return {"run": dataclasses.asdict(cfg), "scenario": sc.to_dict(), "scenario_overrides": list(sc_overrides),
-            "experiment": experiment if experiment is not None else environment()}
+            "experiment": experiment if experiment is not None else environment(sc.name)}

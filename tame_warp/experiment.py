@@ -2,10 +2,13 @@
 
 `EXPERIMENT_VERSION` names the rules that decide what a run computes: how bodies are sampled,
 mutated and checked, their start pose, the physics scene, the state the classifier reads, the
-classifier and when it is reset. It is the date of SPEC section 8's corrections (2026-12-15);
-change it whenever any of those rules changes. Every run directory records it with the versions
-of Python and of the packages that decide the physics and the training (`environment()`: the
-``experiment`` entry of an evolution's ``config.json`` and of an evaluation's ``settings.json``).
+classifier and when it is reset. It is the date of the SPEC's latest corrections (section 9,
+2026-12-18); change it whenever any of those rules changes. A scenario that a correction left
+untouched keeps the date of its last change (`UNCHANGED_SINCE`: reach, whose bodies, scene and
+episodes section 9 did not change), so its finished runs stay current. Every run directory
+records its scenario's version with the versions of Python and of the packages that decide the
+physics and the training (`environment()`: the ``experiment`` entry of an evolution's
+``config.json`` and of an evaluation's ``settings.json``).
 
 A run made under other rules is never continued: its bodies, buffer, classifier and fitness
 history belong to other physics, so `check_resumable` refuses it in one line (exit 2). Package
@@ -25,8 +28,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
-EXPERIMENT_VERSION = "2026-12-15"
-"""The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 8's date."""
+EXPERIMENT_VERSION = "2026-12-18"
+"""The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 9's date."""
+
+UNCHANGED_SINCE = {"reach": "2026-12-15"}
+"""Scenarios whose rules the latest corrections did not change, with the date of their last change."""
 
 PACKAGES = ("mujoco", "mujoco-warp", "warp-lang", "torch", "torch-geometric", "numpy", "rsl-rl-lib")
 """The distributions whose versions decide the physics and the training (recorded, not enforced)."""
@@ -43,9 +49,32 @@ def _packages() -> tuple[tuple[str, str | None], ...]:
     return tuple(found)
 
 
-def environment() -> dict[str, Any]:
+def version_for(scenario: str | None) -> str:
+    """The experiment version of a scenario's runs (the latest, unless `UNCHANGED_SINCE` names it)."""
+    return UNCHANGED_SINCE.get(scenario, EXPERIMENT_VERSION) if isinstance(scenario, str) else EXPERIMENT_VERSION
+
+
+def environment(scenario: str | None = None) -> dict[str, Any]:
     """The record a run directory keeps: {"version", "python", "packages": {name: version}}."""
-    return {"version": EXPERIMENT_VERSION, "python": platform.python_version(), "packages": dict(_packages())}
+    return {"version": version_for(scenario), "python": platform.python_version(), "packages": dict(_packages())}
+
+
+def recorded_scenario(record: Any) -> str | None:
+    """The scenario a config.json (its scenario's name, or the run keys') / settings.json names."""
+    if not isinstance(record, dict):
+        return None
+    sc = record.get("scenario")
+    if isinstance(sc, dict):
+        sc = sc.get("name")
+    if isinstance(sc, str):
+        return sc
+    run = record.get("run")
+    return run.get("scenario") if isinstance(run, dict) and isinstance(run.get("scenario"), str) else None
+
+
+def expected_version(record: Any) -> str:
+    """The version a record must carry to be current: its scenario's."""
+    return version_for(recorded_scenario(record))
 
 
 def recorded_version(record: Any) -> str | None:
@@ -55,8 +84,8 @@ def recorded_version(record: Any) -> str | None:
     return version if isinstance(version, str) else None
 
 
-def describe(version: str | None) -> str:
-    return version if version is not None else f"none: made before {EXPERIMENT_VERSION}"
+def describe(version: str | None, current: str = EXPERIMENT_VERSION) -> str:
+    return version if version is not None else f"none: made before {current}"
 
 
 def to_stderr(msg: str) -> None:
@@ -85,7 +114,7 @@ def read_record(path: Path) -> dict[str, Any] | None:
 
 
 def is_old(record: Any) -> bool:
-    return recorded_version(record) != EXPERIMENT_VERSION
+    return recorded_version(record) != expected_version(record)
 
 
 _noted: set[str] = set()
@@ -99,6 +128,7 @@ def note_if_old(run_dir: Path | str, record: Any, warn: Callable[[str], None] = 
     if key in _noted:
         return
     _noted.add(key)
-    warn(f"note: {run_dir} was made with experiment version {describe(recorded_version(record))}, not "
-         f"{EXPERIMENT_VERSION}; it is read with today's rules (bodies, physics, state), which may differ from what "
+    current = expected_version(record)
+    warn(f"note: {run_dir} was made with experiment version {describe(recorded_version(record), current)}, not "
+         f"{current}; it is read with today's rules (bodies, physics, state), which may differ from what "
          "the run computed")

@@ -34,7 +34,7 @@ import numpy as np
 
 from .morphology import Morphology
 from .scenarios import Scenario
-from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain
+from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain, slots_per_model
 from .sim import UNSTABLE_THRESHOLD, BufferSizes, PhysicsOverflowError, WarpSim, graph_chunk, init_warp
 
 BACKENDS = ("auto", "mjwarp", "native")
@@ -107,7 +107,6 @@ def collect(
     nthread: int | None = None,
     buffers: BufferSizes | None = None,
     max_overflow_retries: int = 5,
-    terrain_form: str = "hfield",
 ) -> Rollouts:
     """Run `episodes` primitive episodes for every body; return per-body labels and final states.
 
@@ -119,9 +118,8 @@ def collect(
     rest, as in the release). same_primitive: one label per episode for every
     joint (ablation). flat: ground plane instead of terrain. buffers: mjwarp's initial per-world
     contact/constraint capacities (default sized from the model); on overflow they double and the
-    batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError. terrain_form:
-    "boxes" builds the release's box columns instead of height fields (for measuring the
-    SPEC 3 Decision).
+    batch re-runs, up to max_overflow_retries times, then PhysicsOverflowError. The terrain's
+    form (the release's box columns, or a height field) is the scenario's ``terrain.form``.
     """
     if episodes < 1:
         raise ValueError(f"episodes: {episodes} is out of range [1, 1000000]")
@@ -140,20 +138,20 @@ def collect(
         pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
         try:
             return _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise,
-                                   same_primitive, flat, terrain_form)
+                                   same_primitive, flat)
         finally:
             pool.close()
     return _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise,
-                           same_primitive, flat, buffers, max_overflow_retries, terrain_form)
+                           same_primitive, flat, buffers, max_overflow_retries)
 
 
 def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
-                    flat, terrain_form) -> Rollouts:
+                    flat) -> Rollouts:
     """Each body in its own unpadded model: the episodes MuJoCo gives for that body's MJCF."""
     for b, body in enumerate(bodies):
         t0 = time.perf_counter()
         pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None,
-                              pad=False, terrain_form=terrain_form)
+                              pad=False)
         out.setup_seconds += time.perf_counter() - t0
         given = [labels[b]] if labels is not None else None
         lab = labels_for_batch(pm, episodes, rng, given, same_primitive)
@@ -176,13 +174,14 @@ def _append(out: Rollouts, pm: PopulationModel, batch, lab, states, valid, episo
 
 
 def _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise, same_primitive,
-                    flat, buffers, max_overflow_retries, terrain_form) -> Rollouts:
-    """mjwarp: batches of `slots` bodies, each batch one padded population model."""
+                    flat, buffers, max_overflow_retries) -> Rollouts:
+    """mjwarp: batches of `slots` bodies (fewer where the terrain's columns would make a model too
+    large: `scene.slots_per_model`), each batch one padded population model of the same sizes."""
+    slots = slots_per_model(sc, slots)
     for lo in range(0, len(bodies), slots):
         batch = bodies[lo : lo + slots]
         t0 = time.perf_counter()
-        pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat,
-                              terrain_form=terrain_form)
+        pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat)
         out.setup_seconds += time.perf_counter() - t0
         given = labels[lo : lo + slots] if labels is not None else None
         # labels are drawn on the device unless given

@@ -44,10 +44,10 @@ def check_resumable(where: Path | str, record: Any, packages: bool = True,
     """Refuse to continue a run directory whose `record` (its config.json or settings.json dict)
     was made with another experiment version, or none (made before versions were recorded):
     `RunDirError`, one line. With `packages`, other package or Python versions warn once."""
-    version = experiment.recorded_version(record)
-    if version != experiment.EXPERIMENT_VERSION:
-        raise RunDirError(f"out: {where} was made with experiment version {experiment.describe(version)}, this is "
-                          f"{experiment.EXPERIMENT_VERSION}: other bodies, start pose, physics, state or classifier "
+    version, current = experiment.recorded_version(record), experiment.expected_version(record)
+    if version != current:
+        raise RunDirError(f"out: {where} was made with experiment version {experiment.describe(version, current)}, "
+                          f"this is {current}: other bodies, start pose, physics, state or classifier "
                           "rules, so it is not continued; start the run fresh in a new out= directory")
     if packages:
         diff = experiment.package_differences(record)

@@ -93,6 +93,7 @@ class TerrainConfig:
     max_height: float
     half_size: tuple[float, float]
     resolution: tuple[int, int]  # columns (x), rows (y)
+    form: str  # boxes: the release's static box columns (the paper's experiment) | hfield: a height field
 
 
 @dataclass(frozen=True)
@@ -167,6 +168,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "rollout.state": ("bodies", "boxes"),
     "rollout.state_noise_mode": ("per_value", "shared_offset"),
     "terrain.kind": ("gauss1d", "gauss2d", "none"),
+    "terrain.form": ("boxes", "hfield"),
 }
 
 
@@ -236,8 +238,9 @@ def _get(sc: Scenario, key: str) -> Any:
     return obj
 
 
-def validate(sc: Scenario) -> Scenario:
-    """Range and consistency checks; raises ConfigError naming the first bad key."""
+def validate(sc: Scenario, given: Sequence[str] = ()) -> Scenario:
+    """Range and consistency checks; raises ConfigError naming the first bad key. given: the keys
+    the user set; a rule between two keys names the one that was given."""
     for key, (lo, hi) in _RANGES.items():
         v = _get(sc, key)
         if not lo <= v <= hi:
@@ -257,6 +260,8 @@ def validate(sc: Scenario) -> Scenario:
     if not m.hinge_axes or any(a not in ("hinge_y", "hinge_z") for a in m.hinge_axes):
         raise ConfigError(f"morphology.hinge_axes: a non-empty list of hinge_y, hinge_z, got {list(m.hinge_axes)}")
     if m.min_nodes > m.max_nodes:
+        if "morphology.max_nodes" in given and "morphology.min_nodes" not in given:
+            raise ConfigError(f"morphology.max_nodes: {m.max_nodes} must be >= morphology.min_nodes ({m.min_nodes})")
         raise ConfigError(f"morphology.min_nodes: {m.min_nodes} must be <= morphology.max_nodes ({m.max_nodes})")
     if m.fixed_attachment is not None and not 0.0 <= m.fixed_attachment <= 1.0:
         raise ConfigError(f"morphology.fixed_attachment: must be in [0, 1] or null, got {m.fixed_attachment}")
@@ -287,4 +292,4 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
 def load_scenario(name: str, overrides: Sequence[str] = ()) -> Scenario:
     """Load `scenarios/<name>.yaml`, apply ``key=value`` overrides, validate, return a Scenario."""
     raw = _apply_overrides(_read_yaml(name), overrides)
-    return scenario_from_dict(raw)
+    return validate(_build(Scenario, raw, ""), [o.partition("=")[0] for o in overrides])

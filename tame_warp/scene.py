@@ -25,14 +25,15 @@ from .morphology.predefined import structural_excludes
 from .scenarios import Scenario, max_joints
 
 MAX_SLOTS = 30
+GEOM_BUDGET = 4096  # geoms per mjwarp model: mujoco_warp's put_model lists all ngeom^2 / 2 pairs on the host
 ALL_BITS = (1 << 31) - 1
 PARKED_MASS = 1e-9
 BOX_HALF = 0.1  # push: 0.2 m boxes, 8 kg each (MuJoCo's default density 1000)
 BOX_XY = ((0.9, 0.65), (0.9, -0.65))
+BOX_FRICTION = (1.0, 0.005, 0.0001)  # MuJoCo's default: the release sets none on the boxes (SPEC 3)
 BOX_Z_RANGE = 0.02  # the boxes' slide z is limited to +-0.02 m (SPEC 3 "Push scenario")
 ARM_BASE_Z = 0.1
 START_Z = 0.1  # the lowest centre-line point of a body at rest starts this high (SPEC 2)
-TERRAIN_FORMS = ("hfield", "boxes")  # the Decision's height field, or the release's box columns
 
 
 @dataclass
@@ -69,6 +70,22 @@ class PopulationModel:
 SIZE_KEYS = ("nbody", "ngeom", "njnt", "nq", "nv", "nu", "nhfield", "nhfielddata", "npair", "nexclude", "nmocap", "nsensor")
 
 
+def terrain_columns(sc: Scenario) -> int:
+    """Box columns per slot of the scenario's terrain (2d 60, 3d 900; none as a height field)."""
+    t = sc.terrain
+    if t.kind == "none" or t.form != "boxes":
+        return 0
+    ncol, nrow = t.resolution
+    return ncol if t.kind == "gauss1d" else ncol * nrow
+
+
+def slots_per_model(sc: Scenario, wanted: int) -> int:
+    """Bodies per padded mjwarp model: `wanted`, at most MAX_SLOTS, and few enough that the model
+    stays within GEOM_BUDGET geoms (3d's 900 columns a body allow 4; docs/rollouts.md)."""
+    per_slot = sc.morphology.max_nodes + 1 + terrain_columns(sc) + (2 if sc.rollout.state == "boxes" else 0)
+    return max(1, min(wanted, MAX_SLOTS, GEOM_BUDGET // per_slot))
+
+
 def slot_spacing(sc: Scenario) -> float:
     if sc.kind == "arm":
         return 2.0 * sc.morphology.max_nodes * max(sc.morphology.extent_max) + 1.0
@@ -102,7 +119,8 @@ def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
     2d: h_i = max_height * S(x_i) / max_i S(x_i), S a sum of `count` normalised normal pdfs with
     means U(mean_range) and standard deviations U(std_range), equal along y. 3d: S sums
     normalised bivariate pdfs, means U(mean_range)^2, covariance [[v1, c], [c, v2]] with v1, v2
-    ~ U(std_range) and c = (U(0, 1) - 0.5) * U(std_range), c redrawn until |c| <= min(v1, v2).
+    ~ U(std_range) and c = (U(0, 1) - 0.5) * U(std_range), all three redrawn together until
+    |c| <= min(v1, v2).
     A narrow bump is taller than a wide one. Heights are absolute (the lowest is above 0).
     """
     t = sc.terrain
@@ -121,8 +139,8 @@ def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
         s = np.zeros_like(gx)
         for _ in range(t.count):
             mu = rng.uniform(*t.mean_range, size=2)
-            v1, v2 = rng.uniform(*t.std_range, size=2)
-            while True:
+            while True:  # the release redraws all three until the covariance is diagonally dominant
+                v1, v2 = rng.uniform(*t.std_range, size=2)
                 c = (rng.uniform(0.0, 1.0) - 0.5) * rng.uniform(*t.std_range)
                 if abs(c) <= min(v1, v2):
                     break
@@ -312,7 +330,8 @@ def _add_actuators(spec, p: str, body: Morphology | None, names: _SlotNames) -> 
 
 
 def _add_boxes(spec, sc: Scenario, p: str, origin: np.ndarray, bit: int) -> list[str]:
-    """SPEC 3 "Push scenario": two boxes, body frame on the floor, geom centre 0.1 up, slides x, y, z."""
+    """SPEC 3 "Push scenario": two boxes, body frame on the floor, geom centre 0.1 up, slides x, y, z,
+    MuJoCo's default friction (so an arm-box contact slides at 1.0, the larger of the two)."""
     box_names = []
     for bi, (bx, by) in enumerate(BOX_XY):
         bb = spec.worldbody.add_body(name=f"{p}box{bi}", pos=[origin[0] + bx, origin[1] + by, 0.0])
@@ -331,7 +350,7 @@ def _add_boxes(spec, sc: Scenario, p: str, origin: np.ndarray, bit: int) -> list
             contype=bit,
             conaffinity=bit,
             condim=sc.physics.condim,
-            friction=[sc.physics.friction, 0.005, 0.0001],
+            friction=list(BOX_FRICTION),
         )
         box_names.append(f"{p}box{bi}")
     return box_names
@@ -356,7 +375,6 @@ def build_population(
     flat: bool = False,
     pad: bool = True,
     collision: str = "bits",
-    terrain_form: str = "hfield",
 ) -> PopulationModel:
     """Build one model holding `bodies` side by side.
 
@@ -366,11 +384,11 @@ def build_population(
     an unpadded model (for exporting a single body as MJCF). collision: "bits" (one
     contype/conaffinity bit per slot, the default) or "pairs" (every geom's bits cleared and
     one explicit <pair> per allowed geom pair, padded to a constant count; see docs/rollouts.md
-    for which is faster). terrain_form: "hfield" (one height field per slot, the Decision of
-    SPEC 3) or "boxes" (the release's static box columns, one per sample point, standing on
-    z = 0; for measuring what the Decision changes, docs/rollouts.md).
+    for which is faster). The terrain's form is the scenario's ``terrain.form``: "boxes" (the
+    release's static box columns, one per sample point, standing on z = 0: SPEC 3) or "hfield"
+    (one height field per slot with the same heights; not the paper's experiment).
     """
-    _check_options(collision, terrain_form)
+    _check_options(collision, sc.terrain.form)
     slots = len(bodies) if slots is None else slots
     if not 1 <= slots <= MAX_SLOTS:
         raise ValueError(f"slots: {slots} is out of range [1, {MAX_SLOTS}] (one collision bit per body)")
@@ -382,7 +400,7 @@ def build_population(
 
     spec = _new_spec(sc)
     origins = np.array([[0.0, s * slot_spacing(sc), 0.0] for s in range(slots)])
-    _add_ground(spec, sc, terrains if use_terrain else None, origins, terrain_form)
+    _add_ground(spec, sc, terrains if use_terrain else None, origins)
     records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad, on_terrain[s]) for s in range(slots)]
     if collision == "pairs":
         _explicit_pairs(spec, sc, bodies, use_terrain, pad)
@@ -412,13 +430,11 @@ def build_population(
     )
 
 
-def _check_options(collision: str, terrain_form: str) -> None:
+def _check_options(collision: str, form: str) -> None:
     if collision not in ("bits", "pairs"):
         raise ValueError(f"collision: {collision!r} is not one of bits, pairs")
-    if terrain_form not in TERRAIN_FORMS:
-        raise ValueError(f"terrain_form: {terrain_form!r} is not one of {', '.join(TERRAIN_FORMS)}")
-    if terrain_form == "boxes" and collision == "pairs":
-        raise ValueError("terrain_form: boxes works with collision=bits only")
+    if form == "boxes" and collision == "pairs":
+        raise ValueError("collision: pairs needs terrain.form=hfield (box columns collide by bits)")
 
 
 def _slot_terrains(sc: Scenario, terrains, slots: int, use_terrain: bool) -> tuple[list, list[bool]]:
@@ -442,10 +458,10 @@ def _new_spec(sc: Scenario) -> mujoco.MjSpec:
     return spec
 
 
-def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: np.ndarray, terrain_form: str) -> None:
+def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: np.ndarray) -> None:
     """The plane everywhere (outside a terrain's [-4, 4] too) and, with terrains, each slot's
-    terrain on it: a height field with the release's heights at the release's points (SPEC 3
-    Decision), or the release's box columns."""
+    terrain on it: the release's box columns (SPEC 3), or a height field with the same heights
+    at the same points (terrain.form=hfield)."""
     spec.worldbody.add_geom(
         name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
         condim=sc.physics.condim,
@@ -457,7 +473,7 @@ def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: 
         ncol, nrow = t.resolution
         if h.shape != (nrow, ncol):
             raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
-        if terrain_form == "boxes":
+        if t.form == "boxes":
             _add_box_columns(spec, sc, s, h, origins[s])
             continue
         z, elevation = hfield_layout(h)
@@ -588,10 +604,10 @@ def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) ->
                 pair(f"{p}boxg{bi}", gname, mfr)
                 count += 1
             for i in range(n):
-                pair(f"{p}boxg{bi}", f"{p}g{i}", sc.physics.friction)
+                pair(f"{p}boxg{bi}", f"{p}g{i}", max(sc.physics.friction, BOX_FRICTION[0]))
                 count += 1
         if nbox:
-            pair(f"{p}boxg0", f"{p}boxg1", sc.physics.friction)
+            pair(f"{p}boxg0", f"{p}boxg1", BOX_FRICTION[0])
             count += 1
         while pad and count < most:
             pair("pair_pad_a", "pair_pad_b", 1.0)

@@ -164,7 +164,7 @@ def collect(study: str | Path) -> list[Run]:
                 old.append(rd.name)
     if old:
         print(f"note: {len(old)} of {len(out)} runs in {study} were made with another experiment version than "
-              f"{EXPERIMENT_VERSION} (other rules; {', '.join(old[:3])}{', ...' if len(old) > 3 else ''})",
+              f"their scenario's current one (latest {EXPERIMENT_VERSION}; other rules; {', '.join(old[:3])}{', ...' if len(old) > 3 else ''})",
               file=sys.stderr)
     return out
 

@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 from tame_warp import evolve
 from tame_warp.config import RunConfig, run_from_words
 from tame_warp.morphology import MorphologyError, cheetah, load_json, parse_body
-from tame_warp.morphology.predefined import structural_excludes
 from tame_warp.morphology.validity import first_crossing
 from tame_warp.scenarios import ConfigError
 
@@ -152,9 +151,6 @@ def test_from_dict_structure_fuzz(data):
         return
     event("accepted")
     assert type(body).from_dict(body.to_dict()).to_dict() == body.to_dict()
-    # the one geometric rule of a finished body: no centre lines touch (SPEC 2 Decision; the
-    # cheetah's head and front thigh share a point by design and are exempt)
-    assert first_crossing(body, structural_excludes(body.scenario)) is None
 
 
 @st.composite
@@ -184,25 +180,26 @@ def random_geometry(draw):
 
 @settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=random_geometry())
-def test_crossing_limbs_are_refused_naming_the_node(data):
-    # a finished body must keep its centre lines apart (SPEC 2 Decision); the release's limb rule
-    # is placement-time only (mutation moves subtrees unchecked), so parse_body does not require it
+def test_crossing_limbs_are_accepted(data):
+    # touching or crossing centre lines are accepted (SPEC 2: the release does; the Decision that
+    # refused them is withdrawn); the release's limb rule is placement-time only (mutation moves
+    # subtrees unchecked), so parse_body does not require it either
     try:
         body = parse_body(data)
     except MorphologyError as exc:
         msg = str(exc)
         assert "\n" not in msg and msg.startswith(("node ", "body")), msg
-        event("refused: crossing" if "centre line touches" in msg else "refused: other rule")
+        assert "centre line touches" not in msg
+        event("refused: other rule")
         return
-    event("accepted")
-    assert first_crossing(body) is None  # accepted bodies really have no touching centre lines
+    event("accepted, touching" if first_crossing(body) is not None else "accepted")
 
 
-def test_crossing_names_the_limb():
+def test_a_limb_on_top_of_another_is_accepted():
     data = __import__("bodies").walker().to_dict()
     data["nodes"].append(copy.deepcopy(data["nodes"][3]))  # a second foot exactly on top of node 3
-    with pytest.raises(MorphologyError, match=r"^node 3: its centre line touches node 4's .*SPEC section 2 Decision"):
-        parse_body(data)
+    body = parse_body(data)
+    assert first_crossing(body).startswith("node 3: its centre line touches node 4's")
 
 
 def test_load_json_of_a_bad_file_is_one_line(tmp_path):

@@ -10,11 +10,12 @@ from tame_warp import evolve, experiment, runs, study, table
 from tame_warp.runs import load_source
 from tame_warp.evaluate import _prepare_out
 from tame_warp.evaluate import main as evaluate_main
-from tame_warp.experiment import EXPERIMENT_VERSION
+from tame_warp.experiment import EXPERIMENT_VERSION, version_for
 
 # algo=random: one sampled body, no rollout, no training: the cheapest run directory there is
 WORDS = ["scenario=reach", "algo=random", "preset=smoke", "backend=native", "progress=false"]
 SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.yaml"
+CURRENT = version_for("reach")  # the runs here are reach runs: reach's rules are unchanged since 2026-12-15
 
 
 @pytest.fixture
@@ -41,16 +42,28 @@ def _refused(out: Path, capsys, version: str) -> str:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     line = err[0]
-    assert line.startswith(f"error: out: {out} was made with experiment version {version}, this is {EXPERIMENT_VERSION}")
+    assert line.startswith(f"error: out: {out} was made with experiment version {version}, this is {CURRENT}")
     assert "start the run fresh in a new out= directory" in line and "Traceback" not in line
     assert _stamps(out) == before  # nothing in the run directory touched
     return line
 
 
+def test_each_scenario_has_the_version_of_its_last_rule_change():
+    # SPEC 9 (2026-12-18) changed the terrain, the 3d frames, the push boxes and the touching-limb
+    # rule; none of them touches reach, whose runs stay current
+    assert EXPERIMENT_VERSION == "2026-12-18" and CURRENT == "2026-12-15"
+    for name in ("2d", "3d", "push", "cheetah"):
+        assert version_for(name) == EXPERIMENT_VERSION
+    reach_record = {"experiment": {"version": CURRENT}, "scenario": {"name": "reach"}}
+    assert not experiment.is_old(reach_record)
+    assert experiment.is_old({"experiment": {"version": CURRENT}, "scenario": "2d"})
+    assert not experiment.is_old({"experiment": {"version": EXPERIMENT_VERSION}, "run": {"scenario": "3d"}})
+
+
 def test_a_run_records_its_experiment_and_resumes(run_dir, capsys):
     for made in (json.loads((run_dir / "config.json").read_text())["experiment"],
                  runs.load_checkpoint(run_dir)["config"]["experiment"]):
-        assert made["version"] == EXPERIMENT_VERSION
+        assert made["version"] == CURRENT
         assert set(made["packages"]) == set(experiment.PACKAGES) and made["packages"]["mujoco"]
         assert made["python"]
     assert "experiment" in (run_dir / "config.yaml").read_text()
@@ -66,14 +79,14 @@ def test_resume_of_another_version_is_refused_in_one_line(run_dir, capsys):
 
 def test_resume_of_a_run_made_before_versions_is_refused(run_dir, capsys):
     _edit_config(run_dir, lambda c: c.pop("experiment"))
-    _refused(run_dir, capsys, f"none: made before {EXPERIMENT_VERSION}")
+    _refused(run_dir, capsys, f"none: made before {CURRENT}")
     # the checkpoint's record is checked too (a pre-change run has it in neither)
-    _edit_config(run_dir, lambda c: c.update(experiment=experiment.environment()))
+    _edit_config(run_dir, lambda c: c.update(experiment=experiment.environment("reach")))
     state = runs.load_checkpoint(run_dir)
     del state["config"]["experiment"]
     runs.save_checkpoint(run_dir, state)
     (run_dir / runs.CHECKPOINT_PREV).unlink()
-    _refused(run_dir, capsys, f"none: made before {EXPERIMENT_VERSION}")
+    _refused(run_dir, capsys, f"none: made before {CURRENT}")
 
 
 def test_other_package_versions_only_warn(run_dir, capsys):
@@ -91,9 +104,9 @@ def test_evaluation_of_another_version_is_refused(tmp_path, capsys):
     (out / "settings.json").write_text(json.dumps({"scenario": "reach", "body": "reacher", "seed": 0}))
     assert evaluate_main(["body=reacher", "scenario=reach", f"out={out}", "tasks=[reach]", "steps=8"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"was made with experiment version none: made before {EXPERIMENT_VERSION}" in err[0]
+    assert len(err) == 1 and f"was made with experiment version none: made before {CURRENT}" in err[0]
     # same version, other numpy: a warning, and the settings compare as before (equal: resumed)
-    settings = {"scenario": "reach", "seed": 0, "experiment": experiment.environment()}
+    settings = {"scenario": "reach", "seed": 0, "experiment": experiment.environment("reach")}
     old = json.loads(json.dumps(settings))
     old["experiment"]["packages"]["numpy"] = "0.0.1"
     (out / "settings.json").write_text(json.dumps(old))

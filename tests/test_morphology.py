@@ -216,7 +216,7 @@ def test_validity_of_short_limbs_and_far_limbs():
 def test_float_checks_agree_with_numpy_checks(samples):
     """The float implementation used by sampling/mutation gives the same verdicts as the numpy one."""
     rng = np.random.default_rng(2)
-    valid = in_order = crossing = 0
+    valid = in_order = 0
     for b in samples["2d"][:300]:
         w = Work.from_body(b)
         # random jitter makes many of them invalid
@@ -224,26 +224,20 @@ def test_float_checks_agree_with_numpy_checks(samples):
         jittered = w.to_body()
         geoms = w.geoms()
         starts, ext, rad, parents = validity.body_arrays(jittered)
-        # the crossing Decision: floats (mutation) == numpy (check_ranges)
-        free = validity.crossing_free(geoms, w.parent)
-        assert free == (validity.first_crossing(jittered) is None)
-        crossing += not free
         # a redraw of node i (mutation) == limb_is_valid (numpy), for every node
         for i in range(w.n):
             assert validity.redrawn_limb_ok(geoms, w.parent, i) == limb_is_valid(jittered, i)
         # placing the last node (sampling, growth) == the numpy rule against every earlier limb
         last = w.n - 1
         d2 = validity.distance2_matrix(starts, ext, rad)[last, :last]
-        c2 = validity.centre_distance2_matrix(starts, ext)[last, :last]
-        others = np.arange(last) != w.parent[last]
-        want = not ((d2 < rad[last] ** 2).any() or (others & (c2 < validity.CROSS_TOL**2)).any())
+        want = not (d2 < rad[last] ** 2).any()
         assert validity.new_limb_ok(geoms[:last], w.parent[last], geoms[last]) == want
         # a body the incremental (one-sided) rule accepts in listing order passes the order-free check
         ok = validity.placed_in_order_ok(geoms, w.parent)
         assert not ok or is_valid(jittered)
         in_order += ok
         valid += is_valid(jittered)
-    assert 0 < in_order <= valid < 300 and crossing > 0
+    assert 0 < in_order <= valid < 300
 
 
 # ---- sampling ---------------------------------------------------------------------------------
@@ -527,7 +521,7 @@ def test_grown_limb_attaches_to_the_visited_node(samples):
         assert parents == sorted(set(parents)) and set(parents) <= set(free)
         missed += len(free) - len(parents)
         total += len(free)
-    assert total > 3000 and missed <= 0.01 * total
+    assert total > 2500 and missed <= 0.01 * total
 
 
 def test_arm_growth_at_chain_end(samples, scenarios):
@@ -604,8 +598,6 @@ def a_2d_body():
          "node 0: 4 children, at most 3 allowed"),
         (lambda b: b.nodes.__delitem__(slice(2, None)), "body.nodes: 2 nodes, out of range [3, 10]"),
         (lambda b: setattr(b, "scenario", "3d"), "body.scenario: '3d' does not match scenario '2d'"),
-        # node 3 now ends on node 1's end: centre lines touch (SPEC 2 Decision)
-        (lambda b: setattr(b.nodes[3], "extent", np.array([-0.5, 0.0, 0.0])), "node 1: its centre line touches node 3's"),
         (lambda b: b.nodes[1].extent.__setitem__(0, float("nan")), "node 1.extent[0]: must be finite"),
         (lambda b: setattr(b.nodes[3], "parent", 3), "node 3.parent: must be in [0, 2]"),
         (lambda b: b.nodes.extend([b.nodes[3].copy() for _ in range(7)]), "body.nodes: 11 nodes, out of range [3, 10]"),
@@ -618,6 +610,14 @@ def test_check_ranges_names_node_and_field(scenarios, edit, message):
     with pytest.raises(MorphologyError) as err:
         check_ranges(b, scenarios["2d"])
     assert str(err.value).startswith(message), str(err.value)
+
+
+def test_check_ranges_accepts_touching_centre_lines(scenarios):
+    # node 3 ending on node 1's end: centre lines touch, which the release accepts (SPEC 2)
+    b = a_2d_body()
+    b.nodes[3].extent = np.array([-0.5, 0.0, 0.0])
+    assert validity.first_crossing(b) is not None
+    check_ranges(b, scenarios["2d"])
 
 
 def test_check_ranges_arm_rules(scenarios):

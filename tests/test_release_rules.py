@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -32,6 +33,7 @@ from tame_warp.morphology._work import _CHUNK, Work, grow_limb
 from tame_warp.morphology.mutation import mutation_pass
 from bodies import lifo_order_ok
 from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
+from tame_warp import scene
 from tame_warp.scenarios import load_scenario
 
 
@@ -204,26 +206,20 @@ def test_trim_fractions():
     assert g[8] == pytest.approx(0.05999, abs=1e-15)
 
 
-def test_siblings_at_one_point_refused_by_the_crossing_decision():
+def test_siblings_at_one_point_are_accepted():
     # A up (0,0,0.4) and B down (0,0,-0.4), both at the root's end (0.75, 0, 0). The release's rule
     # passes: each one's checked part starts 0.07 from (0.75,0,0), 0.07 > 0.05 from the root and
-    # the other sibling. But the centre lines share the point (0.75,0,0): distance 0 < 1e-6.
+    # the other sibling. The centre lines share the point (0.75,0,0): they touch, and the release
+    # accepts that (SPEC 2; the Decision that refused it is withdrawn). first_crossing finds it.
     up, down = limb(0, (0.0, 0.0, 0.4)), limb(0, (0.0, 0.0, -0.4))
     same = body("2d", [ROOT, up, down])
-    assert not is_valid(same) and not last_placeable(same)
+    assert is_valid(same) and last_placeable(same) and first_violation(same) is None
+    check_ranges(same, load_scenario("2d"))
     msg = validity.first_crossing(same)
     assert msg.startswith("node 1: its centre line touches node 2's (distance 0.00e+00 < 1e-06)"), msg
-    assert first_violation(same) == msg
-    with pytest.raises(MorphologyError) as err:
-        check_ranges(same, load_scenario("2d"))
-    assert str(err.value) == msg and "\n" not in msg
-    # B moved to attachment 1 - 2e-6: its start, 0.75 * 2e-6 = 1.5e-6 >= 1e-6 from A's: accepted
+    # B moved to attachment 1 - 2e-6: its start, 0.75 * 2e-6 = 1.5e-6 >= 1e-6 from A's: no touch
     apart = body("2d", [ROOT, up, limb(0, (0.0, 0.0, -0.4), attachment=1 - 2e-6)])
-    assert is_valid(apart) and last_placeable(apart) and validity.first_crossing(apart) is None
-    check_ranges(apart, load_scenario("2d"))
-    # attachment 1 - 5e-7: 0.75 * 5e-7 = 3.75e-7 < 1e-6 apart: touching
-    close = body("2d", [ROOT, up, limb(0, (0.0, 0.0, -0.4), attachment=1 - 5e-7)])
-    assert not is_valid(close) and not last_placeable(close)
+    assert is_valid(apart) and validity.first_crossing(apart) is None
 
 
 def test_parent_child_is_never_a_crossing_but_a_grandchild_is():
@@ -252,13 +248,14 @@ def test_redraw_checks_the_node_not_its_subtree_nor_a_root():
     # a redraw of P checks P only (perpendicular, checked from 0.07 up; its child K is skipped)
     assert validity.redrawn_limb_ok(g, par, 1) and limb_is_valid(b, 1)
     assert not validity.redrawn_limb_ok(g, par, 2) and not limb_is_valid(b, 2)
-    # a redrawn root gets the crossing Decision only, though its part comes 0.02 from K
+    # a redrawn root is not checked, though its part comes 0.02 from K
     assert validity.redrawn_limb_ok(g, par, 0) and limb_is_valid(b, 0)
-    # but after any redraw the whole body's centre lines must stay apart: K ending ON the root
-    # (by (-0.3, 0, -0.3) to (0.075, 0, 0)) makes a redraw of P refused
+    # nor is the moved subtree: K ending ON the root (by (-0.3, 0, -0.3) to (0.075, 0, 0)), centre
+    # lines touching, still lets a redraw of P through (the release re-checks nothing else)
     b2 = body("2d", [ROOT, limb(0, (0.0, 0.0, 0.3), attachment=0.5), limb(1, (-0.3, 0.0, -0.3))])
     w2 = Work.from_body(b2)
-    assert not validity.redrawn_limb_ok(w2.geoms(), w2.parent, 1) and not limb_is_valid(b2, 1)
+    assert validity.first_crossing(b2) is not None
+    assert validity.redrawn_limb_ok(w2.geoms(), w2.parent, 1) and limb_is_valid(b2, 1)
 
 
 # ---- (b) sampling ---------------------------------------------------------------------------------
@@ -354,19 +351,66 @@ def test_sampled_gears_are_integers_over_the_whole_range(name, lo, hi):
 def test_root_children_hinge_about_world_axes():
     # 3d: root along z; child 1 along y at the root's end (hinge_y); grandchild 2 (hinge_z) on 1.
     # The root's children use the identity basis: hinge_y = world y (0, 1, 0), though child 1
-    # lies along y itself. Deeper nodes use their parent's limb basis: for the parent extent
-    # (0, 0.4, 0), x = (0, 1, 0); |x_y| >= 0.95 so the reference is world z, y = (0, 0, 1), and
-    # z = x cross y = (1, 0, 0).
+    # lies along y itself. Deeper nodes use their parent's frame (SPEC 2): for the parent extent
+    # (0, 0.4, 0), e_y >= 0 so s = +1, z = (0, -0, 0.4) / 0.4 = (0, 0, 1) and y = z x x = (-1, 0, 0).
     b = body("3d", [
         (-1, (0.0, 0.0, 0.5), 0.05, 0.0, None, 0, 0),
         (0, (0.0, 0.4, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
         (1, (0.0, 0.0, 0.3), 0.05, 1.0, "hinge_z", 40, 60),
         (0, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_z", 40, 60),
+        (1, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),
     ])
     assert b.joint_axis(1).tolist() == [0.0, 1.0, 0.0]
-    np.testing.assert_allclose(b.joint_axis(2), [1.0, 0.0, 0.0], atol=1e-15)
+    assert b.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
     # a root child hinge_z is world z, parallel to the root limb (the release does this)
     assert b.joint_axis(3).tolist() == [0.0, 0.0, 1.0]
+    assert b.joint_axis(4).tolist() == [-1.0, 0.0, 0.0]
+
+
+# The release's 3d frame (SPEC 2), worked out by hand for a parent limb along e: rows
+# x = e / |e|, z = (0, -s e_z, s e_y) / sqrt(e_y^2 + e_z^2) with s = sign(e_y) (+1 at 0), y = z x x;
+# along world +-x, z = (0, 0, 1).
+FRAMES_3D = [
+    ((0.4, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),  # +x: z = (0,0,1), y = (0,0,1) x (1,0,0)
+    ((-0.4, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),  # -x: y = (0,0,1) x (-1,0,0)
+    ((0.0, 0.4, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),  # +y: s = +1, z = (0,0,1)
+    ((0.0, -0.4, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),  # -y: s = -1, z = (0, 0, -1 * -0.4) / 0.4
+    ((0.0, 0.0, 0.4), (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0)),  # +z: s = +1, z = (0, -0.4, 0) / 0.4
+    ((0.0, 0.0, -0.4), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),  # -z: z = (0, 0.4, 0) / 0.4
+    # in the x-z plane: x = (0.6, 0, -0.8), z = (0, 0.4, 0) / 0.4 = (0, 1, 0), y = z x x = (-0.8, 0, -0.6)
+    ((0.3, 0.0, -0.4), (-0.8, 0.0, -0.6), (0.0, 1.0, 0.0)),
+    # general, e_y < 0: s = -1, z = (0, 0.5, 0.3) / sqrt(0.34); y = z x x with x = e / sqrt(0.38)
+    ((0.2, -0.3, 0.5), (0.34 / (0.34 * 0.38) ** 0.5, 0.06 / (0.34 * 0.38) ** 0.5, -0.1 / (0.34 * 0.38) ** 0.5),
+     (0.0, 0.5 / 0.34**0.5, 0.3 / 0.34**0.5)),
+]
+
+
+@pytest.mark.parametrize("extent,want_y,want_z", FRAMES_3D)
+def test_3d_hinges_turn_about_the_release_frame(extent, want_y, want_z):
+    # a grandchild's hinge_y / hinge_z on a 3d parent limb along `extent` are that frame's rows y / z,
+    # in the compiled model too (no body frame is rotated, so a joint's axis is its world axis)
+    b = body("3d", [
+        (-1, (0.0, 0.0, -0.5), 0.05, 0.0, None, 0, 0),
+        (0, extent, 0.05, 1.0, "hinge_y", 40, 60),
+        (1, (0.0, 0.3, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
+        (1, (0.0, -0.3, 0.0), 0.05, 1.0, "hinge_z", 40, 60),
+    ])
+    np.testing.assert_allclose(b.joint_axis(2), want_y, atol=1e-15)
+    np.testing.assert_allclose(b.joint_axis(3), want_z, atol=1e-15)
+    m = scene.body_model(b, load_scenario("3d")).model
+    axes = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j): m.jnt_axis[j] for j in range(m.njnt)}
+    np.testing.assert_allclose(axes["s0_j2"], want_y, atol=1e-12)
+    np.testing.assert_allclose(axes["s0_j3"], want_z, atol=1e-12)
+
+
+def test_2d_and_arm_hinges_ignore_the_3d_frame():
+    # 2d hinges are world y at every depth, arms' world z (SPEC 2), whatever the parent's extent
+    b2 = body("2d", [ROOT, limb(0, (0.3, 0.0, -0.4)), limb(1, (0.2, 0.0, 0.3))])
+    assert b2.joint_axis(2).tolist() == [0.0, 1.0, 0.0]
+    arm = body("reach", [(-1, (0.001, 0.0, 0.0), 0.0699, 0.0, None, 0, 0),
+                         (0, (0.4, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75),
+                         (1, (0.3, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75)])
+    assert arm.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
 
 
 # ---- (c) mutation ---------------------------------------------------------------------------------
@@ -594,10 +638,6 @@ def walker():
         # four children of the root, 0.25 apart, all hanging down: no crossing, one too many
         ("2d", lambda: body("2d", [ROOT] + [limb(0, (0, 0, -0.3), attachment=a) for a in (0.0, 0.25, 0.5, 0.75)]),
          "node 0: 4 children, at most 3 allowed"),
-        # node 3 from (0.75, 0, -0.4) by (-0.5, 0, 0) to (0.25, 0, -0.4) runs through node 1's end
-        # (0.375, 0, -0.4)
-        ("2d", lambda: _edit(walker(), lambda b: setattr(b.nodes[3], "extent", np.array([-0.5, 0.0, 0.0]))),
-         "node 1: its centre line touches node 3's"),
     ],
 )
 def test_check_ranges_messages(scenario, make, message):

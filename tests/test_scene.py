@@ -141,7 +141,7 @@ def test_slot_limit_is_an_error():
 
 
 def test_explicit_pairs_mode_is_the_same_physics():
-    sc = load_scenario("2d")
+    sc = load_scenario("2d", ["terrain.form=hfield"])  # explicit pairs are for the height field
     rng = np.random.default_rng(0)
     bodies = [M.sample(sc, rng) for _ in range(3)]
     terr = [scene.sample_terrain(sc, rng) for _ in bodies]

@@ -102,7 +102,7 @@ def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *
     settings = {"scenario": sc_name, "body": label, "morphology": morph.to_dict(), "seed": int(seed),
                 "tasks": [t.name for t in task_list],
                 "budgets": {t.name: budget(t, steps, scale) for t in task_list}, "ppo": dataclasses.asdict(cfg),
-                "experiment": experiment.environment()}
+                "experiment": experiment.environment(sc_name)}
     _prepare_out(out, settings)
     results: dict[str, dict] = {}
     for i, task in enumerate(task_list):

@@ -31,7 +31,7 @@ class Evolution:
         self.rng = np.random.default_rng(cfg.seed)
         self.records = Records(out, cfg, sc)
         self.next_generation = -1  # -1: the initial population has not been made yet
-        self.made_with = experiment.environment()  # config.json's `experiment`: kept across resumes
+        self.made_with = experiment.environment(sc.name)  # config.json's `experiment`: kept across resumes
         self.strategy = strategy_class(cfg.algo)(Context(cfg, sc, out, self.rng, self.records, log))
 
     # ---- state -------------------------------------------------------------------------------

@@ -8,8 +8,7 @@ One pass, on a copy of the body:
    radius_std_frac) clipped, attachment + N(0, attachment_std) clipped to [0, 1] (unchanged
    where the scenario fixes it; a root has none). Up to ``node_retries`` (100) draws until
    `validity.redrawn_limb_ok` (the release's rule for this limb against every limb but its own
-   children, none for a root; the crossing Decision for the whole body, whose subtree moved
-   along), else the node keeps its old geometry;
+   children; none for a root or a fixed structure), else the node keeps its old geometry;
 3. independently, with ``joint_prob`` (0.2; 3d 0.24) it perturbs its joint: limit +
    N(0, limit_std) clipped to range, gear + N(0, gear_std) clipped and rounded to an integer,
    and with ``axis_change_prob`` the hinge switches to another of ``hinge_axes``.

@@ -14,7 +14,6 @@ import numpy as np
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
 from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, MorphologyError, Node, cut_repr, finite_number
 from .predefined import structural_excludes
-from .validity import first_crossing
 
 
 def _range(where: str, v: float, lo: float, hi: float) -> None:
@@ -32,8 +31,8 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
     one; an arm's root is its base (extent (0.001, 0, 0), radius 0.0699); the joint (the root:
     null; others: a type from hinge_axes, or fixed if allow_fixed; limit in range; gear an
     integer in range, also for fixed joints); children per node <= max_children; chains (node
-    i's parent is i-1); fixed structure (parents and joint types of the predefined body); and
-    finally the crossing Decision (`validity.first_crossing`). The release's limb rule is a
+    i's parent is i-1); fixed structure (parents and joint types of the predefined body).
+    Touching or crossing centre lines are accepted (SPEC 2). The release's limb rule is a
     placement-time rule that mutation does not re-check on moved subtrees, so it is not
     required of a finished body here; `validity.first_violation` checks it (order-free) too.
     """
@@ -96,9 +95,6 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         for i, node in enumerate(body.nodes[1:], start=1):
             if node.parent != i - 1:
                 raise MorphologyError(f"node {i}.parent: bodies here are chains, must be {i - 1}, got {node.parent}")
-    msg = first_crossing(body, structural_excludes(scenario.name))  # the scenario's, not the body's claim
-    if msg is not None:
-        raise MorphologyError(msg)
 
 
 def _contract_fast_ok(body: Morphology) -> bool:

@@ -7,8 +7,8 @@ probability ``child_prob`` while the body has fewer than ``max_nodes`` (10) node
 is pushed, so the last child grown is expanded next. A child has extent as the root, radius and
 attachment uniform, a hinge axis uniform from ``hinge_axes``, limit uniform and gear
 int(U(lo, hi + 1)); its geometry is redrawn up to ``sample_retries`` (200) times until the
-limb is valid (`validity.new_limb_ok`: the release's rule against every limb placed so far, and
-the crossing Decision), else that trial grows nothing. The whole body is redrawn until it has
+limb is valid (`validity.new_limb_ok`: the release's rule against every limb placed so far),
+else that trial grows nothing. The whole body is redrawn until it has
 at least ``min_joints`` (3) joints, so 4-10 nodes.
 
 Arms (``chain``): start from the welded base (`ARM_BASE_*`) and add links at the tip until the
@@ -20,10 +20,8 @@ draws for a valid one.
 Fixed structure (cheetah): `predefined.cheetah` with new parameters: every limb keeps the
 cheetah's direction with its length scaled by U(0.75, 1.25) (per axis clipped to +-extent_max),
 radius, limit and gear uniform in range; joint types and attachments are the cheetah's. Only
-parameters change, so the release's placement-time limb rule is not applied (nothing is placed);
-a body whose centre lines touch (the crossing
-Decision, bar the head and front thigh, which share the torso's front end by design and never
-collide: `predefined.structural_excludes`) is redrawn whole.
+parameters change, so the release's placement-time limb rule is not applied (nothing is placed)
+and every draw is kept (touching centre lines are accepted: SPEC 2).
 """
 
 from __future__ import annotations
@@ -33,7 +31,6 @@ import numpy as np
 from ..scenarios import Scenario
 from ._work import Work, grow_limb, random_gear, random_root
 from .tree import Morphology, MorphologyError
-from .validity import crossing_free
 
 MAX_BODY_DRAWS = 100_000  # whole-body redraws before giving up (a misconfigured scenario)
 CHEETAH_SCALE = (0.75, 1.25)
@@ -93,23 +90,20 @@ def sample_chain(sc: Scenario, rng: np.random.Generator) -> Work:
 
 
 def _sample_fixed(sc: Scenario, rng: np.random.Generator) -> Morphology:
-    from .predefined import fixed_structure_body, structural_excludes
+    from .predefined import fixed_structure_body
 
     m = sc.morphology
     base = Work.from_body(fixed_structure_body(sc.name))
     emax = [float(v) for v in m.extent_max]
     n = base.n
-    for _ in range(MAX_BODY_DRAWS):
-        w = base.copy()
-        w.scenario = sc.name
-        u = rng.random((n, 4)).tolist()
-        for i in range(n):
-            scale = CHEETAH_SCALE[0] + (CHEETAH_SCALE[1] - CHEETAH_SCALE[0]) * u[i][0]
-            e = [min(max(v * scale, -emax[k]), emax[k]) for k, v in enumerate(base.ext[i])]
-            w.ext[i] = (e[0], e[1], e[2])
-            w.rad[i] = m.radius[0] + (m.radius[1] - m.radius[0]) * u[i][1]
-            w.limit[i] = m.limit[0] + (m.limit[1] - m.limit[0]) * u[i][2]
-            w.gear[i] = random_gear(m, u[i][3])
-        if crossing_free(w.geoms(), w.parent, structural_excludes(sc.name)):
-            return w.to_body()
-    raise MorphologyError(f"sampling: no valid {sc.name} body in {MAX_BODY_DRAWS} draws")
+    w = base.copy()
+    w.scenario = sc.name
+    u = rng.random((n, 4)).tolist()
+    for i in range(n):
+        scale = CHEETAH_SCALE[0] + (CHEETAH_SCALE[1] - CHEETAH_SCALE[0]) * u[i][0]
+        e = [min(max(v * scale, -emax[k]), emax[k]) for k, v in enumerate(base.ext[i])]
+        w.ext[i] = (e[0], e[1], e[2])
+        w.rad[i] = m.radius[0] + (m.radius[1] - m.radius[0]) * u[i][1]
+        w.limit[i] = m.limit[0] + (m.limit[1] - m.limit[0]) * u[i][2]
+        w.gear[i] = random_gear(m, u[i][3])
+    return w.to_body()

@@ -101,15 +101,16 @@ class Morphology:
     def joint_axis(self, i: int) -> np.ndarray:
         """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint).
 
-        `hinge_y` / `hinge_z` are the y / z axes of the parent limb's basis (`limb_basis`), except
-        for the root's children, which use the identity basis: world y / world z (SPEC 2; the
-        release does this, whether or not the axis is perpendicular to the root limb). Arms
-        hinge about world z everywhere (their links lie along x).
+        2d and the cheetah hinge about world y and arms about world z everywhere (SPEC 2). In 3d,
+        `hinge_y` / `hinge_z` are rows y / z of the parent limb's frame (`limb_basis`), except for
+        the root's children, which use the identity basis: world y / world z (the release does
+        this, whether or not the axis is perpendicular to the root limb).
         """
         n = self.nodes[i]
         if n.joint is None or not n.joint.actuated:
             return np.zeros(3)
-        if n.parent <= 0 or self.scenario in ("reach", "push"):
+        planar_or_arm = self.scenario in ("2d", "cheetah", "reach", "push")
+        if n.parent <= 0 or planar_or_arm:
             return np.array([0.0, 1.0, 0.0]) if n.joint.type == "hinge_y" else np.array([0.0, 0.0, 1.0])
         _, y, z = limb_basis(self.nodes[n.parent].extent)
         return y if n.joint.type == "hinge_y" else z
@@ -231,17 +232,19 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
 
 
 def limb_basis(extent: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Orthonormal (x, y, z) with x along the limb; y is world-y made perpendicular to x.
-
-    In 2D (limbs in the x-z plane) y is exactly world-y, and for arms (limbs along x) z is
-    world-z, so `hinge_y` / `hinge_z` are the 2D and arm hinge axes. If the limb is (nearly)
-    along world-y, world-z is the reference instead.
+    """The release's frame of a 3d limb with extent e (SPEC 2): rows (x, y, z) of what scipy's
+    `Rotation.align_vectors` gives it. x = e / |e|; z = (0, -s e_z, s e_y) / sqrt(e_y^2 + e_z^2)
+    with s = +1 if e_y >= 0 else -1 (perpendicular to the limb and to world x, z_z >= 0);
+    y = z x x. A limb along world +-x has z = (0, 0, 1). A zero extent is taken along +x.
     """
     e = np.asarray(extent, dtype=np.float64)
     length = float(np.linalg.norm(e))
-    x = e / length if length > 1e-12 else np.array([1.0, 0.0, 0.0])
-    ref = np.array([0.0, 1.0, 0.0]) if abs(x[1]) < 0.95 else np.array([0.0, 0.0, 1.0])
-    y = ref - np.dot(ref, x) * x
-    y /= np.linalg.norm(y)
-    z = np.cross(x, y)
-    return x, y, z
+    x = e / length if length > 0.0 else np.array([1.0, 0.0, 0.0])
+    ey, ez = float(e[1]), float(e[2])
+    if length == 0.0 or (ey == 0.0 and ez == 0.0):
+        z = np.array([0.0, 0.0, 1.0])
+    else:
+        s = 1.0 if ey >= 0.0 else -1.0
+        z = np.array([0.0, -s * ez, s * ey]) / math.hypot(ey, ez)
+    y = np.cross(z, x) + 0.0  # + 0.0: no negative zeros in a written axis
+    return x, y, z + 0.0

@@ -10,19 +10,16 @@ the redrawn node's subtree, not nodes moved by their parent. The release samples
 points per pair; distances here are exact closed forms (Ericson, *Real-Time Collision Detection*
 5.1.9), robust for parallel, collinear and zero-length segments.
 
-**Decision** (SPEC section 2): a limb whose centre line touches or crosses another limb's centre
-line (distance below ``CROSS_TOL`` = 1e-6) is rejected too, at the same moments, with the whole
-body re-checked after a redraw (its subtree moved). The pairs are the ones MuJoCo collides: every
-pair of limbs except a parent and its child. MuJoCo C and mujoco_warp pick different contact
-normals for such degenerate capsule pairs, so both backends agree on every accepted body.
+Limbs whose centre lines touch or cross are accepted, as in the release (SPEC 2: about a fifth
+of its 2d bodies have such a pair, since planar limbs cross where the one-sided rule does not
+look: a limb's first ``min(1.4 r, L)`` and limbs moved by a redrawn parent). The earlier Decision
+to refuse them is withdrawn; `first_crossing` still finds such a pair (distance below
+``CROSS_TOL`` = 1e-6), to measure how many bodies have one.
 
 Checking a finished body (`first_violation`, `is_valid`, `are_valid`) uses the order-free form of
 the release's rule: a pair of limbs is a violation only if it fails in both directions (a child
 against its parent: from the child's side only), so every body the release's incremental rule
-accepts passes, whatever order its nodes are listed in; plus the crossing Decision over all
-colliding pairs. `first_crossing` is the Decision alone: the one geometric property that every
-body of a run has, mutated ones included (a moved subtree is never re-checked by the release's
-rule), and the one `check_ranges` enforces.
+accepts passes, whatever order its nodes are listed in.
 
 Two implementations of the same arithmetic: numpy (`is_valid`, `segment_distance`, ...) and
 plain floats (`seg_dist2`, `limb_geom`, `placed_ok`, `crossing_free`, ...: faster for the few
@@ -41,7 +38,7 @@ from .tree import Morphology
 
 TRIM_FACTOR = 1.4  # the ignored prefix is min(TRIM_FACTOR * radius, length - TRIM_EPS)
 TRIM_EPS = 1e-5
-CROSS_TOL = 1e-6  # Decision: centre lines closer than this touch or cross
+CROSS_TOL = 1e-6  # centre lines closer than this touch or cross (measured, not refused)
 _TINY = 1e-200  # floor of the denominators: point-like or parallel pairs never divide by 0
 
 
@@ -151,8 +148,8 @@ def collision_mask(parents) -> np.ndarray:
 
 
 def violations(starts: np.ndarray, ext: np.ndarray, rad: np.ndarray, parents) -> np.ndarray:
-    """Boolean (..., n, n), symmetric: the pair (i, k) breaks the order-free release rule or
-    the crossing Decision (module docstring)."""
+    """Boolean (..., n, n), symmetric: the pair (i, k) breaks the order-free release rule
+    (module docstring)."""
     parents = np.asarray(parents)
     hits = distance2_matrix(starts, ext, rad) < (rad * rad)[..., :, None]
     idx = np.arange(parents.shape[-1])
@@ -160,9 +157,7 @@ def violations(starts: np.ndarray, ext: np.ndarray, rad: np.ndarray, parents) ->
     collide = collision_mask(parents)
     both = hits & np.swapaxes(hits, -1, -2) & collide
     child_side = np.swapaxes(hits, -1, -2) & child_of  # [i, k]: child k's part hits parent i
-    release = both | child_side | np.swapaxes(child_side, -1, -2)
-    cross = collide & (centre_distance2_matrix(starts, ext) < CROSS_TOL * CROSS_TOL)
-    return release | cross
+    return both | child_side | np.swapaxes(child_side, -1, -2)
 
 
 def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] | None = None) -> str | None:
@@ -182,7 +177,7 @@ def first_crossing(body: Morphology, exempt: tuple[tuple[int, int], ...] | None 
     i, k = (int(v) for v in np.argwhere(bad)[0])
     return (
         f"node {i}: its centre line touches node {k}'s (distance {sqrt(float(c2[i, k])):.2e} < {CROSS_TOL:g}); "
-        "such degenerate capsule contacts are refused (SPEC section 2 Decision)"
+        "the release accepts such bodies (SPEC section 2)"
     )
 
 
@@ -198,11 +193,8 @@ def _clear(bad: np.ndarray, exempt) -> np.ndarray:
 
 
 def first_violation(body: Morphology) -> str | None:
-    """None if the body is valid (crossing Decision and the order-free release rule), else a
-    one-line message naming the first offending limb."""
-    msg = first_crossing(body)
-    if msg is not None:
-        return msg
+    """None if the body is valid (the order-free release rule), else a one-line message naming
+    the first offending limb."""
     starts, ext, rad, parents = body_arrays(body)
     bad = _clear(violations(starts, ext, rad, parents), _exempt(body))
     if not bad.any():
@@ -217,7 +209,7 @@ def first_violation(body: Morphology) -> str | None:
 
 
 def is_valid(body: Morphology) -> bool:
-    """True if the body breaks neither the order-free release rule nor the crossing Decision."""
+    """True if the body does not break the order-free release rule."""
     return not _clear(violations(*body_arrays(body)), _exempt(body)).any()
 
 
@@ -257,14 +249,12 @@ def are_valid(bodies, chunk: int = 1024) -> np.ndarray:
 
 def limb_is_valid(body: Morphology, i: int) -> bool:
     """The check made when node i is placed or redrawn: the release's rule for limb i against
-    every limb but its own children, and the crossing Decision for the whole body (i = 0, a
-    root, gets the Decision only: the release checks no redrawn root)."""
+    every limb but its own children (always true for i = 0: the release checks no redrawn
+    root, and for a fixed structure: nothing is placed)."""
     starts, ext, rad, parents = body_arrays(body)
     n = len(ext)
     if not 0 <= i < n:
         raise IndexError(f"node {i}: no such node (body has {n})")
-    if first_crossing(body) is not None:
-        return False
     if i == 0 or _exempt(body):
         return True
     d2 = distance2_matrix(starts, ext, rad)[i]
@@ -334,21 +324,13 @@ def hits(g: tuple, h: tuple) -> bool:
     return seg_dist2(g[6], g[7], g[8], g[9], g[10], g[11], h[0], h[1], h[2], h[3], h[4], h[5]) < g[12]
 
 
-def touches(g: tuple, h: tuple) -> bool:
-    """The Decision's test: are the two centre lines closer than CROSS_TOL?"""
-    return seg_dist2(g[0], g[1], g[2], g[3], g[4], g[5], h[0], h[1], h[2], h[3], h[4], h[5]) < CROSS_TOL * CROSS_TOL
-
-
 def new_limb_ok(geoms: list[tuple], parent: int, new: tuple) -> bool:
-    """Sampling and growth: may `new` (a `limb_geom`) be placed as a child of `parent`?
-
-    The release's rule against every limb placed so far (the parent first: the likeliest hit),
-    and the crossing Decision against every one but the parent.
-    """
+    """Sampling and growth: may `new` (a `limb_geom`) be placed as a child of `parent`? The
+    release's rule against every limb placed so far (the parent first: the likeliest hit)."""
     if hits(new, geoms[parent]):
         return False
     for k, g in enumerate(geoms):
-        if k != parent and (hits(new, g) or touches(new, g)):
+        if k != parent and hits(new, g):
             return False
     return True
 
@@ -356,29 +338,19 @@ def new_limb_ok(geoms: list[tuple], parent: int, new: tuple) -> bool:
 def redrawn_limb_ok(geoms: list[tuple], parents, i: int, exempt: tuple[tuple[int, int], ...] = ()) -> bool:
     """Mutation: after node i's parameters were redrawn (`geoms` = the whole body with them,
     its subtree moved along), the release's rule for limb i against every limb but its own
-    children (none for a root), then the crossing Decision for the whole body. Fixed structures
-    (the cheetah: `exempt` non-empty) get the Decision only: only their parameters evolve."""
+    children. A root is not checked (the release checks no redrawn root), nor a fixed
+    structure (the cheetah: `exempt` non-empty; only its parameters evolve)."""
     if i > 0 and not exempt:
         g = geoms[i]
         for k, h in enumerate(geoms):
             if k != i and parents[k] != i and hits(g, h):
-                return False
-    return crossing_free(geoms, parents, exempt)
-
-
-def crossing_free(geoms: list[tuple], parents, exempt: tuple[tuple[int, int], ...] = ()) -> bool:
-    """No two colliding limbs (all pairs but parent-child and `exempt`) have touching centre lines."""
-    n = len(geoms)
-    for i in range(n):
-        for k in range(i + 1, n):
-            if parents[k] != i and parents[i] != k and (i, k) not in exempt and touches(geoms[i], geoms[k]):
                 return False
     return True
 
 
 def placed_in_order_ok(geoms: list[tuple], parents) -> bool:
     """A whole body as the release's sampler would accept it built in listing order: each limb
-    against every earlier one (release rule; crossing against all but its parent)."""
+    against every earlier one (the release's rule)."""
     for i in range(1, len(geoms)):
         if not new_limb_ok(geoms[:i], parents[i], geoms[i]):
             return False
