@@ -5,6 +5,7 @@
 #   bash benchmarks/gpu_session.sh rollouts   # issue 3: mjwarp vs native on this machine, one run
 #   bash benchmarks/gpu_session.sh evaluate   # PPO throughput at 64..4096 envs, the 2d protocol time
 #   bash benchmarks/gpu_session.sh evolve     # the full 2d TAME run on the GPU (resumes if cut off)
+#   bash benchmarks/gpu_session.sh terrain    # a generation's rollouts, box columns vs height field (2d, 3d)
 set -u
 out=${OUT:-/tmp}
 stage=${1:?stage}
@@ -14,6 +15,11 @@ case "$stage" in
     ;;
   rollouts)
     bash benchmarks/gpu_rollouts.sh 2>&1 | tail -40
+    ;;
+  terrain)
+    timeout "${TERRAIN_LIMIT:-540}" python3 benchmarks/rollouts.py --scenarios 2d 3d --forms boxes hfield \
+      --backends mjwarp native --episodes 32 --generations 3 --json "$out/gpu_terrain_forms.json" 2>&1 \
+      | grep -v "^Module\|^Warp" | tail -14
     ;;
   evaluate)
     timeout 300 python3 benchmarks/evaluate.py --envs 64 1024 4096 --device cuda:0 --iterations 20 \
