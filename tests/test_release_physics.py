@@ -122,7 +122,7 @@ def test_states_are_limb_start_points():
 
 
 def test_terrain_surface_has_the_release_heights_at_its_points():
-    sc = load_scenario("2d")
+    sc = load_scenario("2d", ["terrain.form=hfield"])  # the height field option: same heights, same points
     h = scene.sample_terrain(sc, np.random.default_rng(3))
     xs = np.linspace(-4.0, 4.0, 60)  # the release's points
     pm = scene.build_population([hand_2d()], sc, terrains=[h], pad=False)
@@ -138,6 +138,89 @@ def test_terrain_surface_has_the_release_heights_at_its_points():
     # outside [-4, 4] the plane (z = 0) carries the body
     plane = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
     assert m.geom_type[plane] == mujoco.mjtGeom.mjGEOM_PLANE
+
+
+def _columns(m: mujoco.MjModel, slot: int) -> list[int]:
+    return [g for g in range(m.ngeom) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"s{slot}_col")]
+
+
+@pytest.mark.parametrize("name", ["2d", "3d"])
+def test_box_columns_are_the_release_terrain(name):
+    """SPEC 3: one static box per sample point, standing on z = 0. 2d: 60 columns at
+    x_i = -4 + 8 i / 59, half-size (4/60, 0.25, h_i / 2) = (1/15, 0.25, h_i / 2); 3d: 30 x 30 at
+    (-4 + 8 c / 29, -4 + 8 r / 29), half-size (4/30, 4/30, h / 2) = (2/15, 2/15, h / 2). Each slot's
+    columns sit in its own slot, colliding only with that slot's body."""
+    sc = load_scenario(name)
+    assert sc.terrain.form == "boxes"
+    rng = np.random.default_rng(5)
+    terr = [scene.sample_terrain(sc, rng) for _ in range(2)]
+    pm = scene.build_population([hand_2d() if name == "2d" else None] * 2, sc, terrains=terr)
+    m = pm.model
+    n = 60 if name == "2d" else 900
+    for slot in range(2):
+        cols = _columns(m, slot)
+        assert len(cols) == n
+        oy = pm.slot_origin[slot][1]
+        assert oy == slot * scene.slot_spacing(sc)
+        for k, g in enumerate(cols[:: 7 if name == "2d" else 97]):
+            k *= 7 if name == "2d" else 97
+            r, c = (0, k) if name == "2d" else divmod(k, 30)
+            h = terr[slot][r, c]
+            x = -4.0 + 8.0 * c / (59 if name == "2d" else 29)
+            y = 0.0 if name == "2d" else -4.0 + 8.0 * r / 29
+            half = (1 / 15, 0.25) if name == "2d" else (2 / 15, 2 / 15)
+            assert m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX and m.geom_bodyid[g] == 0  # static
+            np.testing.assert_allclose(m.geom_size[g], [half[0], half[1], h / 2], rtol=1e-12)
+            np.testing.assert_allclose(m.geom_pos[g], [x, oy + y, h / 2], rtol=1e-12, atol=1e-12)
+            assert m.geom_contype[g] == m.geom_conaffinity[g] == 1 << slot
+            np.testing.assert_allclose(m.geom_friction[g], [1.0, 0.005, 0.0001])  # MuJoCo's default
+    assert m.nhfield == 0
+
+
+def _hand_columns_xml(h: np.ndarray) -> str:
+    """The release's 2d terrain typed out from SPEC 3 alone: 60 boxes at linspace(-4, 4, 60)."""
+    out = []
+    for i in range(60):
+        x = -4.0 + 8.0 * i / 59
+        z = float(h[i]) / 2
+        out.append(f'<geom type="box" size="{1 / 15!r} 0.25 {z!r}" pos="{x!r} 0 {z!r}" condim="3"/>')
+    return "\n".join(out)
+
+
+def test_a_body_on_the_release_columns_matches_a_hand_written_mjcf():
+    """The hand body started on a terrain (0.56 = 0.40 + 0.16) over the release's columns, against
+    plain MuJoCo on an MJCF with the columns written from the SPEC: the same final xpos."""
+    sc = load_scenario("2d")
+    h = scene.sample_terrain(sc, np.random.default_rng(3))
+    xml = HAND_2D_XML.replace('<body pos="0 0 0.4">', '<body pos="0 0 0.56">').replace(
+        '<geom type="plane" size="0 0 0.05" condim="3"/>',
+        '<geom type="plane" size="0 0 0.05" condim="3"/>\n' + _hand_columns_xml(h[0]))
+    labels = np.array([[0, 3, 1], [2, 2, 0]])
+    r = rollout.collect([hand_2d()], sc, 2, np.random.default_rng(0), backend="native", labels=[labels],
+                        terrains=[h])
+    for e in range(2):
+        m, d = _hand_rollout(xml, labels[e], sc.rollout.steps, _cos_ctrl)
+        assert np.abs(r.states[0][e] - d.xpos[[1, 2, 4, 3]]).max() < 1e-9
+        assert any(m.geom_type[d.contact.geom[k]].tolist().count(mujoco.mjtGeom.mjGEOM_BOX) for k in range(d.ncon))
+
+
+def test_a_body_stands_on_the_columns():
+    """On columns all 0.1 high (2 mm gaps, narrower than any limb) a body at rest settles with its
+    lowest capsule surface on the tops: it touches columns only at z = 0.1, never the plane."""
+    sc = load_scenario("2d")
+    pm = scene.build_population([hand_2d()], sc, terrains=[np.full((2, 60), 0.1)], pad=False)
+    m, d = pm.model, mujoco.MjData(pm.model)
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    on_columns = 0
+    for k in range(d.ncon):
+        types = m.geom_type[d.contact.geom[k]].tolist()
+        assert mujoco.mjtGeom.mjGEOM_PLANE not in types
+        if mujoco.mjtGeom.mjGEOM_BOX in types:
+            on_columns += 1
+            assert d.contact.pos[k][2] == pytest.approx(0.1, abs=3e-3)  # half the penetration: a few mm
+    assert on_columns > 0
+    assert abs(d.qvel).max() < 1e-2  # at rest
 
 
 def test_terrain_pdfs_are_normalised():
@@ -233,5 +316,10 @@ def test_push_boxes():
     r = rollout.collect([arm("push")], sc, 1, np.random.default_rng(0), backend="native", labels=[labels])
     boxes = r.states[0][0]
     assert boxes.shape == (2, 3)
+    # SPEC 3: the boxes keep MuJoCo's default friction (the release sets none); the arm's is 0.7
+    m = scene.body_model(arm("push"), sc).model
+    kinds = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g): m.geom_friction[g].tolist() for g in range(m.ngeom)}
+    assert kinds["s0_boxg0"] == kinds["s0_boxg1"] == pytest.approx([1.0, 0.005, 0.0001])
+    assert kinds["s0_g1"] == pytest.approx([0.7, 0.005, 0.0001])
     # body frames start at the floor under the box centres (0.9, +-0.65, 0): z stays within +-0.02
     assert np.all(np.abs(boxes[:, 2]) <= 0.02 + 1e-6)

@@ -205,20 +205,24 @@ STEP_BOUNDS = {"2d": 2e-3, "3d": 2e-3, "reach": 1e-4}
 
 def _step_agreements(name, over, n=6):
     from tame_warp import morphology as M
+    from tame_warp import scene
     from tame_warp.divergence import step_agreement
 
     sc = load_scenario(name, over)
     rng = np.random.default_rng(11)
     bodies = [M.sample(sc, rng) for _ in range(n)]
-    return [step_agreement(b, sc, lab) for b, lab in zip(bodies, _labels(bodies, seed=3))]
+    terrains = [scene.sample_terrain(sc, rng) for _ in bodies]
+    return [step_agreement(b, sc, lab, terrain=t) for b, lab, t in zip(bodies, _labels(bodies, seed=3), terrains)]
 
 
-@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", [])],
-                         ids=["2d", "3d", "reach"])
+@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", []),
+                                       ("2d", []), ("3d", [])],
+                         ids=["2d", "3d", "reach", "2d-columns", "3d-columns"])
 def test_sampled_bodies_step_the_same_physics_in_both_backends(name, over):
-    """Both engines step once from the same states of sampled bodies' episodes: the results agree to
-    float32 rounding and neither makes a penetrating contact the other lacks. Whole episodes end
-    further apart than native's chaos (docs/rollouts.md): that is this difference amplified."""
+    """Both engines step once from the same states of sampled bodies' episodes, on flat ground and
+    on the release's box columns: the results agree to float32 rounding and neither makes a
+    penetrating contact the other lacks. Whole episodes end further apart than native's chaos
+    (docs/rollouts.md): that is this difference amplified."""
     for agreement in _step_agreements(name, over):
         assert agreement.dqvel.size > 0
         assert agreement.dqvel.max() < STEP_BOUNDS[name], (name, agreement.summary())
@@ -237,3 +241,28 @@ def test_step_agreement_catches_a_one_percent_gear_error(monkeypatch):
     monkeypatch.setattr(sim.WarpSim, "__init__", wrong_gear)
     for agreement in _step_agreements("2d", ["terrain.kind=none"], n=2):
         assert agreement.dqvel.max() > 2 * STEP_BOUNDS["2d"], agreement.summary()
+
+
+def test_touching_limbs_are_accepted_and_stepped_alike():
+    """Two limbs from the same point of the root (centre lines touch at rest, as in about a fifth
+    of the release's 2d bodies): accepted, and both engines step them alike, on flat ground and
+    on the columns (SPEC 2: MuJoCo C's normal for such a pair, which mjwarp_fixes aligns)."""
+    from tame_warp import scene
+    from tame_warp.divergence import step_agreement
+    from tame_warp.morphology import Joint, Morphology, Node, check_ranges, validity
+
+    b = Morphology("2d", [
+        Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
+        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
+        Node(0, np.array([0.3, 0.0, -0.3]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
+        Node(1, np.array([-0.3, 0.0, 0.0]), 0.04, 1.0, Joint("hinge_y", 40.0, 60.0)),
+    ])
+    sc = load_scenario("2d")
+    check_ranges(b, sc)
+    assert validity.first_crossing(b).startswith("node 1: its centre line touches node 2's")
+    labels = _labels([b], seed=5)[0]
+    for terrain in (None, scene.sample_terrain(sc, np.random.default_rng(2))):
+        a = step_agreement(b, sc, labels, terrain=terrain)
+        assert a.crossing.any(), a.summary()  # the touching pair is there during the episodes
+        assert a.dqvel.max() < STEP_BOUNDS["2d"], a.summary()
+        assert not a.missing_contacts.any(), a.summary()
