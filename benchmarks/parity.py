@@ -1,17 +1,23 @@
-"""Backend parity measured over sampled bodies: mjwarp (Warp CPU device) vs native, next to chaos.
+"""Backend parity (SPEC 9) measured over sampled bodies: mjwarp (Warp CPU device) vs native, next to chaos.
 
-    python benchmarks/parity.py [--bodies 200] [--episodes 8] [--seed 0] [--flat] [--step] [--out FILE.json]
+    python benchmarks/parity.py [--bodies 216] [--episodes 32] [--seed 0] [--flat] [--step] [--out FILE.json]
 
-Per scenario (2d, 3d, reach, push): sample bodies (and their terrains), draw labels, and roll
-the same episodes out three times: native (float64 MuJoCo C, each body in its own model),
-mjwarp on the Warp CPU device (float32, 24 bodies per padded model), native again started
-1e-7 apart (hinge qpos and qvel: the float64 physics' own chaos) and mjwarp again started 1e-7
-apart (mjwarp's chaos: float32 rounding, ~1e-6 m in one contact step, decorrelates between the
-two runs). Reports the distribution over bodies (median, p90, max) of the final-state error
-relative to motion (`tame_warp.divergence`) and the fraction of bodies whose classifier view
-changes, for mjwarp vs native and for each chaos, and how many bodies diverge more between the
-backends than 2x their chaos (native's alone, and the larger of the two engines'), with a floor
-of 1e-4 for bodies that barely move chaotically.
+Per scenario (2d, 3d, reach, push): sample bodies (and their terrains: the release's box columns),
+draw labels, and roll the same episodes out: native (float64 MuJoCo C, each body in its own
+model), mjwarp on the Warp CPU device (float32, padded population models), mjwarp again started
+1e-6 apart (mjwarp's own chaos at float32 scale: `divergence.FLOAT32_CHAOS_START`) and native
+again started 1e-7 apart (the float64 physics' own chaos, for reference). Reports:
+
+- whole episodes: the distribution over bodies (median, p90, max) of the final-state error
+  relative to motion (`tame_warp.divergence`), mjwarp vs native next to mjwarp's chaos;
+- the ranking: bodies in populations of 24; per population one q_phi trained on the native
+  episodes (the scenario's epochs) scores every body's fitness on the native, the mjwarp and the
+  mjwarp-chaos episodes; Spearman rank correlation of native vs mjwarp next to mjwarp vs its
+  chaos (mean over populations);
+- `parity`: mjwarp-vs-native within 2x the chaos at the median and the 90th percentile, and its
+  rank correlation within 0.05 of the chaos's.
+
+--step instead steps both engines once from shared states (`divergence.step_agreement`).
 """
 
 from __future__ import annotations
@@ -24,12 +30,45 @@ import numpy as np
 
 from tame_warp import morphology as M
 from tame_warp import scene
-from tame_warp.divergence import chaos_rollouts, compare, step_agreement
+from tame_warp.classifier import ClassifierBuffer, Trainer
+from tame_warp.divergence import FLOAT32_CHAOS_START, chaos_rollouts, compare, step_agreement
+from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 from tame_warp.scenarios import load_scenario
 
 FLOOR = 1e-4  # relative error float32 stepping reaches on bodies with no chaos to speak of
 FACTOR = 2.0
+RANK_SLACK = 0.05  # SPEC 9 / issue: rank correlation within 0.05 of the chaos's
+POPULATION = 24
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def buffer_of(sc, bodies, r, lo: int, hi: int) -> ClassifierBuffer:
+    buf = ClassifierBuffer(sc)
+    part = type(r)(r.labels[lo:hi], r.states[lo:hi], r.valid[lo:hi], r.backend, r.device)
+    buf.add_rollouts(list(range(hi - lo)), bodies[lo:hi], part)
+    return buf
+
+
+def ranking(sc, bodies, native, warp, warp_chaos, seed: int) -> dict:
+    """Per population of 24: one q_phi trained on native episodes, fitness on each set alike."""
+    epochs = {"arm": 10}.get(sc.kind, 15)
+    backends, chaos = [], []
+    for lo in range(0, len(bodies) - POPULATION + 1, POPULATION):
+        hi = lo + POPULATION
+        bufs = [buffer_of(sc, bodies, r, lo, hi) for r in (native, warp, warp_chaos)]
+        trainer = Trainer.fresh(bufs[0], seed=seed + lo)
+        trainer.train(bufs[0], epochs, generator=seed + lo)
+        f = [fitness(trainer.model, b, sc, noise_seed=seed).fitness for b in bufs]
+        ok = np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2])
+        backends.append(spearman(f[0][ok], f[1][ok]))
+        chaos.append(spearman(f[1][ok], f[2][ok]))
+    return {"populations": len(backends), "spearman_mjwarp_vs_native": float(np.mean(backends)),
+            "spearman_mjwarp_chaos": float(np.mean(chaos)), "per_population": [backends, chaos]}
 
 
 def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
@@ -53,22 +92,27 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
     t2 = time.perf_counter()
     chaos = chaos_rollouts(bodies, sc, labels, terrains)
     t3 = time.perf_counter()
-    warp_chaos = chaos_rollouts(bodies, sc, labels, terrains, backend="mjwarp", device="cpu", slots=24)
+    warp_chaos = chaos_rollouts(bodies, sc, labels, terrains, backend="mjwarp", device="cpu", slots=24,
+                                start=FLOAT32_CHAOS_START)
+    t4 = time.perf_counter()
     backends, own = compare(native, warp, sc), compare(native, chaos, sc)
     own_warp = compare(warp, warp_chaos, sc)
-    worse = backends.errors > np.maximum(FACTOR * own.errors, FLOOR)
-    either = np.maximum(own.errors, own_warp.errors)
-    worse_either = backends.errors > np.maximum(FACTOR * either, FLOOR)
+    rank = ranking(sc, bodies, native, warp, warp_chaos, seed)
+    med, p90 = (float(np.percentile(c.errors, q)) for c in (backends,) for q in (50, 90))
+    cmed, cp90 = (float(np.percentile(own_warp.errors, q)) for q in (50, 90))
+    parity = bool(med <= FACTOR * max(cmed, FLOOR) and p90 <= FACTOR * max(cp90, FLOOR)
+                  and rank["spearman_mjwarp_vs_native"] >= rank["spearman_mjwarp_chaos"] - RANK_SLACK)
+    worse = backends.errors > np.maximum(FACTOR * own_warp.errors, FLOOR)
     return {
-        "scenario": name, "overrides": list(overrides), "bodies": n, "episodes": episodes,
+        "scenario": name, "overrides": list(overrides), "terrain": sc.terrain.form if sc.terrain.kind != "none" else "none",
+        "bodies": n, "episodes": episodes,
         "native_seconds": round(t1 - t0, 1), "mjwarp_seconds": round(t2 - t1, 1),
+        "chaos_seconds": round(t3 - t2, 1), "mjwarp_chaos_seconds": round(t4 - t3, 1),
         "invalid_episodes": {"native": native.n_invalid, "mjwarp": warp.n_invalid},
-        "mjwarp_chaos_seconds": round(time.perf_counter() - t3, 1),
-        "mjwarp_vs_native": backends.summary(), "chaos": own.summary(), "mjwarp_chaos": own_warp.summary(),
-        "bodies_beyond_chaos": int(worse.sum()), "bodies_beyond_either_chaos": int(worse_either.sum()),
-        "worst": [int(i) for i in np.argsort(backends.errors / np.maximum(own.errors, FLOOR))[::-1][:5]],
-        "worst_either": [int(i) for i in np.argsort(backends.errors / np.maximum(either, FLOOR))[::-1][:5]],
-        "ratio_to_either_chaos": [float(x) for x in np.sort(backends.errors / np.maximum(either, FLOOR))[::-1][:10]],
+        "mjwarp_vs_native": backends.summary(), "mjwarp_chaos_1e-6": own_warp.summary(),
+        "native_chaos_1e-7": own.summary(), "ranking": rank, "parity": parity,
+        "bodies_beyond_2x_mjwarp_chaos": int(worse.sum()),
+        "worst": [int(i) for i in np.argsort(backends.errors / np.maximum(own_warp.errors, FLOOR))[::-1][:5]],
     }
 
 
@@ -99,8 +143,8 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bodies", type=int, default=200)
-    ap.add_argument("--episodes", type=int, default=8)
+    ap.add_argument("--bodies", type=int, default=216, help="9 populations of 24")
+    ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", default="2d,3d,reach,push")
     ap.add_argument("--flat", action="store_true", help="terrain.kind=none for the locomotion scenarios")

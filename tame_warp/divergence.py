@@ -16,6 +16,7 @@ from .morphology import Morphology
 from .rollout import Rollouts, collect
 from .scenarios import Scenario
 
+FLOAT32_CHAOS_START = 1e-6  # SPEC 9: mjwarp's own chaos, episodes started 1e-6 apart (float32 scale)
 CHAOS_START = 1e-7  # chaos: hinge qpos and qvel of the start pose perturbed by N(0, (1e-7)^2)
 MOTION_FLOOR = 1e-3  # m: a body (or box) that moves less than this is compared on this scale
 
@@ -70,11 +71,12 @@ def compare(ref: Rollouts, other: Rollouts, sc: Scenario, valid_only: bool = Tru
 
 
 def chaos_rollouts(bodies: list[Morphology], sc: Scenario, labels, terrains, seed: int = 0,
-                   backend: str = "native", **kw) -> Rollouts:
-    """Rollouts of the same episodes started `CHAOS_START` apart (hinge qpos and qvel) on `backend`:
+                   backend: str = "native", start: float = CHAOS_START, **kw) -> Rollouts:
+    """Rollouts of the same episodes started `start` apart (hinge qpos and qvel) on `backend`:
     native's chaos is the float64 physics' own; mjwarp's also carries float32's rounding, which
-    decorrelates between the two runs once their states differ by an ulp (docs/rollouts.md)."""
-    perturbed = dataclasses.replace(sc, rollout=dataclasses.replace(sc.rollout, reset_noise=CHAOS_START))
+    decorrelates between the two runs once their states differ by an ulp (docs/rollouts.md).
+    SPEC 9's parity compares with mjwarp's chaos at float32 scale, `FLOAT32_CHAOS_START`."""
+    perturbed = dataclasses.replace(sc, rollout=dataclasses.replace(sc.rollout, reset_noise=start))
     return collect(bodies, perturbed, labels[0].shape[0], np.random.default_rng(seed), backend=backend,
                    labels=labels, terrains=terrains, reset_noise=True, **kw)
 
