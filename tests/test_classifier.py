@@ -91,6 +91,55 @@ def test_dense_graphconv_matches_pyg(aggr, scenario):
     assert not torch.allclose(other(x, adj), dense, atol=1e-3)
 
 
+@pytest.mark.parametrize("aggr", ["mean", "add"])
+def test_packed_graphs_match_pyg_and_the_padded_forward(aggr):
+    """Packed (only real joints, GraphConv as an index_add over the batch's edges) computes what
+    PyG's GraphConv computes graph by graph, and what the padded batch computes at its real joints."""
+    bodies = _bodies(SC2D, 12, seed=4)
+    buf = _buffer(SC2D, bodies, episodes=3)
+    torch.manual_seed(0)
+    model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
+    pyg = model.to_pyg()
+    idx = torch.arange(buf.n_samples)
+    x, adj, labels, body = buf.batch(idx, torch.Generator().manual_seed(0))
+    xp, edges, labels_p, body_p = buf.batch(idx, torch.Generator().manual_seed(0), packed=True)
+    assert torch.equal(body, body_p) and edges.nodes == int(buf.num_joints[body].sum()) == xp.shape[0]
+    assert torch.equal(labels_p, labels[edges.mask]) and torch.equal(xp, x[edges.mask])  # same noise draws
+    packed = model(xp, edges)
+    torch.testing.assert_close(packed, model(x, adj)[edges.mask], rtol=1e-5, atol=1e-5)
+    start = 0
+    for s in range(buf.n_samples):
+        b = bodies[int(body[s])]
+        J = b.num_joints
+        ref = pyg(x[s, :J], torch.from_numpy(line_graph(b, SC2D)[1]))
+        torch.testing.assert_close(packed[start:start + J], ref, rtol=1e-5, atol=1e-5)
+        start += J
+
+
+def test_packed_training_and_fitness_reproduce_the_padded_ones():
+    """The same batches (permutation, last partial batch, noise draws), the same mathematics: the
+    loss, the trained weights and every body's fitness agree to float rounding."""
+    bodies = _bodies(SC2D, 30, seed=5)
+    buf = _buffer(SC2D, bodies, episodes=9)  # 270 samples: the last batch of 128 is partial
+    out = {}
+    for layout in ("padded", "packed"):
+        trainer = Trainer.fresh(buf, ClassifierConfig(layout=layout, precision="fp32"), seed=2)
+        assert trainer.packed == (layout == "packed")
+        stats = trainer.train(buf, 4, generator=7)
+        out[layout] = (stats, fitness(trainer.model, buf, noise_seed=3),
+                       torch.cat([p.detach().reshape(-1) for p in trainer.model.parameters()]))
+    (sa, fa, wa), (sb, fb, wb) = out["padded"], out["packed"]
+    assert sa.batches == sb.batches == 12 and sa.samples == sb.samples == 270
+    assert sa.loss == pytest.approx(sb.loss, rel=1e-5) and sa.accuracy == pytest.approx(sb.accuracy, abs=1e-3)
+    torch.testing.assert_close(wa, wb, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(fa.fitness, fb.fitness, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(np.argsort(-fa.fitness), np.argsort(-fb.fitness))
+    # on the CPU the default layout is packed (the fast one), padded where a CUDA graph is captured
+    assert Trainer.fresh(buf, seed=0).packed
+    with pytest.raises(ValueError, match="classifier.layout"):
+        ClassifierConfig(layout="ragged").validate()
+
+
 def test_fused_equals_unfused():
     buf = _buffer(SC2D, _bodies(SC2D, 6), episodes=4)
     torch.manual_seed(1)

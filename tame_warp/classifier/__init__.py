@@ -1,11 +1,15 @@
 """The TAME classifier q_phi(a_j | s_T, m) (SPEC section 4): data buffer, models, training.
 
-Everything runs on fixed-shape, padded, dense tensors so that a minibatch is a handful of
-``index_select`` calls (no per-batch Python collation) and the forward is batched matmuls:
+Samples are stored as pre-collated tensors padded to Jmax joints, so that a minibatch is a
+handful of ``index_select`` calls (no per-batch Python collation). q_phi computes on the batch
+*packed* (its graphs end to end, only their real joints; GraphConv's sum an index_add over their
+edges: no work on padding, which is most of a collapsed population's buffer) or *padded* (batched
+matmuls at fixed shapes, what a captured CUDA-graph step needs); `config.packs` picks, the numbers
+are the same to float rounding:
 
 - `config`: `ClassifierConfig` and the constants (4 classes, -100 = no label).
 - `buffer`: `ClassifierBuffer`, every (body, episode) sample ever collected, as pre-collated
-  padded tensors; state noise per batch.
+  padded tensors; state noise per batch; `pack` / `PackedEdges`, a batch without its padding.
 - `models`: `GraphClassifier` (3 x GraphConv 192, = PyG's GraphConv, sum over the line graph's
   doubled edges), `MLPClassifier` (the cheetah), `make_model`, the fp32 / bf16 precision.
 - `trainer`: `Trainer` (model, Adam, captured CUDA step or compiled forward; `reset` is SPEC 4's
@@ -13,9 +17,9 @@ Everything runs on fixed-shape, padded, dense tensors so that a minibatch is a h
 - `inference`: `predict`, per-joint cross entropy and correctness (what fitness is made of).
 """
 
-from .buffer import BUFFER_VERSION, ClassifierBuffer, state_slots
-from .config import (AGGRS, IGNORE_INDEX, MODELS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig,
-                     resolve_model_kind)
+from .buffer import BUFFER_VERSION, ClassifierBuffer, PackedEdges, pack, state_slots, unpack
+from .config import (AGGRS, IGNORE_INDEX, LAYOUTS, MODELS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig,
+                     packs, resolve_model_kind)
 from .inference import predict
 from .models import (DenseGraphConv, GraphClassifier, MLPClassifier, PygGraphClassifier, bf16_supported,
                      make_model, resolve_precision)
@@ -25,6 +29,7 @@ __all__ = [
     "AGGRS",
     "BUFFER_VERSION",
     "IGNORE_INDEX",
+    "LAYOUTS",
     "MODELS",
     "NUM_CLASSES",
     "PRECISIONS",
@@ -34,15 +39,19 @@ __all__ = [
     "DenseGraphConv",
     "GraphClassifier",
     "MLPClassifier",
+    "PackedEdges",
     "PygGraphClassifier",
     "TrainStats",
     "Trainer",
     "as_generator",
     "bf16_supported",
     "make_model",
+    "pack",
+    "packs",
     "predict",
     "resolve_model_kind",
     "resolve_precision",
     "state_slots",
     "train_step",
+    "unpack",
 ]

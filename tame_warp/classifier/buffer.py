@@ -28,6 +28,7 @@ included), so an MLP output unit always means the same limb.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,45 @@ def state_slots(sc: Scenario) -> int:
 _BODY_FIELDS = ("body_ids", "num_joints", "num_nodes", "node_feats", "node_mask", "adj", "joint_src", "flat",
                 "sample_start", "sample_count")
 _SAMPLE_FIELDS = ("sample_body", "states", "labels", "valid")
+
+
+@dataclass
+class PackedEdges:
+    """The line-graph edges of a packed batch: the batch's graphs end to end, only their real
+    joints (node p of the packed batch is joint j of row ``sample[p]`` for the p-th True of
+    ``mask``). Edge e runs src[e] -> dst[e] with weight[e] = its count (2: the release lists
+    every edge twice)."""
+
+    src: torch.Tensor  # (E,) int64 packed node
+    dst: torch.Tensor  # (E,) int64 packed node
+    weight: torch.Tensor  # (E,) float32
+    sample: torch.Tensor  # (nodes,) int64 batch row of each packed node
+    mask: torch.Tensor  # (n, Jmax) bool: the real joints of each batch row
+
+    @property
+    def nodes(self) -> int:
+        return int(self.sample.shape[0])
+
+
+def pack(x: torch.Tensor, adj: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
+         ) -> tuple[torch.Tensor, PackedEdges, torch.Tensor]:
+    """A padded batch (x (n, J, F), adj (n, J, J) edge counts j -> i, labels (n, J)) -> its real
+    joints end to end: (x (nodes, F), edges, labels (nodes,))."""
+    n, J = mask.shape
+    pos = torch.cumsum(mask.reshape(-1), 0) - 1  # packed index of (row, joint)
+    nz = adj.nonzero()  # (E, 3): row, dst joint, src joint
+    flat_dst, flat_src = nz[:, 0] * J + nz[:, 1], nz[:, 0] * J + nz[:, 2]
+    weight = adj[nz[:, 0], nz[:, 1], nz[:, 2]]
+    rows = torch.arange(n, device=mask.device)[:, None].expand(n, J)[mask]
+    edges = PackedEdges(pos[flat_src], pos[flat_dst], weight, rows, mask)
+    return x[mask], edges, labels[mask]
+
+
+def unpack(values: torch.Tensor, edges: PackedEdges, fill=0) -> torch.Tensor:
+    """Per packed node values (nodes, ...) -> padded (n, Jmax, ...) with `fill` at padding."""
+    out = values.new_full((*edges.mask.shape, *values.shape[1:]), fill)
+    out[edges.mask] = values
+    return out
 
 
 class ClassifierBuffer:
@@ -242,12 +282,14 @@ class ClassifierBuffer:
             st = st + noise.mul_(std)
         return torch.cat([st, st.new_zeros(st.shape[0], 1, 3)], dim=1)
 
-    def batch(self, idx: torch.Tensor, generator: torch.Generator | None = None
-              ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, torch.Tensor]:
+    def batch(self, idx: torch.Tensor, generator: torch.Generator | None = None, packed: bool = False
+              ) -> tuple[torch.Tensor, torch.Tensor | PackedEdges | None, torch.Tensor, torch.Tensor]:
         """(x, adj, labels, body) of the samples `idx`, state noise drawn from `generator`.
 
-        gnn: x (n, Jmax, F + 6), adj (n, Jmax, Jmax). mlp: x (n, flat_dim + 3 Kmax), adj None.
-        labels (n, Jmax) with -100 where there is no joint; body (n,) buffer body indices.
+        gnn: x (n, Jmax, F + 6), adj (n, Jmax, Jmax), labels (n, Jmax) with -100 where there is no
+        joint; packed: x (nodes, F + 6), adj a `PackedEdges`, labels (nodes,), the same numbers
+        without the padding (the same noise draws). mlp: x (n, flat_dim + 3 Kmax), adj None,
+        labels (n, Jmax). body (n,) buffer body indices.
         """
         t = self.storage
         body = t["sample_body"].index_select(0, idx)
@@ -266,6 +308,8 @@ class ClassifierBuffer:
         gathered = torch.gather(st, 1, src.reshape(n, -1, 1).expand(-1, -1, 3))  # (n, 2J, 3)
         x = torch.cat([t["node_feats"].index_select(0, body), gathered.reshape(n, self.jmax, STATE_DIM)], dim=2)
         adj = t["adj"].index_select(0, body)
+        if packed:
+            x, adj, labels = pack(x, adj, labels, t["node_mask"].index_select(0, body))
         return x, adj, labels, body
 
     # ---- persistence -------------------------------------------------------------------

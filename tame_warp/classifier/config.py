@@ -14,6 +14,20 @@ STATE_DIM = 6  # per joint: two xyz
 MODELS = ("auto", "gnn", "mlp")
 AGGRS = ("add", "mean")  # PyG's names: "add" sums over incoming edges
 PRECISIONS = ("auto", "fp32", "bf16")
+LAYOUTS = ("auto", "packed", "padded")
+
+
+def packs(layout: str, device, graphed: bool = False) -> bool:
+    """Whether q_phi computes on packed graphs (only the batch's real joints) or on graphs padded
+    to Jmax. auto: packed, except where a step is captured as a CUDA graph (static shapes), and on
+    CUDA devices, where padding has not been measured to cost anything."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"classifier.layout: {layout!r} is not one of {', '.join(LAYOUTS)}")
+    if layout != "auto":
+        return layout == "packed"
+    import torch
+
+    return not graphed and torch.device(device).type == "cpu"
 
 
 def resolve_model_kind(sc: Scenario, model: str = "auto") -> str:
@@ -37,6 +51,9 @@ class ClassifierConfig:
     aggr: str = "add"
     precision: str = "auto"
     fused: bool = True  # widening layer: one matmul [x, Ax] @ [W_root; W_rel]; others: A (x W_rel)
+    # packed: a batch's graphs end to end, only real joints (GraphConv as a sum over its edges);
+    # padded: every graph padded to Jmax (batched matmuls); auto: `packs`
+    layout: str = "auto"
     lr: float = 1e-3
     batch_size: int = 128
     eval_batch_size: int = 4096
@@ -65,6 +82,8 @@ class ClassifierConfig:
             raise ValueError(f"classifier.model: {self.model!r} is not one of {', '.join(MODELS)}")
         if self.aggr not in AGGRS:
             raise ValueError(f"classifier.aggr: {self.aggr!r} is not one of {', '.join(AGGRS)}")
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"classifier.layout: {self.layout!r} is not one of {', '.join(LAYOUTS)}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"classifier.precision: {self.precision!r} is not one of {', '.join(PRECISIONS)}")
         for key in ("hidden", "layers", "batch_size", "eval_batch_size"):

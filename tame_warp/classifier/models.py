@@ -1,7 +1,9 @@
-"""q_phi's networks on padded dense batches, and the precision they compute in.
+"""q_phi's networks on padded or packed batches, and the precision they compute in.
 
 - `GraphClassifier`: 3 x GraphConv (Morris et al. 2019) width 192, ReLU after each, Linear to 4
-  classes. The dense forward is exactly torch_geometric's GraphConv
+  classes, on padded batches (batched matmuls) or packed ones (a batch's real joints end to end,
+  the aggregation an index_add over its edges: no work on padding). Either forward is exactly
+  torch_geometric's GraphConv
   (``out = lin_root(x) + lin_rel(aggr_{j in N(i)} x_j)``); `GraphClassifier.to_pyg` copies the
   weights into a PyG model (`PygGraphClassifier`) for the equivalence test. Aggregation (SPEC
   sections 4 and 8): sum (``add``, GraphConv's default) over the line graph's doubled edge list,
@@ -26,7 +28,7 @@ import torch.nn.functional as F
 
 from ..morphology import feature_dim, flat_dim
 from ..scenarios import Scenario, max_joints
-from .buffer import ClassifierBuffer, state_slots
+from .buffer import ClassifierBuffer, PackedEdges, state_slots
 from .config import AGGRS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig, resolve_model_kind
 
 
@@ -50,8 +52,18 @@ def resolve_precision(precision: str = "auto", device: torch.device | str = "cpu
 
 
 
+def aggregate(adj: torch.Tensor | PackedEdges, weight: torch.Tensor | None, h: torch.Tensor) -> torch.Tensor:
+    """sum_{j -> i} w_ji h_j: a batched matmul on padded graphs, a weighted index_add over the
+    edges of packed ones (`weight`: the edges' weights in h's dtype)."""
+    if isinstance(adj, PackedEdges):
+        msg = h.index_select(0, adj.src) * weight[:, None]
+        return torch.zeros_like(h).index_add_(0, adj.dst, msg)
+    return torch.bmm(adj, h)
+
+
 class DenseGraphConv(nn.Module):
-    """torch_geometric.nn.GraphConv on a dense padded batch.
+    """torch_geometric.nn.GraphConv on a padded batch (x (n, J, F), adj (n, J, J)) or a packed one
+    (x (nodes, F), adj a `PackedEdges`).
 
     ``out_i = W_root x_i + W_rel aggr_{j -> i} x_j + b`` with aggr = sum (``add``) or mean over
     incoming edges (0 for a node without any: PyG's empty-segment value). Parameter names match
@@ -67,7 +79,8 @@ class DenseGraphConv(nn.Module):
         self.lin_rel.reset_parameters()
         self.lin_root.reset_parameters()
 
-    def forward(self, x: torch.Tensor, adj: torch.Tensor, fused: bool = True, dtype: torch.dtype | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, adj: torch.Tensor | PackedEdges, fused: bool = True,
+                dtype: torch.dtype | None = None, weight: torch.Tensor | None = None) -> torch.Tensor:
         w_root, w_rel, b = self.lin_root.weight, self.lin_rel.weight, self.lin_rel.bias
         if fused and w_rel.shape[1] >= w_rel.shape[0]:
             # square/narrowing layers: aggregate after transforming, A (x W_rel^T) = (A x) W_rel^T
@@ -75,8 +88,8 @@ class DenseGraphConv(nn.Module):
             # backward: 3.9 vs 5.2 ms per 128-graph batch (bf16, 2 threads, this CPU)
             if dtype is not None:
                 w_root, w_rel, b = w_root.to(dtype), w_rel.to(dtype), b.to(dtype)
-            return F.linear(x, w_root, b) + torch.bmm(adj, F.linear(x, w_rel))
-        agg = torch.bmm(adj, x)
+            return F.linear(x, w_root, b) + aggregate(adj, weight, F.linear(x, w_rel))
+        agg = aggregate(adj, weight, x)
         if fused:
             w = torch.cat([w_root, w_rel], dim=1)
             if dtype is not None:
@@ -112,18 +125,28 @@ class GraphClassifier(nn.Module):
             c.reset_parameters()
         self.head.reset_parameters()
 
-    def forward(self, x: torch.Tensor, adj: torch.Tensor) -> torch.Tensor:
-        """x (n, J, in_dim), adj (n, J, J) edge counts -> logits (n, J, 4) float32.
+    def forward(self, x: torch.Tensor, adj: torch.Tensor | PackedEdges) -> torch.Tensor:
+        """x (n, J, in_dim), adj (n, J, J) edge counts -> logits (n, J, 4) float32; or packed:
+        x (nodes, in_dim), adj a `PackedEdges` -> logits (nodes, 4).
 
-        ``add``: adj is used as is (a doubled edge weighs 2); ``mean``: rows divided by their
-        edge count, so doubling every edge changes nothing."""
-        if self.aggr == "mean":
-            adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
+        ``add``: edge counts are used as they are (a doubled edge weighs 2); ``mean``: divided by
+        the node's incoming count, so doubling every edge changes nothing."""
         dtype = _dtype_of(self.precision)
         h = x if dtype is None else x.to(dtype)
-        a = adj if dtype is None else adj.to(dtype)
+        weight = None
+        if isinstance(adj, PackedEdges):
+            a = adj
+            weight = adj.weight
+            if self.aggr == "mean":
+                deg = torch.zeros(adj.nodes, dtype=weight.dtype, device=weight.device).index_add_(0, adj.dst, weight)
+                weight = weight / deg.index_select(0, adj.dst).clamp_min(1.0)
+            weight = weight if dtype is None else weight.to(dtype)
+        else:
+            if self.aggr == "mean":
+                adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
+            a = adj if dtype is None else adj.to(dtype)
         for conv in self.convs:
-            h = F.relu(conv(h, a, self.fused, dtype))
+            h = F.relu(conv(h, a, self.fused, dtype, weight))
         w, b = self.head.weight, self.head.bias
         if dtype is not None:
             w, b = w.to(dtype), b.to(dtype)

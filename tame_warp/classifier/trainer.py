@@ -21,8 +21,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..scenarios import Scenario
-from .buffer import ClassifierBuffer
-from .config import IGNORE_INDEX, NUM_CLASSES, ClassifierConfig
+from .buffer import ClassifierBuffer, PackedEdges
+from .config import IGNORE_INDEX, NUM_CLASSES, ClassifierConfig, packs
 from .models import make_model
 
 
@@ -76,14 +76,16 @@ class StepInputs:
 
 
 def train_step(forward: Callable[..., torch.Tensor], optimizer: torch.optim.Optimizer, buffer: ClassifierBuffer,
-               inputs: StepInputs, generator: torch.Generator | None) -> None:
+               inputs: StepInputs, generator: torch.Generator | None, packed: bool = False) -> None:
     """One Adam step on the samples ``inputs.idx``: gather them from the buffer with fresh state
     noise from `generator` (None: the device's default generator, from which a replayed CUDA
     graph draws fresh numbers), cross entropy over the kept rows' labelled joints, backward, Adam.
-    The loss, correct and count sums are added to ``inputs.sums`` on the device (no host sync)."""
+    packed: the batch's real joints only (the same mean over the same joints). The loss, correct
+    and count sums are added to ``inputs.sums`` on the device (no host sync)."""
     optimizer.zero_grad(set_to_none=True)
-    x, adj, labels, _ = buffer.batch(inputs.idx, generator)
-    labels = torch.where(inputs.keep[:, None], labels, torch.full_like(labels, IGNORE_INDEX))
+    x, adj, labels, _ = buffer.batch(inputs.idx, generator, packed=packed)
+    keep = inputs.keep[adj.sample] if isinstance(adj, PackedEdges) else inputs.keep[:, None]
+    labels = torch.where(keep, labels, torch.full_like(labels, IGNORE_INDEX))
     logits = forward(x, adj)
     flat = labels.reshape(-1)
     loss = F.cross_entropy(logits.reshape(-1, NUM_CLASSES), flat, ignore_index=IGNORE_INDEX)
@@ -153,6 +155,7 @@ class Trainer:
         self.cfg = (cfg or ClassifierConfig()).validate()
         self.device = next(model.parameters()).device
         self.graphed = bool(self.cfg.cuda_graphs and self.device.type == "cuda")
+        self.packed = packs(self.cfg.layout, self.device, self.graphed) and getattr(model, "kind", "") == "gnn"
         self.forward = torch.compile(model, mode="default", dynamic=False) if self.cfg.compile else model
         self.optimizer = self.new_optimizer()
         self.graph: GraphedStep | None = None
@@ -220,7 +223,7 @@ class Trainer:
 
             def run(idx: torch.Tensor, pad: int) -> None:
                 inputs.load(idx, pad)
-                train_step(self.forward, self.optimizer, buffer, inputs, gen)
+                train_step(self.forward, self.optimizer, buffer, inputs, gen, self.packed)
         total = torch.zeros(3, dtype=torch.float64, device=self.device)
         last = total
         batches = 0
