@@ -151,8 +151,8 @@ def decorate(pm: PopulationModel, width: int = 640, height: int = 480) -> mujoco
         name = g.name or ""
         if name == "ground":
             g.material = "tw_grid"
-        elif name.endswith("_ground"):
-            g.rgba = [0.80, 0.72, 0.55, 1.0]  # terrain
+        elif name.endswith("_ground") or "_col" in name:
+            g.rgba = [0.80, 0.72, 0.55, 1.0]  # terrain: a height field, or the release's box columns
         elif "_boxg" in name:
             g.rgba = [0.25, 0.45, 0.85, 1.0]
         elif name.startswith("s") and "_g" in name:
@@ -327,7 +327,7 @@ class RenderArgs:
     every: int = key(2, "video: simulation steps per frame", lo=1, hi=100)
     fps: int | None = key(None, "video: frames per second (default `1 / (every * timestep)`, 50 in 2d)",
                           shown="real time", lo=1, hi=240)
-    terrain: bool = key(True, "video: the scenario's terrain (a fresh height field from `seed`); false = flat ground")
+    terrain: bool = key(True, "video: the scenario's terrain (fresh box columns from `seed`); false = flat ground")
 
 
 KEYS = specs(RenderArgs)

@@ -200,7 +200,7 @@ def _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels
 # ---- shared pieces -------------------------------------------------------------------------
 def labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive) -> np.ndarray:
     """(episodes, nu) int32 labels, `given` per slot or uniform from `rng`; padded actuators get -1."""
-    from .kernels import PAD_LABEL
+    from .kernels import NUM_PRIMITIVES, PAD_LABEL
 
     nu = pm.model.nu
     lab = np.full((episodes, nu), PAD_LABEL, dtype=np.int32)
@@ -214,9 +214,9 @@ def labels_for_batch(pm: PopulationModel, episodes, rng, given, same_primitive) 
                 raise ValueError(f"labels[{s}]: expected shape {(episodes, body.num_joints)}, got {g.shape}")
             lab[:, ja] = g
         elif same_primitive:
-            lab[:, ja] = rng.integers(0, 4, size=(episodes, 1))
+            lab[:, ja] = rng.integers(0, NUM_PRIMITIVES, size=(episodes, 1))
         else:
-            lab[:, ja] = rng.integers(0, 4, size=(episodes, body.num_joints))
+            lab[:, ja] = rng.integers(0, NUM_PRIMITIVES, size=(episodes, body.num_joints))
     return lab
 
 

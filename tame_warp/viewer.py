@@ -69,7 +69,7 @@ def newton_scene(rec: Recording, decorate: bool = True) -> NewtonScene:
     builder = newton.ModelBuilder()
     builder.add_mjcf(xml, parse_sites=False)
     with warnings.catch_warnings():
-        # every slot has its own height field; Newton only draws them here, never collides them
+        # with terrain.form=hfield every slot has its own height field; Newton only draws them here
         warnings.filterwarnings("ignore", message="Heightfield-vs-heightfield")
         model = builder.finalize(device="cpu")
     names = [label.rsplit("/", 1)[-1] for label in model.body_label]
