@@ -124,6 +124,8 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
     per_body = [step_agreement(b, sc, lab, terrain=t) for b, lab, t in zip(bodies, labels, terrains)]
     dqvel = np.array([a.dqvel.max() for a in per_body])
     dqpos = np.array([a.dqpos.max() for a in per_body])
+    # per body, over its states where both engines have the same contacts and no centre lines meet
+    clean = np.array([a.dqvel[a.clean].max(initial=0) for a in per_body])
     return {
         "scenario": name, "overrides": list(overrides), "bodies": n, "episodes": episodes,
         "states": int(sum(a.dqvel.size for a in per_body)), "seconds": round(time.perf_counter() - t0, 1),
@@ -133,10 +135,11 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
         "bodies_with_missing_contacts": int(sum(a.missing_contacts.any() for a in per_body)),
         "bodies_with_crossing": int(sum(a.crossing.any() for a in per_body)),
         "bodies_over_1e-2": int((dqvel > 1e-2).sum()),
-        "clean_bodies_over_1e-2": int(sum(a.dqvel[~a.crossing & (a.missing_contacts == 0)].max(initial=0) > 1e-2
-                                          for a in per_body)),
-        "clean_dqvel_max": float(max(a.dqvel[~a.crossing & (a.missing_contacts == 0)].max(initial=0)
-                                     for a in per_body)),
+        "bodies_with_contact_births": int(sum(a.births.any() for a in per_body)),
+        "clean_bodies_over_1e-2": int(sum(a.dqvel[a.clean].max(initial=0) > 1e-2 for a in per_body)),
+        "clean_dqvel_max": float(max(a.dqvel[a.clean].max(initial=0) for a in per_body)),
+        "clean_dqvel_body_max": {"median": float(np.median(clean)), "p90": float(np.percentile(clean, 90)),
+                                 "max": float(clean.max())},
         "worst": [int(i) for i in np.argsort(dqvel)[::-1][:5]],
     }
 

@@ -16,6 +16,7 @@ from .morphology import Morphology
 from .rollout import Rollouts, collect
 from .scenarios import Scenario
 
+OVERFLOW_RETRIES = 5  # step_agreement doubles mujoco_warp's buffers this often, as a rollout does
 FLOAT32_CHAOS_START = 1e-6  # SPEC 9: mjwarp's own chaos, episodes started 1e-6 apart (float32 scale)
 CHAOS_START = 1e-7  # chaos: hinge qpos and qvel of the start pose perturbed by N(0, (1e-7)^2)
 MOTION_FLOOR = 1e-3  # m: a body (or box) that moves less than this is compared on this scale
@@ -89,12 +90,22 @@ class StepAgreement:
     dqvel: np.ndarray  # (states,) max |qvel difference| after one step
     missing_contacts: np.ndarray  # (states,) per geom pair, |difference| of the penetrating contact counts
     crossing: np.ndarray  # (states,) bool: two capsules' centre lines meet (native contact depth = r1 + r2)
+    # (states,) per geom pair, |difference| of the counts of contacts at most PENETRATION deep: a
+    # contact being born, which float32 rounding makes one step earlier or later than float64
+    births: np.ndarray = None  # type: ignore[assignment]
+
+    @property
+    def clean(self) -> np.ndarray:
+        """(states,) bool: both engines have the same contacts and no centre lines meet."""
+        births = np.zeros_like(self.missing_contacts) if self.births is None else self.births
+        return ~self.crossing & (self.missing_contacts == 0) & (births == 0)
 
     def summary(self) -> dict[str, float]:
         return {"states": int(self.dqvel.size), "dqpos_max": float(self.dqpos.max()),
                 "dqvel_median": float(np.median(self.dqvel)), "dqvel_p90": float(np.percentile(self.dqvel, 90)),
                 "dqvel_max": float(self.dqvel.max()),
                 "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts)),
+                "states_with_contact_births": int(np.count_nonzero(self.births)) if self.births is not None else 0,
                 "states_with_crossing": int(np.count_nonzero(self.crossing))}
 
 
@@ -102,14 +113,19 @@ PENETRATION = 1e-5  # m: contacts shallower than this may exist in one engine on
 CROSSING = 1e-3  # m: a capsule pair this close to depth r1 + r2 has (nearly) meeting centre lines
 
 
-def _penetrating(geoms: list, dists: list) -> dict[tuple[int, int], int]:
-    """Number of contacts deeper than PENETRATION per geom pair (a pair may have several)."""
+def _penetrating(geoms: list, dists: list, shallow: bool = False) -> dict[tuple[int, int], int]:
+    """Number of contacts deeper than PENETRATION per geom pair (a pair may have several); with
+    `shallow`, of those at most PENETRATION deep instead."""
     counts: dict[tuple[int, int], int] = {}
     for g, x in zip(geoms, dists):
-        if x < -PENETRATION:
+        if (x >= -PENETRATION) if shallow else (x < -PENETRATION):
             pair = tuple(sorted(g))
             counts[pair] = counts.get(pair, 0) + 1
     return counts
+
+
+def _count_difference(a: dict, b: dict) -> int:
+    return sum(abs(a.get(k, 0) - b.get(k, 0)) for k in a.keys() | b.keys())
 
 
 def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: np.ndarray | None = None,
@@ -150,7 +166,7 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
     qpos0, qvel0 = np.zeros((n, m.nq)), np.zeros((n, m.nv))
     ctrl0 = np.zeros((n, m.nu))
     qpos1, qvel1 = np.zeros_like(qpos0), np.zeros_like(qvel0)
-    native_contacts = []
+    native_contacts, native_shallow = [], []
     crossing = np.zeros(n, dtype=bool)
     capsule = m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
     for i, (e, s) in enumerate(picks):
@@ -162,29 +178,37 @@ def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: 
         mujoco.mj_step(m, d)
         qpos1[i], qvel1[i] = d.qpos, d.qvel
         native_contacts.append(_penetrating(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist()))
+        native_shallow.append(_penetrating(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist(), True))
         for (g1, g2), x in zip(d.contact.geom[: d.ncon], d.contact.dist[: d.ncon]):
             # the closest-point normal of meeting centre lines is undefined: C takes the axes' cross
             # product, unpatched mujoco_warp did not (tame_warp.mjwarp_fixes; docs/rollouts.md)
             if capsule[g1] and capsule[g2] and x < -(m.geom_size[g1, 0] + m.geom_size[g2, 0]) + CROSSING:
                 crossing[i] = True
-    sim = WarpSim(m, n, BufferSizes.for_model(pm), device)
-    wp = sim.wp
-    with sim.scope():
-        wp.copy(sim.data.qpos, wp.array(qpos0.astype(np.float32)))
-        wp.copy(sim.data.qvel, wp.array(qvel0.astype(np.float32)))
-        wp.copy(sim.data.ctrl, wp.array(ctrl0.astype(np.float32)))
-        sim.data.qacc_warmstart.zero_()
-        sim.step()
-        wq, wv = sim.data.qpos.numpy(), sim.data.qvel.numpy()
-        nc = int(sim.data.nacon.numpy()[0])
-        geom = sim.data.contact.geom.numpy()[:nc]
-        dist = sim.data.contact.dist.numpy()[:nc]
-        world = sim.data.contact.worldid.numpy()[:nc]
-    if sim.overflow().hard:
-        raise RuntimeError("step_agreement: mujoco_warp's contact buffers overflowed")
+    sizes = BufferSizes.for_model(pm)
+    for _ in range(OVERFLOW_RETRIES + 1):  # a state on many columns may need more contacts: grow, step again
+        sim = WarpSim(m, n, sizes, device)
+        wp = sim.wp
+        with sim.scope():
+            wp.copy(sim.data.qpos, wp.array(qpos0.astype(np.float32)))
+            wp.copy(sim.data.qvel, wp.array(qvel0.astype(np.float32)))
+            wp.copy(sim.data.ctrl, wp.array(ctrl0.astype(np.float32)))
+            sim.data.qacc_warmstart.zero_()
+            sim.step()
+            wq, wv = sim.data.qpos.numpy(), sim.data.qvel.numpy()
+            nc = int(sim.data.nacon.numpy()[0])
+            geom = sim.data.contact.geom.numpy()[:nc]
+            dist = sim.data.contact.dist.numpy()[:nc]
+            world = sim.data.contact.worldid.numpy()[:nc]
+        if not sim.overflow().hard:
+            break
+        sizes = sizes.doubled()
+    else:
+        raise RuntimeError(f"step_agreement: mujoco_warp's contact buffers overflowed {OVERFLOW_RETRIES} times")
     missing = np.zeros(n, dtype=np.int64)
-    for i, a in enumerate(native_contacts):
+    births = np.zeros(n, dtype=np.int64)
+    for i, (a, a_shallow) in enumerate(zip(native_contacts, native_shallow)):
         mine = world == i
-        b = _penetrating(geom[mine].tolist(), dist[mine].tolist())
-        missing[i] = sum(abs(a.get(k, 0) - b.get(k, 0)) for k in a.keys() | b.keys())
-    return StepAgreement(np.abs(wq - qpos1).max(1), np.abs(wv - qvel1).max(1), missing, crossing)
+        g, x = geom[mine].tolist(), dist[mine].tolist()
+        missing[i] = _count_difference(a, _penetrating(g, x))
+        births[i] = _count_difference(a_shallow, _penetrating(g, x, True))
+    return StepAgreement(np.abs(wq - qpos1).max(1), np.abs(wv - qvel1).max(1), missing, crossing, births)
