@@ -179,12 +179,13 @@ def test_same_primitive_ablation(backend):
 
 def test_sampled_bodies_stay_within_the_measured_parity_envelope():
     """Sampled bodies, not a hand-made one (docs/rollouts.md "Parity"): over 200 bodies the median
-    mjwarp-vs-native error was 0.041 of the motion on flat 2d ground and 3e-5 for reach. A sample
-    of 6 is held to 4x those medians (a broken backend misses by 10-100x: errors of order 1)."""
+    mjwarp-vs-native error was 0.041 of the motion on flat 2d ground and 3e-5 for reach, and over
+    216 on the release's columns 0.087 (SPEC 9's bar met: mjwarp's own chaos, 0.10). A sample of
+    6 is held to 4x those medians (a broken backend misses by 10-100x: errors of order 1)."""
     from tame_warp import morphology as M
     from tame_warp.divergence import compare
 
-    for name, over, bound in (("2d", ["terrain.kind=none"], 0.16), ("reach", [], 1.2e-4)):
+    for name, over, bound in (("2d", ["terrain.kind=none"], 0.16), ("reach", [], 1.2e-4), ("2d", [], 0.35)):
         sc = load_scenario(name, over)
         rng = np.random.default_rng(11)
         bodies = [M.sample(sc, rng) for _ in range(6)]
