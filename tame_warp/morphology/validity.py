@@ -22,7 +22,7 @@ against its parent: from the child's side only), so every body the release's inc
 accepts passes, whatever order its nodes are listed in.
 
 Two implementations of the same arithmetic: numpy (`is_valid`, `segment_distance`, ...) and
-plain floats (`seg_dist2`, `limb_geom`, `placed_ok`, `crossing_free`, ...: faster for the few
+plain floats (`seg_dist2`, `limb_geom`, `new_limb_ok`, `redrawn_limb_ok`, ...: faster for the few
 pairs that sampling and mutation check at a time, with early exit). Both evaluate the identical
 sequence of IEEE operations, so they agree bit for bit (tested).
 """
