@@ -64,17 +64,21 @@ def _buffer(sc, bodies, episodes=16, seed=0, gains=None, invalid=None, model="au
 
 
 # ---- dense GraphConv == PyG GraphConv ------------------------------------------------------
+def _pyg_case(sc, aggr, seed, episodes):
+    """Sampled bodies in a buffer, an fp32 GraphClassifier and its PyG twin, the whole padded batch."""
+    bodies = _bodies(sc, 12, seed=seed)
+    buf = _buffer(sc, bodies, episodes=episodes)
+    torch.manual_seed(0)
+    model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
+    idx = torch.arange(buf.n_samples)
+    return bodies, buf, model, model.to_pyg(), idx, buf.batch(idx, torch.Generator().manual_seed(0))
+
+
 @pytest.mark.parametrize("aggr", ["mean", "add"])
 @pytest.mark.parametrize("scenario", ["2d", "push"])
 def test_dense_graphconv_matches_pyg(aggr, scenario):
     sc = load_scenario(scenario)
-    bodies = _bodies(sc, 12, seed=3)
-    buf = _buffer(sc, bodies, episodes=2)
-    torch.manual_seed(0)
-    model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
-    pyg = model.to_pyg()
-    idx = torch.arange(buf.n_samples)
-    x, adj, labels, body = buf.batch(idx, torch.Generator().manual_seed(0))
+    bodies, buf, model, pyg, idx, (x, adj, labels, body) = _pyg_case(sc, aggr, seed=3, episodes=2)
     dense = model(x, adj)
     has_edges = False
     for s in range(buf.n_samples):
@@ -95,13 +99,7 @@ def test_dense_graphconv_matches_pyg(aggr, scenario):
 def test_packed_graphs_match_pyg_and_the_padded_forward(aggr):
     """Packed (only real joints, GraphConv as an index_add over the batch's edges) computes what
     PyG's GraphConv computes graph by graph, and what the padded batch computes at its real joints."""
-    bodies = _bodies(SC2D, 12, seed=4)
-    buf = _buffer(SC2D, bodies, episodes=3)
-    torch.manual_seed(0)
-    model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
-    pyg = model.to_pyg()
-    idx = torch.arange(buf.n_samples)
-    x, adj, labels, body = buf.batch(idx, torch.Generator().manual_seed(0))
+    bodies, buf, model, pyg, idx, (x, adj, labels, body) = _pyg_case(SC2D, aggr, seed=4, episodes=3)
     xp, edges, labels_p, body_p = buf.batch(idx, torch.Generator().manual_seed(0), packed=True)
     assert torch.equal(body, body_p) and edges.nodes == int(buf.num_joints[body].sum()) == xp.shape[0]
     assert torch.equal(labels_p, labels[edges.mask]) and torch.equal(xp, x[edges.mask])  # same noise draws
