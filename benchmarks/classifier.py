@@ -65,7 +65,9 @@ def rollout_buffer(sc, n_bodies: int, episodes: int, seed: int, cache: str | Non
     bodies = [sample(sc, rng) for _ in range(n_bodies)]
     t0 = time.perf_counter()
     r = collect(bodies, sc, episodes, rng, backend="native", nthread=1)
-    print(f"# rollouts: {n_bodies} bodies x {episodes} episodes in {time.perf_counter() - t0:.1f} s, {r.n_invalid} invalid")
+    print(
+        f"# rollouts: {n_bodies} bodies x {episodes} episodes in {time.perf_counter() - t0:.1f} s, {r.n_invalid} invalid"
+    )
     buf = C.ClassifierBuffer(sc)
     buf.add_rollouts(list(range(n_bodies)), bodies, r)
     if cache:
@@ -150,14 +152,14 @@ def build(name, buf, seed) -> C.Trainer:
 def run_train(name, trainer, buf, epochs, gen):
     _, _, ctx, threads = VARIANTS[name]
     torch.set_num_threads(threads)
-    with (ctx() if ctx else contextlib.nullcontext()):
+    with ctx() if ctx else contextlib.nullcontext():
         return trainer.train(buf, epochs, generator=gen)
 
 
 def run_fitness(name, trainer, buf, noise_seed):
     _, _, ctx, threads = VARIANTS[name]
     torch.set_num_threads(threads)
-    with (ctx() if ctx else contextlib.nullcontext()):
+    with ctx() if ctx else contextlib.nullcontext():
         return fitness(trainer.model, buf, noise_seed=noise_seed)
 
 
@@ -219,8 +221,12 @@ def timing(args, sc):
     buf = synthetic_buffer(sc, args.bodies, args.episodes)
     warm = synthetic_buffer(sc, 8, args.episodes, seed=1)
     J = buf.num_joints.double()
-    print(f"# built in {time.perf_counter() - t0:.1f} s: {buf.n_valid} samples, Jmax {buf.jmax}, mean J {J.mean():.2f},"
-          f" F {buf.input_dim()}, {int(np.ceil(buf.n_valid / 128))} batches/epoch", flush=True)
+    print(
+        f"# built in {time.perf_counter() - t0:.1f} s: {buf.n_valid} samples, Jmax {buf.jmax}, mean J {J.mean():.2f},"
+        f" F {buf.input_dim()}, {int(np.ceil(buf.n_valid / 128))} batches/epoch",
+        flush=True,
+    )
+
     def wanted(n):  # a full variant name selects exactly it; anything else is a substring
         return any(v == n or (v not in VARIANTS and v in n) for v in args.variants)
 
@@ -246,30 +252,39 @@ def timing(args, sc):
             t0 = time.perf_counter()
             run_fitness(name, trainers[name], buf, 0)
             evals[name].append(time.perf_counter() - t0)
-        print(f"#   rep {rep} (load {os.getloadavg()[0]:.2f}): " + ", ".join(f"{times[n][-1]:.2f}" for n in names), flush=True)
+        print(
+            f"#   rep {rep} (load {os.getloadavg()[0]:.2f}): " + ", ".join(f"{times[n][-1]:.2f}" for n in names),
+            flush=True,
+        )
     base = statistics.median(times[names[0]])
     print()
-    print(f"| variant | s / epoch (median of {args.reps}) | min | CPU s / epoch (min) | samples/s (median) | speed-up |"
-          " fitness eval s | warm-up s |")
+    print(
+        f"| variant | s / epoch (median of {args.reps}) | min | CPU s / epoch (min) | samples/s (median) | speed-up |"
+        " fitness eval s | warm-up s |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for n in names:
         med = statistics.median(times[n])
-        print(f"| {n} | {med:.2f} | {min(times[n]):.2f} | {min(cpu[n]):.2f} | {buf.n_valid / med:,.0f} | {base / med:.2f}x |"
-              f" {statistics.median(evals[n]):.2f} | {setup[n]:.1f} |")
+        print(
+            f"| {n} | {med:.2f} | {min(times[n]):.2f} | {min(cpu[n]):.2f} | {buf.n_valid / med:,.0f} | {base / med:.2f}x |"
+            f" {statistics.median(evals[n]):.2f} | {setup[n]:.1f} |"
+        )
     if args.pyg:
         ei = []
         from tame_warp.morphology import sample as _s  # rebuild the same bodies for their edge lists
 
         rng = np.random.default_rng(0)
-        for i in range(args.bodies):
+        for _ in range(args.bodies):
             b = _s(sc, rng)
             rng.integers(0, 4, size=(args.episodes, b.num_joints))
             rng.normal(0, 0.5, size=(args.episodes, b.num_nodes, 3))
             rng.uniform(0.0, 0.3)
             ei.append(torch.from_numpy(line_graph(b, sc)[1]))
         sec = pyg_epoch_seconds(buf, sc, ei, max_batches=40)
-        print(f"| PyG GraphConv + DataLoader (sparse, collation per batch; 40 batches, scaled) | {sec:.2f} | | | "
-              f"{buf.n_valid / sec:,.0f} | {base / sec:.2f}x | | |")
+        print(
+            f"| PyG GraphConv + DataLoader (sparse, collation per batch; 40 batches, scaled) | {sec:.2f} | | | "
+            f"{buf.n_valid / sec:,.0f} | {base / sec:.2f}x | | |"
+        )
 
 
 def _set_precision(trainer, precision):
@@ -281,14 +296,25 @@ def _set_precision(trainer, precision):
 
 def ranking(args, sc):
     buf = rollout_buffer(sc, args.rank_bodies, args.episodes, seed=123, cache=args.cache)
-    print(f"# ranking buffer: {buf.n_bodies} bodies, {buf.n_valid} valid samples, {args.rank_epochs} epochs,"
-          f" seeds {args.rank_seeds}", flush=True)
+    print(
+        f"# ranking buffer: {buf.n_bodies} bodies, {buf.n_valid} valid samples, {args.rank_epochs} epochs,"
+        f" seeds {args.rank_seeds}",
+        flush=True,
+    )
     ks = [int(k) for k in args.topk]
     rows = []
 
     def row(label, seed, ref, other, acc=float("nan")):
-        rows.append((label, seed, spearman(ref, other), [topk(ref, other, k) for k in ks],
-                     float(np.max(np.abs(ref - other))), acc))
+        rows.append(
+            (
+                label,
+                seed,
+                spearman(ref, other),
+                [topk(ref, other, k) for k in ks],
+                float(np.max(np.abs(ref - other))),
+                acc,
+            )
+        )
 
     for seed in args.rank_seeds:
         gen, ev = 1000 + seed, 7 + seed
@@ -299,46 +325,82 @@ def ranking(args, sc):
         if "determinism" in args.refs:
             again = build("fp32 fused", buf, seed=seed)
             run_train("fp32 fused", again, buf, args.rank_epochs, gen)
-            row("ref: fp32 again, same seeds (determinism)", seed, f_ref,
-                run_fitness("fp32 fused", again, buf, ev).fitness, st.last_epoch_accuracy)
+            row(
+                "ref: fp32 again, same seeds (determinism)",
+                seed,
+                f_ref,
+                run_fitness("fp32 fused", again, buf, ev).fitness,
+                st.last_epoch_accuracy,
+            )
         if "evalnoise" in args.refs:
-            row("ref: same fp32 model, other evaluation-noise seed", seed, f_ref,
-                run_fitness("fp32 fused", base, buf, ev + 100).fitness)
+            row(
+                "ref: same fp32 model, other evaluation-noise seed",
+                seed,
+                f_ref,
+                run_fitness("fp32 fused", base, buf, ev + 100).fitness,
+            )
         if "unfused" in args.refs:
             unf = build("fp32 unfused (baseline)", buf, seed=seed)
             su = run_train("fp32 unfused (baseline)", unf, buf, args.rank_epochs, gen)
-            row("ref: fp32 unfused (same math, other rounding order)", seed, f_ref,
-                run_fitness("fp32 unfused (baseline)", unf, buf, ev).fitness, su.last_epoch_accuracy)
+            row(
+                "ref: fp32 unfused (same math, other rounding order)",
+                seed,
+                f_ref,
+                run_fitness("fp32 unfused (baseline)", unf, buf, ev).fitness,
+                su.last_epoch_accuracy,
+            )
         if "seed" in args.refs:
             other = build("fp32 fused", buf, seed=seed)
             so = run_train("fp32 fused", other, buf, args.rank_epochs, gen + 5000)
-            row("ref: fp32, other training-noise seed", seed, f_ref, run_fitness("fp32 fused", other, buf, ev).fitness,
-                so.last_epoch_accuracy)
+            row(
+                "ref: fp32, other training-noise seed",
+                seed,
+                f_ref,
+                run_fitness("fp32 fused", other, buf, ev).fitness,
+                so.last_epoch_accuracy,
+            )
         if "evalbf16" in args.refs:
             _set_precision(base, "bf16")  # evaluation precision alone
-            row("fp32-trained model, bf16 fitness evaluation", seed, f_ref,
-                run_fitness("fp32 fused", base, buf, ev).fitness)
+            row(
+                "fp32-trained model, bf16 fitness evaluation",
+                seed,
+                f_ref,
+                run_fitness("fp32 fused", base, buf, ev).fitness,
+            )
             _set_precision(base, "fp32")
         for name in args.rank_variants:
             m = build(name, buf, seed=seed)
             sv = run_train(name, m, buf, args.rank_epochs, gen)
             row(name, seed, f_ref, run_fitness(name, m, buf, ev).fitness, sv.last_epoch_accuracy)
-        print(f"#   seed {seed} done; fp32 fitness range [{f_ref.min():.3f}, {f_ref.max():.3f}],"
-              f" last-epoch train acc {st.last_epoch_accuracy:.3f}", flush=True)
+        print(
+            f"#   seed {seed} done; fp32 fitness range [{f_ref.min():.3f}, {f_ref.max():.3f}],"
+            f" last-epoch train acc {st.last_epoch_accuracy:.3f}",
+            flush=True,
+        )
     print()
-    print("| vs fp32 fused (same init, data, noise unless stated) | seed | Spearman | "
-          + " | ".join(f"top-{k} overlap" for k in ks) + " | max abs fitness diff | last-epoch train acc |")
+    print(
+        "| vs fp32 fused (same init, data, noise unless stated) | seed | Spearman | "
+        + " | ".join(f"top-{k} overlap" for k in ks)
+        + " | max abs fitness diff | last-epoch train acc |"
+    )
     print("|---|---|---|" + "---|" * len(ks) + "---|---|")
     for name, seed, rho, tk, mx, ac in rows:
         acs = "" if np.isnan(ac) else f"{ac:.3f}"
-        print(f"| {name} | {seed} | {rho:.4f} | " + " | ".join(f"{t}/{k}" for t, k in zip(tk, ks)) + f" | {mx:.4f} | {acs} |")
+        print(
+            f"| {name} | {seed} | {rho:.4f} | "
+            + " | ".join(f"{t}/{k}" for t, k in zip(tk, ks))
+            + f" | {mx:.4f} | {acs} |"
+        )
     print()
     print("| mean over seeds | Spearman | " + " | ".join(f"top-{k}" for k in ks) + " |")
     print("|---|---|" + "---|" * len(ks))
     for name in dict.fromkeys(r[0] for r in rows):
         sel = [r for r in rows if r[0] == name]
-        print(f"| {name} | {np.mean([r[2] for r in sel]):.4f} (min {min(r[2] for r in sel):.4f}) | "
-              + " | ".join(f"{np.mean([r[3][i] for r in sel]):.1f}/{k}" for i, k in enumerate(ks)) + " |")
+        print(
+            f"| {name} | {np.mean([r[2] for r in sel]):.4f} (min {min(r[2] for r in sel):.4f}) | "
+            + " | ".join(f"{np.mean([r[3][i] for r in sel]):.1f}/{k}" for i, k in enumerate(ks))
+            + " |"
+        )
 
 
 def main():
@@ -354,18 +416,30 @@ def main():
     p.add_argument("--rank-bodies", type=int, default=240)
     p.add_argument("--rank-epochs", type=int, default=15)
     p.add_argument("--rank-seeds", type=int, nargs="*", default=[0, 1, 2])
-    p.add_argument("--rank-variants", nargs="*", default=["bf16 explicit casts, fused (precision=bf16)",
-                                                           "fp32 fused, oneDNN implicit bf16 matmul",
-                                                           "bf16 weights (no fp32 master), fused"])
-    p.add_argument("--refs", nargs="*", default=["determinism", "evalnoise", "unfused", "seed", "evalbf16"],
-                   help="reference rows: determinism evalnoise unfused seed evalbf16")
+    p.add_argument(
+        "--rank-variants",
+        nargs="*",
+        default=[
+            "bf16 explicit casts, fused (precision=bf16)",
+            "fp32 fused, oneDNN implicit bf16 matmul",
+            "bf16 weights (no fp32 master), fused",
+        ],
+    )
+    p.add_argument(
+        "--refs",
+        nargs="*",
+        default=["determinism", "evalnoise", "unfused", "seed", "evalbf16"],
+        help="reference rows: determinism evalnoise unfused seed evalbf16",
+    )
     p.add_argument("--topk", nargs="*", default=[6, 24])
     p.add_argument("--cache", default="runs/bench_classifier_rollouts.pt")
     args = p.parse_args()
     sc = load_scenario(args.scenario)
-    print(f"# torch {torch.__version__}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs,"
-          f" AMX {torch.cpu._is_amx_tile_supported()}, avx512-bf16 {torch.cpu._is_avx512_bf16_supported()},"
-          f" scenario {args.scenario}")
+    print(
+        f"# torch {torch.__version__}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs,"
+        f" AMX {torch.cpu._is_amx_tile_supported()}, avx512-bf16 {torch.cpu._is_avx512_bf16_supported()},"
+        f" scenario {args.scenario}"
+    )
     if args.only in (None, "timing"):
         timing(args, sc)
     if args.only in (None, "ranking"):

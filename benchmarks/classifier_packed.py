@@ -67,15 +67,17 @@ def make_buffer(sc, kind: str, n: int, episodes: int, seed: int = 0):
     return buf, edges
 
 
-def ours(buf, layout: str):
+def ours(buf, layout: str, epochs: int = 1):
     cfg = C.ClassifierConfig(layout=layout, precision="auto")
-    trainer = C.Trainer.fresh(buf, cfg, seed=0)
+    trainer = C.Trainer.fresh(buf, cfg, seed=0, device=buf.device)
 
     def epoch():
-        trainer.train(buf, 1, generator=0)
+        trainer.train(buf, epochs, generator=0)
+        sync(buf.device)
 
     def score():
         C.predict(trainer.model, buf, None, 0, layout=layout)
+        sync(buf.device)
 
     return epoch, score
 
@@ -112,6 +114,11 @@ def pyg(buf, edges):
     return epoch, score
 
 
+def sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
 def timed(fn) -> float:
     t0 = time.perf_counter()
     fn()
@@ -125,14 +132,25 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--buffers", nargs="+", default=["collapsed", "random"])
     ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--device", default="cpu", help="cpu or cuda:0 (on CUDA: padded is the captured-graph path)")
+    ap.add_argument(
+        "--epochs",
+        type=int,
+        default=1,
+        help="epochs per timed training (15 = a 2d generation, SPEC 4); the rates stay per sample",
+    )
+    ap.add_argument("--no-pyg", action="store_true", help="skip the torch-geometric reference")
     ap.add_argument("--json")
     a = ap.parse_args()
     sc = load_scenario("2d")
     rows = []
     for kind in a.buffers:
         buf, edges = make_buffer(sc, kind, a.bodies, a.episodes)
+        buf.to(a.device)
         mean_joints = float(buf.num_joints.double().mean())
-        variants = {"padded": ours(buf, "padded"), "packed": ours(buf, "packed"), "pyg": pyg(buf, edges)}
+        variants = {"padded": ours(buf, "padded", a.epochs), "packed": ours(buf, "packed", a.epochs)}
+        if not a.no_pyg:
+            variants["pyg"] = pyg(buf, edges)
         for threads in a.threads:
             torch.set_num_threads(threads)
             times = {name: {"train": [], "score": []} for name in variants}
@@ -142,20 +160,46 @@ def main() -> None:
                     times[name]["score"].append(timed(score))
             for name in variants:
                 tr, sc_s = statistics.median(times[name]["train"]), statistics.median(times[name]["score"])
-                rows.append({"buffer": kind, "mean_joints": round(mean_joints, 2), "threads": threads, "variant": name,
-                             "samples": buf.n_samples, "train_epoch_s": round(tr, 3),
-                             "train_samples_per_s": round(buf.n_samples / tr), "score_s": round(sc_s, 3)})
+                rows.append(
+                    {
+                        "buffer": kind,
+                        "mean_joints": round(mean_joints, 2),
+                        "threads": threads,
+                        "variant": name,
+                        "device": a.device,
+                        "samples": buf.n_samples,
+                        "epochs": a.epochs if name != "pyg" else 1,
+                        "train_s": round(tr, 3),
+                        "train_epoch_s": round(tr / (a.epochs if name != "pyg" else 1), 3),
+                        "train_samples_per_s": round(buf.n_samples * (a.epochs if name != "pyg" else 1) / tr),
+                        "score_s": round(sc_s, 3),
+                        "generation_s": round(tr + sc_s, 3) if name != "pyg" else None,
+                    }
+                )
                 print(json.dumps(rows[-1]), flush=True)
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, " \
-              f"precision {C.resolve_precision('auto')}"
+    machine = (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
+        f"precision {C.resolve_precision('auto')}"
+    )
+    if a.device.startswith("cuda"):
+        machine += f", {torch.cuda.get_device_name(torch.device(a.device))}"
     print(f"\nmachine: {machine}")
-    print("| buffer (mean joints) | threads | variant | train samples/s | x pyg | epoch s | score all s | x pyg |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| buffer (mean joints) | threads | variant | train samples/s | x pyg | epoch s | score all s | x pyg | "
+        "generation s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        ref = next(x for x in rows if x["buffer"] == r["buffer"] and x["threads"] == r["threads"] and x["variant"] == "pyg")
-        print(f"| {r['buffer']} ({r['mean_joints']}) | {r['threads']} | {r['variant']} | {r['train_samples_per_s']:,} | "
-              f"{r['train_samples_per_s'] / ref['train_samples_per_s']:.2f} | {r['train_epoch_s']} | {r['score_s']} | "
-              f"{ref['score_s'] / r['score_s']:.2f} |")
+        ref = next(
+            (x for x in rows if x["buffer"] == r["buffer"] and x["threads"] == r["threads"] and x["variant"] == "pyg"),
+            None,
+        )
+        train_x = f"{r['train_samples_per_s'] / ref['train_samples_per_s']:.2f}" if ref else "-"
+        score_x = f"{ref['score_s'] / r['score_s']:.2f}" if ref else "-"
+        print(
+            f"| {r['buffer']} ({r['mean_joints']}) | {r['threads']} | {r['variant']} | {r['train_samples_per_s']:,} | "
+            f"{train_x} | {r['train_epoch_s']} | {r['score_s']} | {score_x} | {r['generation_s'] or '-'} |"
+        )
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"machine": machine, "rows": rows}, f, indent=1)

@@ -33,8 +33,9 @@ def native(pms, labels, steps, primitive, pool):
         s0 = np.zeros(mujoco.mj_stateSize(m, SPEC))
         mujoco.mj_getState(m, d, s0, SPEC)
         ctrl = primitive_controls_np(lab, steps, primitive, pm.actuator_active)
-        traj, _ = pool.rollout([m] * lab.shape[0], [mujoco.MjData(m) for _ in range(pool.nthread)],
-                               np.tile(s0, (lab.shape[0], 1)), ctrl)
+        traj, _ = pool.rollout(
+            [m] * lab.shape[0], [mujoco.MjData(m) for _ in range(pool.nthread)], np.tile(s0, (lab.shape[0], 1)), ctrl
+        )
         finals.append(traj[:, -1])
     return time.perf_counter() - t0, finals
 
@@ -102,7 +103,9 @@ def main() -> None:
     m = scene.build_population(bodies, sc, terrains=terr).model
     q = slice(1, 1 + m.nq)
     diff = np.abs(res["bits"][:, q] - res["pairs"][:, q])
-    print(f"final qpos bits vs pairs (native, same controls): median |diff| {np.median(diff):.2e}, max {diff.max():.2e}")
+    print(
+        f"final qpos bits vs pairs (native, same controls): median |diff| {np.median(diff):.2e}, max {diff.max():.2e}"
+    )
     pool.close()
 
 

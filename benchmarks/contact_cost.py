@@ -59,7 +59,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     args = ap.parse_args()
     init_warp().config.quiet = True
-    print(f"| body | integrator | contacts | world-steps/s ({args.envs} worlds, {args.device}) | contacts in the last step |")
+    print(
+        f"| body | integrator | contacts | world-steps/s ({args.envs} worlds, {args.device}) | contacts in the last step |"
+    )
     print("|---|---|---|---|---|")
     for name, body, scenario in [("reacher", reacher(), "reach"), ("cheetah", cheetah(), "cheetah")]:
         sc = load_scenario(scenario)
@@ -72,13 +74,18 @@ def main() -> None:
             if ctrl is None:
                 ctrl = np.random.default_rng(0).uniform(-1, 1, (args.envs, pm.model.nu)).astype(np.float32)
             rate = world_steps_per_s(sim, ctrl, args.steps)
-            print(f"| {name} | {sc.physics.integrator} | {'on' if contacts else 'off'} | {rate:,.0f} | "
-                  f"{int(sim.data.nacon.numpy()[0])} |", flush=True)
+            print(
+                f"| {name} | {sc.physics.integrator} | {'on' if contacts else 'off'} | {rate:,.0f} | "
+                f"{int(sim.data.nacon.numpy()[0])} |",
+                flush=True,
+            )
     pm = body_model(reacher(), load_scenario("reach"), flat=True)
     pairs = native_contact_pairs(pm.model, args.envs, 320, np.random.default_rng(1))
-    print(f"reacher, plain MuJoCo, {args.envs} worlds after 320 steps: {sum(pairs.values())} contacts, by geom pair "
-          f"({pm.model.ngeom} geoms: {', '.join(mujoco.mj_id2name(pm.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(pm.model.ngeom))}): "
-          f"{dict(pairs.most_common())}")
+    print(
+        f"reacher, plain MuJoCo, {args.envs} worlds after 320 steps: {sum(pairs.values())} contacts, by geom pair "
+        f"({pm.model.ngeom} geoms: {', '.join(mujoco.mj_id2name(pm.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(pm.model.ngeom))}): "
+        f"{dict(pairs.most_common())}"
+    )
 
 
 if __name__ == "__main__":

@@ -33,9 +33,14 @@ def census(name: str, draws: int, seed: int) -> dict:
         p = k / draws
         return {"count": k, "share": round(p, 4), "se": round(math.sqrt(p * (1 - p) / draws), 4)}
 
-    return {"scenario": name, "draws": draws, "seed": seed, "sampled_touching": share(sampled),
-            "mutated_touching": share(mutated),
-            "mean_joints": round(float(np.mean([b.num_joints for b in bodies])), 3)}
+    return {
+        "scenario": name,
+        "draws": draws,
+        "seed": seed,
+        "sampled_touching": share(sampled),
+        "mutated_touching": share(mutated),
+        "mean_joints": round(float(np.mean([b.num_joints for b in bodies])), 3),
+    }
 
 
 def main() -> None:

@@ -64,11 +64,21 @@ def main() -> None:
         raw = env_only(env, 50)
         cfg = PPOConfig(envs=n, steps_per_env=args.steps_per_env)
         res, _ = train(env, args.iterations * n * args.steps_per_env, cfg, seed=0)
-        row = {"scenario": args.scenario, "task": task.name, "envs": n, "device": env.device, "env_steps_per_s": raw,
-               "train_steps_per_s": res.env_steps_per_s, "setup_s": setup, "graph": env.stats.graph_captured}
+        row = {
+            "scenario": args.scenario,
+            "task": task.name,
+            "envs": n,
+            "device": env.device,
+            "env_steps_per_s": raw,
+            "train_steps_per_s": res.env_steps_per_s,
+            "setup_s": setup,
+            "graph": env.stats.graph_captured,
+        }
         rows.append(row)
-        print(f"| {args.scenario} | {task.name} | {n} | {env.device} | {raw:,.0f} | {res.env_steps_per_s:,.0f} | {setup:.1f} |",
-              flush=True)
+        print(
+            f"| {args.scenario} | {task.name} | {n} | {env.device} | {raw:,.0f} | {res.env_steps_per_s:,.0f} | {setup:.1f} |",
+            flush=True,
+        )
         env.close()
     if args.protocol:
         t0 = time.perf_counter()
@@ -80,8 +90,10 @@ def main() -> None:
             env.close()
         secs = time.perf_counter() - t0
         rows.append({"protocol": args.scenario, "envs": args.protocol_envs, "seconds": secs, "scores": scores})
-        print(f"protocol {args.scenario} ({len(scores)} tasks, paper budgets, {args.protocol_envs} envs): "
-              f"{secs:.0f} s, max MA25 {scores}")
+        print(
+            f"protocol {args.scenario} ({len(scores)} tasks, paper budgets, {args.protocol_envs} envs): "
+            f"{secs:.0f} s, max MA25 {scores}"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": platform.processor() or platform.machine(), "rows": rows}, f, indent=1)

@@ -6,6 +6,7 @@
 #   bash benchmarks/gpu_session.sh evaluate   # PPO throughput at 64..4096 envs, the 2d protocol time
 #   bash benchmarks/gpu_session.sh evolve     # the full 2d TAME run on the GPU (resumes if cut off)
 #   bash benchmarks/gpu_session.sh terrain    # a generation's rollouts, box columns vs height field (2d, 3d)
+#   bash benchmarks/gpu_session.sh classifier # a 2d generation's q_phi training (15 epochs) and scoring, 1,500 bodies
 set -u
 out=${OUT:-/tmp}
 stage=${1:?stage}
@@ -20,6 +21,10 @@ case "$stage" in
     timeout "${TERRAIN_LIMIT:-540}" python3 benchmarks/rollouts.py --scenarios 2d 3d --forms boxes hfield \
       --backends mjwarp native --episodes 32 --generations 3 --json "$out/gpu_terrain_forms.json" 2>&1 \
       | grep -v "^Module\|^Warp" | tail -14
+    ;;
+  classifier)
+    timeout "${CLASSIFIER_LIMIT:-300}" python3 benchmarks/classifier_packed.py --device cuda:0 --epochs 15 --threads 1 \
+      --bodies 1500 --reps 2 --no-pyg --json "$out/gpu_classifier_generation.json" 2>&1 | tail -8
     ;;
   evaluate)
     timeout 300 python3 benchmarks/evaluate.py --envs 64 1024 4096 --device cuda:0 --iterations 20 \

@@ -10,6 +10,7 @@ process (so no state crosses runs); the hashes are of the run's `bodies.jsonl` a
 Hashes are machine-bound (torch's float sums depend on the CPU's vector width): compare runs made on
 one machine.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,8 +40,18 @@ def sha256(path: Path) -> str:
 
 
 def run_one(words: list[str], out: Path) -> dict[str, str]:
-    cmd = [sys.executable, "-m", "tame_warp.evolve", "preset=smoke", "seed=0", "backend=native",
-           "threads=1", "progress=false", f"out={out}", *words]
+    cmd = [
+        sys.executable,
+        "-m",
+        "tame_warp.evolve",
+        "preset=smoke",
+        "seed=0",
+        "backend=native",
+        "threads=1",
+        "progress=false",
+        f"out={out}",
+        *words,
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(words)} failed ({proc.returncode}): {proc.stderr.strip()[-400:]}")

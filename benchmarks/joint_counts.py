@@ -22,8 +22,9 @@ from tame_warp import runs
 
 def joint_counts(run_dir: Path, top: int) -> dict:
     rows = runs.read_jsonl(run_dir / "bodies.jsonl")
-    joints = {r["id"]: sum(1 for n in r["morphology"]["nodes"] if n["joint"] and n["joint"]["type"] != "fixed")
-              for r in rows}
+    joints = {
+        r["id"]: sum(1 for n in r["morphology"]["nodes"] if n["joint"] and n["joint"]["type"] != "fixed") for r in rows
+    }
     made = collections.defaultdict(list)
     scored = collections.defaultdict(list)
     for r in rows:
@@ -34,13 +35,23 @@ def joint_counts(run_dir: Path, top: int) -> dict:
     out = []
     for g in sorted(set(made) | set(scored)):
         ranked = sorted(scored.get(g, []), reverse=True)
-        out.append({"generation": g, "made": len(made.get(g, [])),
-                    "made_mean_joints": round(sum(made[g]) / len(made[g]), 3) if made.get(g) else None,
-                    "top_mean_joints": round(sum(x[2] for x in ranked[:top]) / len(ranked[:top]), 3) if ranked else None,
-                    "best_joints": ranked[0][2] if ranked else None})
+        out.append(
+            {
+                "generation": g,
+                "made": len(made.get(g, [])),
+                "made_mean_joints": round(sum(made[g]) / len(made[g]), 3) if made.get(g) else None,
+                "top_mean_joints": round(sum(x[2] for x in ranked[:top]) / len(ranked[:top]), 3) if ranked else None,
+                "best_joints": ranked[0][2] if ranked else None,
+            }
+        )
     final = collections.Counter(joints.values())
-    return {"run": str(run_dir), "top": top, "generations": out, "bodies": len(rows),
-            "final_by_joints": dict(sorted(final.items()))}
+    return {
+        "run": str(run_dir),
+        "top": top,
+        "generations": out,
+        "bodies": len(rows),
+        "final_by_joints": dict(sorted(final.items())),
+    }
 
 
 def main() -> None:
@@ -50,10 +61,12 @@ def main() -> None:
     ap.add_argument("--json")
     a = ap.parse_args()
     res = joint_counts(a.run_dir, a.top)
-    print("| generation | made | joints of the bodies made | of the top %d | of the best |" % a.top)
+    print(f"| generation | made | joints of the bodies made | of the top {a.top} | of the best |")
     print("|---|---|---|---|---|")
     for r in res["generations"]:
-        print(f"| {r['generation']} | {r['made']} | {r['made_mean_joints']} | {r['top_mean_joints']} | {r['best_joints']} |")
+        print(
+            f"| {r['generation']} | {r['made']} | {r['made_mean_joints']} | {r['top_mean_joints']} | {r['best_joints']} |"
+        )
     print(f"all {res['bodies']} bodies by joints: {res['final_by_joints']}")
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1))

@@ -67,8 +67,12 @@ def ranking(sc, bodies, native, warp, warp_chaos, seed: int) -> dict:
         ok = np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2])
         backends.append(spearman(f[0][ok], f[1][ok]))
         chaos.append(spearman(f[1][ok], f[2][ok]))
-    return {"populations": len(backends), "spearman_mjwarp_vs_native": float(np.mean(backends)),
-            "spearman_mjwarp_chaos": float(np.mean(chaos)), "per_population": [backends, chaos]}
+    return {
+        "populations": len(backends),
+        "spearman_mjwarp_vs_native": float(np.mean(backends)),
+        "spearman_mjwarp_chaos": float(np.mean(chaos)),
+        "per_population": [backends, chaos],
+    }
 
 
 def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
@@ -84,33 +88,53 @@ def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
 def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
     sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
     t0 = time.perf_counter()
-    native = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels,
-                     terrains=terrains)
+    native = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains)
     t1 = time.perf_counter()
-    warp = collect(bodies, sc, episodes, np.random.default_rng(1), backend="mjwarp", device="cpu", labels=labels,
-                   terrains=terrains, slots=24)
+    warp = collect(
+        bodies,
+        sc,
+        episodes,
+        np.random.default_rng(1),
+        backend="mjwarp",
+        device="cpu",
+        labels=labels,
+        terrains=terrains,
+        slots=24,
+    )
     t2 = time.perf_counter()
     chaos = chaos_rollouts(bodies, sc, labels, terrains)
     t3 = time.perf_counter()
-    warp_chaos = chaos_rollouts(bodies, sc, labels, terrains, backend="mjwarp", device="cpu", slots=24,
-                                start=FLOAT32_CHAOS_START)
+    warp_chaos = chaos_rollouts(
+        bodies, sc, labels, terrains, backend="mjwarp", device="cpu", slots=24, start=FLOAT32_CHAOS_START
+    )
     t4 = time.perf_counter()
     backends, own = compare(native, warp, sc), compare(native, chaos, sc)
     own_warp = compare(warp, warp_chaos, sc)
     rank = ranking(sc, bodies, native, warp, warp_chaos, seed)
     med, p90 = (float(np.percentile(c.errors, q)) for c in (backends,) for q in (50, 90))
     cmed, cp90 = (float(np.percentile(own_warp.errors, q)) for q in (50, 90))
-    parity = bool(med <= FACTOR * max(cmed, FLOOR) and p90 <= FACTOR * max(cp90, FLOOR)
-                  and rank["spearman_mjwarp_vs_native"] >= rank["spearman_mjwarp_chaos"] - RANK_SLACK)
+    parity = bool(
+        med <= FACTOR * max(cmed, FLOOR)
+        and p90 <= FACTOR * max(cp90, FLOOR)
+        and rank["spearman_mjwarp_vs_native"] >= rank["spearman_mjwarp_chaos"] - RANK_SLACK
+    )
     worse = backends.errors > np.maximum(FACTOR * own_warp.errors, FLOOR)
     return {
-        "scenario": name, "overrides": list(overrides), "terrain": sc.terrain.form if sc.terrain.kind != "none" else "none",
-        "bodies": n, "episodes": episodes,
-        "native_seconds": round(t1 - t0, 1), "mjwarp_seconds": round(t2 - t1, 1),
-        "chaos_seconds": round(t3 - t2, 1), "mjwarp_chaos_seconds": round(t4 - t3, 1),
+        "scenario": name,
+        "overrides": list(overrides),
+        "terrain": sc.terrain.form if sc.terrain.kind != "none" else "none",
+        "bodies": n,
+        "episodes": episodes,
+        "native_seconds": round(t1 - t0, 1),
+        "mjwarp_seconds": round(t2 - t1, 1),
+        "chaos_seconds": round(t3 - t2, 1),
+        "mjwarp_chaos_seconds": round(t4 - t3, 1),
         "invalid_episodes": {"native": native.n_invalid, "mjwarp": warp.n_invalid},
-        "mjwarp_vs_native": backends.summary(), "mjwarp_chaos_1e-6": own_warp.summary(),
-        "native_chaos_1e-7": own.summary(), "ranking": rank, "parity": parity,
+        "mjwarp_vs_native": backends.summary(),
+        "mjwarp_chaos_1e-6": own_warp.summary(),
+        "native_chaos_1e-7": own.summary(),
+        "ranking": rank,
+        "parity": parity,
         "bodies_beyond_2x_mjwarp_chaos": int(worse.sum()),
         "worst": [int(i) for i in np.argsort(backends.errors / np.maximum(own_warp.errors, FLOOR))[::-1][:5]],
     }
@@ -127,10 +151,17 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
     # per body, over its states where both engines have the same contacts and no centre lines meet
     clean = np.array([a.dqvel[a.clean].max(initial=0) for a in per_body])
     return {
-        "scenario": name, "overrides": list(overrides), "bodies": n, "episodes": episodes,
-        "states": int(sum(a.dqvel.size for a in per_body)), "seconds": round(time.perf_counter() - t0, 1),
-        "dqvel_body_max": {"median": float(np.median(dqvel)), "p90": float(np.percentile(dqvel, 90)),
-                           "max": float(dqvel.max())},
+        "scenario": name,
+        "overrides": list(overrides),
+        "bodies": n,
+        "episodes": episodes,
+        "states": int(sum(a.dqvel.size for a in per_body)),
+        "seconds": round(time.perf_counter() - t0, 1),
+        "dqvel_body_max": {
+            "median": float(np.median(dqvel)),
+            "p90": float(np.percentile(dqvel, 90)),
+            "max": float(dqvel.max()),
+        },
         "dqpos_max": float(dqpos.max()),
         "bodies_with_missing_contacts": int(sum(a.missing_contacts.any() for a in per_body)),
         "bodies_with_crossing": int(sum(a.crossing.any() for a in per_body)),
@@ -138,8 +169,11 @@ def measure_steps(name: str, n: int, episodes: int, seed: int, overrides=()) -> 
         "bodies_with_contact_births": int(sum(a.births.any() for a in per_body)),
         "clean_bodies_over_1e-2": int(sum(a.dqvel[a.clean].max(initial=0) > 1e-2 for a in per_body)),
         "clean_dqvel_max": float(max(a.dqvel[a.clean].max(initial=0) for a in per_body)),
-        "clean_dqvel_body_max": {"median": float(np.median(clean)), "p90": float(np.percentile(clean, 90)),
-                                 "max": float(clean.max())},
+        "clean_dqvel_body_max": {
+            "median": float(np.median(clean)),
+            "p90": float(np.percentile(clean, 90)),
+            "max": float(clean.max()),
+        },
         "worst": [int(i) for i in np.argsort(dqvel)[::-1][:5]],
     }
 

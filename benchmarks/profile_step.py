@@ -62,10 +62,19 @@ VARIANTS = {
         Variant("iter6", "solver iterations capped at 6", opt=dict(iterations=6)),
         Variant("tol1e-5", "solver tolerance 1e-5", opt=dict(tolerance=1e-5)),
         Variant("iter4_tight", "iterations 4, tight buffers", buffers="tight", opt=dict(iterations=4)),
-        Variant("split12_iter4_tight", "12 bodies per model, iterations 4, tight buffers", slots=12, buffers="tight",
-                opt=dict(iterations=4)),
-        Variant("tight_iter", "tight buffers + iterations 20 / linesearch 10", buffers="tight",
-                opt=dict(iterations=20, ls_iterations=10)),
+        Variant(
+            "split12_iter4_tight",
+            "12 bodies per model, iterations 4, tight buffers",
+            slots=12,
+            buffers="tight",
+            opt=dict(iterations=4),
+        ),
+        Variant(
+            "tight_iter",
+            "tight buffers + iterations 20 / linesearch 10",
+            buffers="tight",
+            opt=dict(iterations=20, ls_iterations=10),
+        ),
     ]
 }
 
@@ -121,8 +130,13 @@ def setup(v: Variant, sc, bodies, terrains, E: int, device):
                 K.advance_step(t)
                 K.flag_unstable(sim.data.qpos, sim.data.qvel, qslot, dslot, flags, UNSTABLE_THRESHOLD)
 
-    info = dict(nv=int(m.nv), nbody=int(m.nbody), nu=int(m.nu),
-                nconmax=None if sizes is None else sizes.nconmax, njmax=None if sizes is None else sizes.njmax)
+    info = dict(
+        nv=int(m.nv),
+        nbody=int(m.nbody),
+        nu=int(m.nu),
+        nconmax=None if sizes is None else sizes.nconmax,
+        njmax=None if sizes is None else sizes.njmax,
+    )
     return pm, sim, step, info
 
 
@@ -156,10 +170,21 @@ def measure(v: Variant, sc, bodies, terrains, E: int, steps: int, device) -> dic
     overflow = int(np.bitwise_or.reduce(dw.overflow.numpy())) if hasattr(dw, "overflow") else 0
     real = min(v.slots, len(bodies))
     ws = E * reps * chunk / sec
-    out = dict(variant=v.name, what=v.what, episodes=E, world_steps_per_s=ws, body_steps_per_s=ws * real,
-               ms_per_step=1e3 * sec / (reps * chunk), compile_s=compile_s,
-               solver_niter_mean=float(niter.mean()), solver_niter_max=int(niter.max()),
-               nefc_mean=float(nefc.mean()), nefc_max=int(nefc.max()), overflow_bits=overflow, **info)
+    out = dict(
+        variant=v.name,
+        what=v.what,
+        episodes=E,
+        world_steps_per_s=ws,
+        body_steps_per_s=ws * real,
+        ms_per_step=1e3 * sec / (reps * chunk),
+        compile_s=compile_s,
+        solver_niter_mean=float(niter.mean()),
+        solver_niter_max=int(niter.max()),
+        nefc_mean=float(nefc.mean()),
+        nefc_max=int(nefc.max()),
+        overflow_bits=overflow,
+        **info,
+    )
     if ncon is not None:
         out["ncon_total_last_step"] = int(np.asarray(ncon).sum())
     return out
@@ -183,9 +208,13 @@ def kernel_breakdown(sc, bodies, terrains, E: int, device, top: int = 40, varian
         a[0] += 1
         a[1] += r.elapsed
     total = sum(a[1] for a in agg.values()) or 1.0  # no CUDA activity on the CPU device
-    rows = [dict(kernel=k, calls_per_step=c / n, ms_per_step=e / n, share=e / total)
-            for k, (c, e) in sorted(agg.items(), key=lambda kv: -kv[1][1])]
-    print(f"\nper-kernel GPU time, {variant}, {E} worlds: {total / n:.2f} ms per step in {sum(a[0] for a in agg.values()) / n:.0f} launches")
+    rows = [
+        dict(kernel=k, calls_per_step=c / n, ms_per_step=e / n, share=e / total)
+        for k, (c, e) in sorted(agg.items(), key=lambda kv: -kv[1][1])
+    ]
+    print(
+        f"\nper-kernel GPU time, {variant}, {E} worlds: {total / n:.2f} ms per step in {sum(a[0] for a in agg.values()) / n:.0f} launches"
+    )
     for r in rows[:top]:
         print(f"  {r['ms_per_step']:8.3f} ms {100 * r['share']:5.1f}%  x{r['calls_per_step']:5.1f}  {r['kernel']}")
     return rows
@@ -209,10 +238,12 @@ def main() -> None:
         for name in a.variants:
             r = measure(VARIANTS[name], sc, bodies, terrains, E, a.steps, device)
             rows.append(r)
-            print(f"| {name:16s} | {E:5d} | {r['world_steps_per_s']:10,.0f} | {r['body_steps_per_s']:12,.0f} | "
-                  f"{r['ms_per_step']:6.2f} ms | niter {r['solver_niter_mean']:.1f}/{r['solver_niter_max']} | "
-                  f"nv {r['nv']} nefc {r['nefc_mean']:.0f}/{r['njmax']} | compile {r['compile_s']:.0f}s | {r['what']}",
-                  flush=True)
+            print(
+                f"| {name:16s} | {E:5d} | {r['world_steps_per_s']:10,.0f} | {r['body_steps_per_s']:12,.0f} | "
+                f"{r['ms_per_step']:6.2f} ms | niter {r['solver_niter_mean']:.1f}/{r['solver_niter_max']} | "
+                f"nv {r['nv']} nefc {r['nefc_mean']:.0f}/{r['njmax']} | compile {r['compile_s']:.0f}s | {r['what']}",
+                flush=True,
+            )
         if a.kernels:
             kern = kernel_breakdown(sc, bodies, terrains, E, device, variant=a.variants[-1])
     if a.json:

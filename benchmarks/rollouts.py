@@ -37,8 +37,16 @@ def _warp_compiles() -> int:
     return len(seen)
 
 
-def bench(scenario: str, backend: str, episodes: int, population: int, generations: int, device: str | None,
-          form: str = "boxes", steps: int | None = None):
+def bench(
+    scenario: str,
+    backend: str,
+    episodes: int,
+    population: int,
+    generations: int,
+    device: str | None,
+    form: str = "boxes",
+    steps: int | None = None,
+):
     sc = load_scenario(scenario, [f"terrain.form={form}"] + ([f"rollout.steps={steps}"] if steps else []))
     rng = np.random.default_rng(0)
     rows = []
@@ -51,7 +59,14 @@ def bench(scenario: str, backend: str, episodes: int, population: int, generatio
         if r.backend == "mjwarp":
             compiles.append(_warp_compiles())
         rows.append(
-            dict(gen=gen, wall=wall, sim=r.sim_seconds, setup=r.setup_seconds, body_steps=r.body_steps, invalid=r.n_invalid)
+            dict(
+                gen=gen,
+                wall=wall,
+                sim=r.sim_seconds,
+                setup=r.setup_seconds,
+                body_steps=r.body_steps,
+                invalid=r.n_invalid,
+            )
         )
     warm = rows[1:] if len(rows) > 1 else rows
     sim = sum(x["sim"] for x in warm)
@@ -84,8 +99,13 @@ def main() -> None:
     ap.add_argument("--episodes", nargs="+", type=int, default=[32])
     ap.add_argument("--population", type=int, default=24)
     ap.add_argument("--generations", type=int, default=3, help="1 cold + (n-1) warm new populations")
-    ap.add_argument("--forms", nargs="+", default=["boxes"], choices=["boxes", "hfield"],
-                    help="terrain forms (terrain.form) to run; scenarios without terrain run once")
+    ap.add_argument(
+        "--forms",
+        nargs="+",
+        default=["boxes"],
+        choices=["boxes", "hfield"],
+        help="terrain forms (terrain.form) to run; scenarios without terrain run once",
+    )
     ap.add_argument("--steps", type=int, default=None, help="rollout.steps (default: the scenario's)")
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
@@ -101,8 +121,10 @@ def main() -> None:
                     print(json.dumps(res), flush=True)
     machine = f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     print(f"\nmachine: {machine}")
-    print("| scenario | terrain | backend | device | bodies/model | episodes | body-steps/s (sim) | body-steps/s (wall) | "
-          "cold gen 0 (s) | warm gen (s) | new compiles |")
+    print(
+        "| scenario | terrain | backend | device | bodies/model | episodes | body-steps/s (sim) | body-steps/s (wall) | "
+        "cold gen 0 (s) | warm gen (s) | new compiles |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         print(

@@ -34,8 +34,10 @@ def main() -> None:
     out = Path(a.run_dir)
     gens = runs.read_jsonl(out / "generations.jsonl")
     top5 = [g["top5_mean_fitness"] for g in gens]
-    print(f"top-5 mean fitness: generation {gens[0]['generation']} {top5[0]:.4f} -> generation "
-          f"{gens[-1]['generation']} {top5[-1]:.4f} (max {max(top5):.4f})")
+    print(
+        f"top-5 mean fitness: generation {gens[0]['generation']} {top5[0]:.4f} -> generation "
+        f"{gens[-1]['generation']} {top5[-1]:.4f} (max {max(top5):.4f})"
+    )
 
     state = runs.load_checkpoint(out)
     run = state["config"]["run"]
@@ -56,8 +58,10 @@ def main() -> None:
     rand = f[1:][np.isfinite(f[1:])]
     pct = 100.0 * float((rand < f[0]).mean())
     print(f"best body {best['id']}: fitness {f[0]:.4f} on fresh episodes (run's value {best['fitness']:.4f})")
-    print(f"random population ({rand.size} bodies): median {np.median(rand):.4f}, 90th percentile "
-          f"{np.percentile(rand, 90):.4f}, max {rand.max():.4f}")
+    print(
+        f"random population ({rand.size} bodies): median {np.median(rand):.4f}, 90th percentile "
+        f"{np.percentile(rand, 90):.4f}, max {rand.max():.4f}"
+    )
     print(f"the best body is above {pct:.1f}% of the random bodies")
 
 

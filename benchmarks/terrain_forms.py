@@ -53,14 +53,18 @@ def measure(name: str, n: int, episodes: int, seed: int) -> dict:
     labels = [rng.integers(0, 4, size=(episodes, b.num_joints)) for b in bodies]
     t0 = time.perf_counter()
     hf = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains)
-    boxes = collect(bodies, sc_boxes, episodes, np.random.default_rng(1), backend="native", labels=labels,
-                    terrains=terrains)
+    boxes = collect(
+        bodies, sc_boxes, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains
+    )
     chaos = chaos_rollouts(bodies, sc, labels, terrains)
     sim = time.perf_counter() - t0
     f_hf, f_box, f_chaos = (score(bodies, r, sc, seed) for r in (hf, boxes, chaos))
     ok = np.isfinite(f_hf) & np.isfinite(f_box) & np.isfinite(f_chaos)
     return {
-        "scenario": name, "bodies": n, "episodes": episodes, "seconds": round(sim, 1),
+        "scenario": name,
+        "bodies": n,
+        "episodes": episodes,
+        "seconds": round(sim, 1),
         "boxes_vs_hfield": compare(hf, boxes, sc).summary(),
         "chaos": compare(hf, chaos, sc).summary(),
         "fitness_spearman_boxes": spearman(f_hf[ok], f_box[ok]),

@@ -39,6 +39,7 @@ __all__ = [
     "gather_body_xyz",
     "gather_body_xyz_np",
     "primitive_controls_np",
+    "primitive_ctrl",
     "primitive_mode",
     "primitive_table",
     "stream_seed",

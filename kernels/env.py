@@ -325,11 +325,18 @@ class BodyArrays:
     qpos0: wp.array  # (nq,) float32 the model's rest pose
 
     @classmethod
-    def from_layout(cls, layout: dict, qpos0: np.ndarray) -> "BodyArrays":
-        i32 = {k: wp.array(layout[k], dtype=wp.int32)
-               for k in ("limbs", "actuator", "joint_qadr", "joint_dadr", "box_ids", "noise_qpos", "noise_dof")}
-        return cls(root=int(layout["root"]), tip_body=int(layout["tip_body"]), tip_local=wp.vec3(*layout["tip_local"]),
-                   qpos0=wp.array(qpos0.astype(np.float32), dtype=float), **i32)
+    def from_layout(cls, layout: dict, qpos0: np.ndarray) -> BodyArrays:
+        i32 = {
+            k: wp.array(layout[k], dtype=wp.int32)
+            for k in ("limbs", "actuator", "joint_qadr", "joint_dadr", "box_ids", "noise_qpos", "noise_dof")
+        }
+        return cls(
+            root=int(layout["root"]),
+            tip_body=int(layout["tip_body"]),
+            tip_local=wp.vec3(*layout["tip_local"]),
+            qpos0=wp.array(qpos0.astype(np.float32), dtype=float),
+            **i32,
+        )
 
 
 @dataclass
@@ -348,12 +355,19 @@ class TaskArrays:
     task_next: wp.array
 
     @classmethod
-    def from_table(cls, table: TaskTable, task_next: np.ndarray) -> "TaskArrays":
-        return cls(kind=wp.array(table.kind, dtype=wp.int32), direction=wp.array(table.direction, dtype=wp.vec3),
-                   clip=wp.array(table.clip, dtype=wp.vec2), goal_lo=wp.array(table.goal_lo, dtype=wp.vec3),
-                   goal_hi=wp.array(table.goal_hi, dtype=wp.vec3), box=wp.array(table.box, dtype=wp.int32),
-                   radius=wp.array(table.radius, dtype=float), bonus=wp.array(table.bonus, dtype=float),
-                   terminal=wp.array(table.terminal, dtype=wp.int32), task_next=wp.array(task_next, dtype=wp.int32))
+    def from_table(cls, table: TaskTable, task_next: np.ndarray) -> TaskArrays:
+        return cls(
+            kind=wp.array(table.kind, dtype=wp.int32),
+            direction=wp.array(table.direction, dtype=wp.vec3),
+            clip=wp.array(table.clip, dtype=wp.vec2),
+            goal_lo=wp.array(table.goal_lo, dtype=wp.vec3),
+            goal_hi=wp.array(table.goal_hi, dtype=wp.vec3),
+            box=wp.array(table.box, dtype=wp.int32),
+            radius=wp.array(table.radius, dtype=float),
+            bonus=wp.array(table.bonus, dtype=float),
+            terminal=wp.array(table.terminal, dtype=wp.int32),
+            task_next=wp.array(task_next, dtype=wp.int32),
+        )
 
 
 @dataclass
@@ -376,47 +390,120 @@ class EpisodeArrays:
     counter: wp.array  # (1,) int32 device step counter seeding the reset draws
 
     @classmethod
-    def zeros(cls, task_of: np.ndarray, obs_dim: int) -> "EpisodeArrays":
+    def zeros(cls, task_of: np.ndarray, obs_dim: int) -> EpisodeArrays:
         n = int(task_of.shape[0])
-        f = {name: wp.zeros(n, dtype=float) for name in
-             ("prev_dist", "ep_return", "reward", "done", "time_out", "success", "unstable", "last_return")}
-        return cls(task_of=wp.array(task_of, dtype=wp.int32), goal=wp.zeros(n, dtype=wp.vec3),
-                   ep_step=wp.zeros(n, dtype=wp.int32), last_length=wp.zeros(n, dtype=wp.int32),
-                   obs=wp.zeros((n, obs_dim), dtype=float), counter=wp.zeros(1, dtype=wp.int32), **f)
+        f = {
+            name: wp.zeros(n, dtype=float)
+            for name in ("prev_dist", "ep_return", "reward", "done", "time_out", "success", "unstable", "last_return")
+        }
+        return cls(
+            task_of=wp.array(task_of, dtype=wp.int32),
+            goal=wp.zeros(n, dtype=wp.vec3),
+            ep_step=wp.zeros(n, dtype=wp.int32),
+            last_length=wp.zeros(n, dtype=wp.int32),
+            obs=wp.zeros((n, obs_dim), dtype=float),
+            counter=wp.zeros(1, dtype=wp.int32),
+            **f,
+        )
 
     def host(self) -> dict[str, np.ndarray]:
         """Host copies of every per-world array (not the counter)."""
         return {f.name: getattr(self, f.name).numpy().copy() for f in fields(self) if f.name != "counter"}
 
 
-def reward_done(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, max_steps: int,
-                unstable_at: float) -> None:
+def reward_done(
+    data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, max_steps: int, unstable_at: float
+) -> None:
     """One step's reward, success, time-out and instability of every world (mujoco_warp ``data``
     after kinematics and subtree velocities); advances ep_step / ep_return."""
-    wp.launch(_reward_done, dim=ep.done.shape[0], inputs=[
-        data.qpos, data.qvel, data.xpos, data.xipos, data.xmat, data.subtree_linvel, body.root, body.tip_body,
-        body.tip_local, body.box_ids, ep.task_of, tasks.kind, tasks.direction, tasks.clip, tasks.box, tasks.radius,
-        tasks.bonus, tasks.terminal, ep.goal, int(max_steps), float(unstable_at), ep.prev_dist, ep.ep_step,
-        ep.ep_return], outputs=[ep.reward, ep.done, ep.time_out, ep.success, ep.unstable, ep.last_return,
-                                ep.last_length], device=ep.done.device)
+    wp.launch(
+        _reward_done,
+        dim=ep.done.shape[0],
+        inputs=[
+            data.qpos,
+            data.qvel,
+            data.xpos,
+            data.xipos,
+            data.xmat,
+            data.subtree_linvel,
+            body.root,
+            body.tip_body,
+            body.tip_local,
+            body.box_ids,
+            ep.task_of,
+            tasks.kind,
+            tasks.direction,
+            tasks.clip,
+            tasks.box,
+            tasks.radius,
+            tasks.bonus,
+            tasks.terminal,
+            ep.goal,
+            int(max_steps),
+            float(unstable_at),
+            ep.prev_dist,
+            ep.ep_step,
+            ep.ep_return,
+        ],
+        outputs=[ep.reward, ep.done, ep.time_out, ep.success, ep.unstable, ep.last_return, ep.last_length],
+        device=ep.done.device,
+    )
 
 
 def reset_done(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, noise_std: float, seed: int) -> None:
     """Worlds with done != 0: qpos0 + N(0, noise_std^2) on the hinges, hinge qvel noise, act 0, the
     next task, a goal drawn in [goal_lo, goal_hi], episode counters 0. Others are untouched."""
-    wp.launch(_reset_done, dim=ep.done.shape[0], inputs=[
-        ep.done, body.qpos0, body.noise_qpos, body.noise_dof, float(noise_std), tasks.task_next, tasks.goal_lo,
-        tasks.goal_hi, int(seed), ep.counter], outputs=[data.qpos, data.qvel, data.act, ep.task_of, ep.goal,
-                                                        ep.ep_step, ep.ep_return], device=ep.done.device)
+    wp.launch(
+        _reset_done,
+        dim=ep.done.shape[0],
+        inputs=[
+            ep.done,
+            body.qpos0,
+            body.noise_qpos,
+            body.noise_dof,
+            float(noise_std),
+            tasks.task_next,
+            tasks.goal_lo,
+            tasks.goal_hi,
+            int(seed),
+            ep.counter,
+        ],
+        outputs=[data.qpos, data.qvel, data.act, ep.task_of, ep.goal, ep.ep_step, ep.ep_return],
+        device=ep.done.device,
+    )
 
 
 def observe(data, body: BodyArrays, tasks: TaskArrays, ep: EpisodeArrays, onehot: bool, ntask: int) -> None:
     """ep.obs = the SPEC 6 observation of every world (docs/evaluation.md); sets the goal tasks'
     prev_dist."""
-    wp.launch(_observe, dim=ep.done.shape[0], inputs=[
-        data.qpos, data.qvel, data.xpos, data.xipos, data.xmat, data.subtree_linvel, body.root, body.limbs,
-        body.joint_qadr, body.joint_dadr, body.tip_body, body.tip_local, body.box_ids, ep.task_of, tasks.kind,
-        tasks.box, ep.goal, int(onehot), int(ntask), ep.prev_dist], outputs=[ep.obs], device=ep.done.device)
+    wp.launch(
+        _observe,
+        dim=ep.done.shape[0],
+        inputs=[
+            data.qpos,
+            data.qvel,
+            data.xpos,
+            data.xipos,
+            data.xmat,
+            data.subtree_linvel,
+            body.root,
+            body.limbs,
+            body.joint_qadr,
+            body.joint_dadr,
+            body.tip_body,
+            body.tip_local,
+            body.box_ids,
+            ep.task_of,
+            tasks.kind,
+            tasks.box,
+            ep.goal,
+            int(onehot),
+            int(ntask),
+            ep.prev_dist,
+        ],
+        outputs=[ep.obs],
+        device=ep.done.device,
+    )
 
 
 def apply_actions_np(actions: np.ndarray, actuator: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
@@ -432,8 +519,18 @@ def tip_position_np(xpos: np.ndarray, xmat: np.ndarray, tip_body: int, tip_local
     return xpos[:, tip_body] + np.einsum("wij,j->wi", r, tip_local)
 
 
-def reward_done_np(state: dict, layout: dict, table: TaskTable, task_of, goal, prev_dist, ep_step, ep_return,
-                   max_steps: int, unstable_at: float) -> dict:
+def reward_done_np(
+    state: dict,
+    layout: dict,
+    table: TaskTable,
+    task_of,
+    goal,
+    prev_dist,
+    ep_step,
+    ep_return,
+    max_steps: int,
+    unstable_at: float,
+) -> dict:
     """Numpy reference of `reward_done`. state: qpos, qvel, xpos, xipos, xmat (nw, nbody, 9),
     subtree_linvel; layout: root, tip_body, tip_local, box_ids. Returns every output and the
     updated ep_step / ep_return."""
@@ -471,9 +568,17 @@ def reward_done_np(state: dict, layout: dict, table: TaskTable, task_of, goal, p
     fin = bad | (hit & (table.terminal[task_of] != 0))
     out = (n >= max_steps) & ~fin
     done = out | fin
-    return {"reward": r, "done": done.astype(float), "time_out": out.astype(float), "success": hit.astype(float),
-            "unstable": bad.astype(float), "ep_step": n, "ep_return": ret,
-            "last_return": np.where(done, ret, np.nan), "last_length": np.where(done, n, -1)}
+    return {
+        "reward": r,
+        "done": done.astype(float),
+        "time_out": out.astype(float),
+        "success": hit.astype(float),
+        "unstable": bad.astype(float),
+        "ep_step": n,
+        "ep_return": ret,
+        "last_return": np.where(done, ret, np.nan),
+        "last_length": np.where(done, n, -1),
+    }
 
 
 def observe_np(state: dict, layout: dict, table: TaskTable, task_of, goal, onehot: bool) -> np.ndarray:

@@ -14,8 +14,8 @@ from __future__ import annotations
 import importlib
 import re
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from .schema import ConfigError, Spec, key_table, usage
 
@@ -49,8 +49,13 @@ def with_tables(text: str) -> str:
     return MARKED.sub(lambda m: f"{m.group(1)}\n{key_table(command_keys(m.group(2)))}\n{m.group(4)}", text)
 
 
-def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: str, keys: dict[str, Spec],
-               refusals: tuple[type[BaseException], ...] = ()) -> int:
+def main_guard(
+    fn: Callable[[list[str]], int],
+    argv: Sequence[str] | None,
+    doc: str,
+    keys: dict[str, Spec],
+    refusals: tuple[type[BaseException], ...] = (),
+) -> int:
     """Run ``fn(words)``: -h prints the keys; ConfigError, MorphologyError and `refusals` (a
     command's own, e.g. RunDirError) -> ``error: <first line>`` on stderr, exit 2."""
     from .morphology import MorphologyError
@@ -59,9 +64,10 @@ def main_guard(fn: Callable[[list[str]], int], argv: Sequence[str] | None, doc: 
     if any(a in ("-h", "--help") for a in argv):
         print(usage(doc, keys))
         return 0
+    caught: tuple[type[BaseException], ...] = (ConfigError, MorphologyError, *refusals)
     try:
         return fn(argv)
-    except (ConfigError, MorphologyError, *refusals) as exc:
+    except caught as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2
 

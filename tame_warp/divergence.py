@@ -55,8 +55,13 @@ class Comparison:
 
     def summary(self) -> dict[str, float]:
         e = self.errors
-        return {"bodies": int(e.size), "median": float(np.median(e)), "p90": float(np.percentile(e, 90)),
-                "max": float(e.max()), "view_changed": float(self.view_changes.mean())}
+        return {
+            "bodies": int(e.size),
+            "median": float(np.median(e)),
+            "p90": float(np.percentile(e, 90)),
+            "max": float(e.max()),
+            "view_changed": float(self.view_changes.mean()),
+        }
 
 
 def compare(ref: Rollouts, other: Rollouts, sc: Scenario, valid_only: bool = True) -> Comparison:
@@ -71,15 +76,32 @@ def compare(ref: Rollouts, other: Rollouts, sc: Scenario, valid_only: bool = Tru
     return Comparison(np.array(errs), np.array(views, dtype=bool))
 
 
-def chaos_rollouts(bodies: list[Morphology], sc: Scenario, labels, terrains, seed: int = 0,
-                   backend: str = "native", start: float = CHAOS_START, **kw) -> Rollouts:
+def chaos_rollouts(
+    bodies: list[Morphology],
+    sc: Scenario,
+    labels,
+    terrains,
+    seed: int = 0,
+    backend: str = "native",
+    start: float = CHAOS_START,
+    **kw,
+) -> Rollouts:
     """Rollouts of the same episodes started `start` apart (hinge qpos and qvel) on `backend`:
     native's chaos is the float64 physics' own; mjwarp's also carries float32's rounding, which
     decorrelates between the two runs once their states differ by an ulp (docs/rollouts.md).
     SPEC 9's parity compares with mjwarp's chaos at float32 scale, `FLOAT32_CHAOS_START`."""
     perturbed = dataclasses.replace(sc, rollout=dataclasses.replace(sc.rollout, reset_noise=start))
-    return collect(bodies, perturbed, labels[0].shape[0], np.random.default_rng(seed), backend=backend,
-                   labels=labels, terrains=terrains, reset_noise=True, **kw)
+    return collect(
+        bodies,
+        perturbed,
+        labels[0].shape[0],
+        np.random.default_rng(seed),
+        backend=backend,
+        labels=labels,
+        terrains=terrains,
+        reset_noise=True,
+        **kw,
+    )
 
 
 @dataclass
@@ -101,12 +123,16 @@ class StepAgreement:
         return ~self.crossing & (self.missing_contacts == 0) & (births == 0)
 
     def summary(self) -> dict[str, float]:
-        return {"states": int(self.dqvel.size), "dqpos_max": float(self.dqpos.max()),
-                "dqvel_median": float(np.median(self.dqvel)), "dqvel_p90": float(np.percentile(self.dqvel, 90)),
-                "dqvel_max": float(self.dqvel.max()),
-                "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts)),
-                "states_with_contact_births": int(np.count_nonzero(self.births)) if self.births is not None else 0,
-                "states_with_crossing": int(np.count_nonzero(self.crossing))}
+        return {
+            "states": int(self.dqvel.size),
+            "dqpos_max": float(self.dqpos.max()),
+            "dqvel_median": float(np.median(self.dqvel)),
+            "dqvel_p90": float(np.percentile(self.dqvel, 90)),
+            "dqvel_max": float(self.dqvel.max()),
+            "states_with_missing_contacts": int(np.count_nonzero(self.missing_contacts)),
+            "states_with_contact_births": int(np.count_nonzero(self.births)) if self.births is not None else 0,
+            "states_with_crossing": int(np.count_nonzero(self.crossing)),
+        }
 
 
 PENETRATION = 1e-5  # m: contacts shallower than this may exist in one engine only (float32 rounding)
@@ -128,8 +154,14 @@ def _count_difference(a: dict, b: dict) -> int:
     return sum(abs(a.get(k, 0) - b.get(k, 0)) for k in a.keys() | b.keys())
 
 
-def step_agreement(body: Morphology, sc: Scenario, labels: np.ndarray, terrain: np.ndarray | None = None,
-                   every: int = 25, device: str = "cpu") -> StepAgreement:
+def step_agreement(
+    body: Morphology,
+    sc: Scenario,
+    labels: np.ndarray,
+    terrain: np.ndarray | None = None,
+    every: int = 25,
+    device: str = "cpu",
+) -> StepAgreement:
     """Step native and mjwarp once from the same states (the native episode's states every `every`
     steps, warm start zeroed in both) and compare the results.
 

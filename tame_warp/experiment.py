@@ -24,9 +24,10 @@ import functools
 import json
 import platform
 import sys
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 EXPERIMENT_VERSION = "2026-12-18"
 """The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 9's date."""
@@ -40,7 +41,7 @@ PACKAGES = ("mujoco", "mujoco-warp", "warp-lang", "torch", "torch-geometric", "n
 
 @functools.lru_cache(maxsize=1)
 def _packages() -> tuple[tuple[str, str | None], ...]:
-    found = []
+    found: list[tuple[str, str | None]] = []
     for name in PACKAGES:
         try:
             found.append((name, metadata.version(name)))
@@ -129,6 +130,8 @@ def note_if_old(run_dir: Path | str, record: Any, warn: Callable[[str], None] = 
         return
     _noted.add(key)
     current = expected_version(record)
-    warn(f"note: {run_dir} was made with experiment version {describe(recorded_version(record), current)}, not "
-         f"{current}; it is read with today's rules (bodies, physics, state), which may differ from what "
-         "the run computed")
+    warn(
+        f"note: {run_dir} was made with experiment version {describe(recorded_version(record), current)}, not "
+        f"{current}; it is read with today's rules (bodies, physics, state), which may differ from what "
+        "the run computed"
+    )

@@ -48,7 +48,9 @@ def parse(spec: str) -> list[tuple[str, str, str]]:
     for item in filter(None, (s.strip() for s in spec.split(","))):
         parts = item.split(":")
         if len(parts) not in (2, 3) or parts[0] not in PHASES:
-            raise ValueError(f"{ENV}: {item!r} is not <phase>:<generation>[:<action>], phase one of {', '.join(PHASES)}")
+            raise ValueError(
+                f"{ENV}: {item!r} is not <phase>:<generation>[:<action>], phase one of {', '.join(PHASES)}"
+            )
         action = parts[2] if len(parts) == 3 else "kill"
         if action not in ACTIONS:
             raise ValueError(f"{ENV}: {item!r}: action must be one of {', '.join(ACTIONS)}")
@@ -77,8 +79,10 @@ def point(phase: str, generation: int | str, out: str | os.PathLike | None = Non
 def _fill(where: Path) -> None:
     st = os.statvfs(where)
     if st.f_bavail * st.f_frsize > FILL_LIMIT:
-        raise RuntimeError(f"{ENV}: fill refused: {st.f_bavail * st.f_frsize >> 20} MiB free at {where} "
-                           "(meant for small test file systems only)")
+        raise RuntimeError(
+            f"{ENV}: fill refused: {st.f_bavail * st.f_frsize >> 20} MiB free at {where} "
+            "(meant for small test file systems only)"
+        )
     fd = os.open(where / FILL_NAME, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
     try:
         size = 1 << 20

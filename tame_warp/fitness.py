@@ -52,8 +52,14 @@ def tame_fitness_formula(ce: np.ndarray, k: np.ndarray, lam: float) -> np.ndarra
     return np.where(np.isnan(ce), -np.inf, out)
 
 
-def fitness(model: nn.Module, buffer: ClassifierBuffer, sc: Scenario | None = None, lam: float | None = None,
-            noise_seed: int | torch.Generator | None = 0, batch_size: int | None = None) -> FitnessResult:
+def fitness(
+    model: nn.Module,
+    buffer: ClassifierBuffer,
+    sc: Scenario | None = None,
+    lam: float | None = None,
+    noise_seed: int | torch.Generator | None = 0,
+    batch_size: int | None = None,
+) -> FitnessResult:
     """TAME fitness of every body in the buffer with the current q_phi (no grad, batched)."""
     sc = buffer.sc if sc is None else sc
     lam = sc.fitness.lam if lam is None else float(lam)

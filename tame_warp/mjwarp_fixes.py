@@ -76,8 +76,9 @@ def capsule_capsule_c_normals(
     cap2_radius: float,
     cap2_half_length: float,
 ) -> Tuple[wp.vec2, mat23f, mat23f]:
-    dist, pos, normal = capsule_capsule(cap1_pos, cap1_axis, cap1_radius, cap1_half_length,
-                                        cap2_pos, cap2_axis, cap2_radius, cap2_half_length)
+    dist, pos, normal = capsule_capsule(
+        cap1_pos, cap1_axis, cap1_radius, cap1_half_length, cap2_pos, cap2_axis, cap2_radius, cap2_half_length
+    )
     across = wp.cross(cap1_axis, cap2_axis)
     across_len = wp.length(across)
     for i in range(2):
@@ -105,8 +106,11 @@ def align_with_mujoco_c() -> bool:
         return True
     original = collision_primitive_core.plane_capsule
     if REPLACED_LINE not in inspect.getsource(original.func):
-        warnings.warn("tame_warp.mjwarp_fixes: mujoco_warp's plane_capsule is not 4.0.0's; its contact "
-                      "frames and crossing normals are left as they are (check tests/test_mjwarp_fixes.py)", stacklevel=2)
+        warnings.warn(
+            "tame_warp.mjwarp_fixes: mujoco_warp's plane_capsule is not 4.0.0's; its contact "
+            "frames and crossing normals are left as they are (check tests/test_mjwarp_fixes.py)",
+            stacklevel=2,
+        )
         return False
     # the wrappers that call them resolve the names from collision_primitive's globals when its
     # kernels are generated, so replacing the module attributes is enough

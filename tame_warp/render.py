@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 import os
 import sys
-from pathlib import Path
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -27,15 +27,23 @@ from .cli import main_guard
 from .morphology import Morphology
 from .runs import BodyEntry, load_source
 from .scenarios import ConfigError, Scenario
-from .schema import key, parse_words, specs
 from .scene import PopulationModel, body_model
+from .schema import key, parse_words, specs
 from .trajectory import Recording, frames_per_episode, record
 
 GL_BACKENDS = ("egl", "osmesa")
 LIMB_COLOURS = np.array(  # root first, then the limbs in node order (cycled)
     [
-        [0.85, 0.37, 0.01], [0.12, 0.47, 0.71], [0.17, 0.63, 0.17], [0.84, 0.15, 0.16], [0.58, 0.40, 0.74],
-        [0.55, 0.34, 0.29], [0.89, 0.47, 0.76], [0.09, 0.75, 0.81], [0.74, 0.74, 0.13], [0.50, 0.50, 0.50],
+        [0.85, 0.37, 0.01],
+        [0.12, 0.47, 0.71],
+        [0.17, 0.63, 0.17],
+        [0.84, 0.15, 0.16],
+        [0.58, 0.40, 0.74],
+        [0.55, 0.34, 0.29],
+        [0.89, 0.47, 0.76],
+        [0.09, 0.75, 0.81],
+        [0.74, 0.74, 0.13],
+        [0.50, 0.50, 0.50],
     ]
 )
 
@@ -84,8 +92,10 @@ def _context_class():
         _GL["cls"] = type(f"_Owned{cls.__name__}", (cls,), {"__del__": lambda self: None})
         _GL["name"] = name
         return _GL["cls"]
-    raise RenderError("no offscreen OpenGL context (" + "; ".join(errors) + "); install Mesa's EGL "
-                      "(Debian: libegl-mesa0) or OSMesa (libosmesa6), or set MUJOCO_GL")
+    raise RenderError(
+        "no offscreen OpenGL context (" + "; ".join(errors) + "); install Mesa's EGL "
+        "(Debian: libegl-mesa0) or OSMesa (libosmesa6), or set MUJOCO_GL"
+    )
 
 
 class Offscreen:
@@ -107,7 +117,9 @@ class Offscreen:
     def render(self, data: mujoco.MjData, camera: mujoco.MjvCamera) -> np.ndarray:
         """(height, width, 3) uint8 RGB, top row first."""
         self._gl.make_current()
-        mujoco.mjv_updateScene(self.model, data, self.option, None, camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        mujoco.mjv_updateScene(
+            self.model, data, self.option, None, camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene
+        )
         mujoco.mjr_render(self._rect, self.scene, self._ctx)
         mujoco.mjr_readPixels(self._buf, None, self._rect, self._ctx)
         return np.flipud(self._buf).copy()
@@ -121,7 +133,7 @@ class Offscreen:
             self._gl.free()
             self._gl = None
 
-    def __enter__(self) -> "Offscreen":
+    def __enter__(self) -> Offscreen:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -139,14 +151,35 @@ def decorate(pm: PopulationModel, width: int = 640, height: int = 480) -> mujoco
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
     names = {t.name for t in spec.textures}
     if "tw_sky" not in names:
-        spec.add_texture(name="tw_sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                         rgb1=[0.75, 0.85, 0.95], rgb2=[0.35, 0.45, 0.6], width=256, height=1536)
-        spec.add_texture(name="tw_grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                         rgb1=[0.82, 0.82, 0.80], rgb2=[0.68, 0.68, 0.66], width=256, height=256)
+        spec.add_texture(
+            name="tw_sky",
+            type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            rgb1=[0.75, 0.85, 0.95],
+            rgb2=[0.35, 0.45, 0.6],
+            width=256,
+            height=1536,
+        )
+        spec.add_texture(
+            name="tw_grid",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            rgb1=[0.82, 0.82, 0.80],
+            rgb2=[0.68, 0.68, 0.66],
+            width=256,
+            height=256,
+        )
         mat = spec.add_material(name="tw_grid", texrepeat=[2, 2], texuniform=True, reflectance=0.0)
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB.value] = "tw_grid"
-        spec.worldbody.add_light(name="tw_sun", pos=[0, 0, 8], dir=[0.3, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                                 diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1], castshadow=False)
+        spec.worldbody.add_light(
+            name="tw_sun",
+            pos=[0, 0, 8],
+            dir=[0.3, 0.3, -1],
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            diffuse=[0.6, 0.6, 0.6],
+            specular=[0.1, 0.1, 0.1],
+            castshadow=False,
+        )
     for g in spec.geoms:
         name = g.name or ""
         if name == "ground":
@@ -161,11 +194,13 @@ def decorate(pm: PopulationModel, width: int = 640, height: int = 480) -> mujoco
     return spec.compile()
 
 
-def camera_for(pm: PopulationModel, slot: int, data: mujoco.MjData | None = None, margin: float = 1.3) -> mujoco.MjvCamera:
+def camera_for(
+    pm: PopulationModel, slot: int, data: mujoco.MjData | None = None, margin: float = 1.3
+) -> mujoco.MjvCamera:
     """A free camera framing the body in `slot`: a side view for planar bodies, from above for
     arms, an oblique view in 3d; looking at the body's limbs' centre (at rest if data is None)."""
     sc = pm.scenario
-    body = pm.bodies[slot]
+    body = pm.body(slot)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE.value
     pts = np.concatenate([body.starts(), body.ends()])
@@ -175,7 +210,9 @@ def camera_for(pm: PopulationModel, slot: int, data: mujoco.MjData | None = None
     if sc.morphology.root == "fixed_base":
         reach = sum(float(np.linalg.norm(n.extent)) for n in body.nodes)
         half = max(0.55 * reach, 0.9) if sc.rollout.state == "boxes" else 0.55 * reach  # boxes at x 0.9, y +-0.65
-        cam.lookat[:] = pm.slot_origin[slot] + np.array([0.5 * max(reach, 1.0) if sc.rollout.state == "boxes" else 0.5 * reach, 0.0, 0.0])
+        cam.lookat[:] = pm.slot_origin[slot] + np.array(
+            [0.5 * max(reach, 1.0) if sc.rollout.state == "boxes" else 0.5 * reach, 0.0, 0.0]
+        )
         cam.distance = margin * half / math.sin(fovy / 2)
         cam.azimuth, cam.elevation = 90.0, -65.0
         return cam
@@ -220,7 +257,9 @@ def caption(img: np.ndarray, lines: Sequence[str], size: int = 16) -> np.ndarray
 
 
 # ---- images, videos, galleries ------------------------------------------------------------------
-def body_image(body: Morphology, sc: Scenario, width: int = 640, height: int = 480, title: str | None = None) -> np.ndarray:
+def body_image(
+    body: Morphology, sc: Scenario, width: int = 640, height: int = 480, title: str | None = None
+) -> np.ndarray:
     """(height, width, 3) uint8: the body at its start pose (rest geometry) on flat ground."""
     pm = body_model(body, sc)
     model = decorate(pm, width, height)
@@ -231,8 +270,9 @@ def body_image(body: Morphology, sc: Scenario, width: int = 640, height: int = 4
     return caption(img, [title]) if title else img
 
 
-def render_recording(rec: Recording, slot: int = 0, width: int = 640, height: int = 480, follow: bool = True,
-                     captions: bool = True):
+def render_recording(
+    rec: Recording, slot: int = 0, width: int = 640, height: int = 480, follow: bool = True, captions: bool = True
+):
     """Yield one (height, width, 3) frame per recorded frame of every episode, camera on `slot`."""
     pm = rec.pm
     model = decorate(pm, width, height)
@@ -251,15 +291,30 @@ def render_recording(rec: Recording, slot: int = 0, width: int = 640, height: in
                     cam.lookat[:] = look
                 img = r.render(data, cam)
                 if captions:
-                    img = caption(img, [f"episode {e + 1}/{rec.episodes}  t = {f * rec.frame_dt:.2f} s",
-                                        f"primitives per joint: {labels}"])
+                    img = caption(
+                        img,
+                        [
+                            f"episode {e + 1}/{rec.episodes}  t = {f * rec.frame_dt:.2f} s",
+                            f"primitives per joint: {labels}",
+                        ],
+                    )
                 yield img
     finally:
         r.close()
 
 
-def body_video(body: Morphology, sc: Scenario, path: str | os.PathLike, episodes: int = 2, seed: int = 0,
-               width: int = 640, height: int = 480, every: int = 2, terrain: bool = True, fps: int | None = None) -> int:
+def body_video(
+    body: Morphology,
+    sc: Scenario,
+    path: str | os.PathLike,
+    episodes: int = 2,
+    seed: int = 0,
+    width: int = 640,
+    height: int = 480,
+    every: int = 2,
+    terrain: bool = True,
+    fps: int | None = None,
+) -> int:
     """Write an MP4 of `body` running `episodes` random-primitive episodes; returns the frame count
     (= episodes * (steps // every + 1)). fps default: real time (1 / (every * timestep))."""
     import imageio.v2 as imageio
@@ -268,8 +323,15 @@ def body_video(body: Morphology, sc: Scenario, path: str | os.PathLike, episodes
     rec = record([body], sc, episodes, rng, flat=not terrain, every=every, nthread=1)
     fps = fps or max(1, round(1.0 / rec.frame_dt))
     n = 0
-    writer = imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=1,
-                                ffmpeg_log_level="error", pixelformat="yuv420p")
+    writer = imageio.get_writer(
+        str(path),
+        fps=fps,
+        codec="libx264",
+        quality=7,
+        macro_block_size=1,
+        ffmpeg_log_level="error",
+        pixelformat="yuv420p",
+    )
     try:
         for img in render_recording(rec, 0, width, height):
             writer.append_data(img)
@@ -279,8 +341,13 @@ def body_video(body: Morphology, sc: Scenario, path: str | os.PathLike, episodes
     return n
 
 
-def gallery(entries: Sequence[BodyEntry], sc: Scenario, cols: int = 3, tile: tuple[int, int] = (360, 270),
-            title: str | None = None) -> np.ndarray:
+def gallery(
+    entries: Sequence[BodyEntry],
+    sc: Scenario,
+    cols: int = 3,
+    tile: tuple[int, int] = (360, 270),
+    title: str | None = None,
+) -> np.ndarray:
     """A grid image of bodies at rest, each captioned with its rank, id, generation and fitness."""
     from PIL import Image, ImageDraw
 
@@ -296,9 +363,15 @@ def gallery(entries: Sequence[BodyEntry], sc: Scenario, cols: int = 3, tile: tup
     for i, e in enumerate(entries):
         fit = "none" if e.fitness is None else f"{e.fitness:.3f}"
         head = f"#{i + 1}  fitness {fit}"
-        sub = ", ".join(p for p in (f"body {e.id}" if e.id is not None else "",
-                                    f"gen {e.generation}" if e.generation is not None else "",
-                                    f"{e.body.num_joints} joints") if p)
+        sub = ", ".join(
+            p
+            for p in (
+                f"body {e.id}" if e.id is not None else "",
+                f"gen {e.generation}" if e.generation is not None else "",
+                f"{e.body.num_joints} joints",
+            )
+            if p
+        )
         img = body_image(e.body, sc, w, h)
         img = caption(img, [head, sub], size=15)
         sheet.paste(Image.fromarray(img), ((i % cols) * w, top + (i // cols) * h))
@@ -314,10 +387,12 @@ def save_png(img: np.ndarray, path: str | os.PathLike) -> None:
 # ---- command line ------------------------------------------------------------------------------
 @dataclass
 class RenderArgs:
-    body: str | None = key(None, "body JSON, run directory, or a predefined body (`cheetah`, `reacher`)",
-                           shown="required", text="any")
-    out: str | None = key(None, "`.png` or `.mp4`; the folder must exist", shown="`<body>.png`, `<run>/gallery.png`",
-                          text="any")
+    body: str | None = key(
+        None, "body JSON, run directory, or a predefined body (`cheetah`, `reacher`)", shown="required", text="any"
+    )
+    out: str | None = key(
+        None, "`.png` or `.mp4`; the folder must exist", shown="`<body>.png`, `<run>/gallery.png`", text="any"
+    )
     episodes: int = key(2, "video: random-primitive episodes, played one after the other", lo=1, hi=100)
     seed: int = key(0, "video: the seed of the primitives, start noise and terrain", lo=0, hi=2**31 - 1)
     width: int = key(640, "pixels, even (H.264); a gallery tile is half of it", lo=64, hi=3840)
@@ -325,8 +400,9 @@ class RenderArgs:
     top: int = key(6, "gallery: the run's best k bodies", lo=1, hi=30)
     cols: int = key(3, "gallery: columns", lo=1, hi=10)
     every: int = key(2, "video: simulation steps per frame", lo=1, hi=100)
-    fps: int | None = key(None, "video: frames per second (default `1 / (every * timestep)`, 50 in 2d)",
-                          shown="real time", lo=1, hi=240)
+    fps: int | None = key(
+        None, "video: frames per second (default `1 / (every * timestep)`, 50 in 2d)", shown="real time", lo=1, hi=240
+    )
     terrain: bool = key(True, "video: the scenario's terrain (fresh box columns from `seed`); false = flat ground")
 
 
@@ -355,13 +431,17 @@ def _run(words: list[str]) -> int:
     try:
         if out.suffix.lower() == ".mp4":
             e = src.entries[0]
-            n = body_video(e.body, src.scenario, out, a.episodes, a.seed, a.width, a.height, a.every,
-                           a.terrain, a.fps)
+            n = body_video(e.body, src.scenario, out, a.episodes, a.seed, a.width, a.height, a.every, a.terrain, a.fps)
             print(f"wrote {out}: {n} frames of {e.title()}")
-        elif src.is_run:
+        elif src.run_dir is not None:
             ents = src.top(a.top)
-            img = gallery(ents, src.scenario, a.cols, (a.width // 2 // 2 * 2, a.height // 2 // 2 * 2),
-                          title=f"{src.run_dir.name}: top {len(ents)} of {len(src.entries)} bodies ({src.scenario.name})")
+            img = gallery(
+                ents,
+                src.scenario,
+                a.cols,
+                (a.width // 2 // 2 * 2, a.height // 2 // 2 * 2),
+                title=f"{src.run_dir.name}: top {len(ents)} of {len(src.entries)} bodies ({src.scenario.name})",
+            )
             save_png(img, out)
             print(f"wrote {out}: gallery of {len(ents)} bodies")
         else:
@@ -381,8 +461,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     return main_guard(_run, argv, __doc__, KEYS)
 
 
-__all__ = ["Offscreen", "RenderError", "body_image", "body_video", "camera_for", "caption", "decorate", "gallery",
-           "gl_backend", "render_recording", "save_png", "frames_per_episode"]
+__all__ = [
+    "Offscreen",
+    "RenderError",
+    "body_image",
+    "body_video",
+    "camera_for",
+    "caption",
+    "decorate",
+    "gallery",
+    "gl_backend",
+    "render_recording",
+    "save_png",
+    "frames_per_episode",
+]
 
 if __name__ == "__main__":
     sys.exit(main())

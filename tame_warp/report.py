@@ -17,9 +17,9 @@ import html
 import io
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -140,8 +140,12 @@ def plot_sizes(bodies: list[dict]) -> bytes:
 
 
 def time_split(gens: list[dict]) -> dict[str, np.ndarray]:
-    sim = np.array([_num(r.get("sim_seconds")) + (_num(r.get("initial_sim_seconds")) if "initial_sim_seconds" in r else 0.0)
-                    for r in gens])
+    sim = np.array(
+        [
+            _num(r.get("sim_seconds")) + (_num(r.get("initial_sim_seconds")) if "initial_sim_seconds" in r else 0.0)
+            for r in gens
+        ]
+    )
     train = np.array([_num(r.get("train_seconds")) for r in gens])
     total = np.array([_num(r.get("seconds")) for r in gens])
     other = np.clip(total - np.nan_to_num(sim) - np.nan_to_num(train), 0, None)
@@ -173,10 +177,11 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
         src = load_source(str(run_dir))
     except ConfigError as exc:  # name the key this command takes
         msg = str(exc)
-        raise ConfigError("run: " + msg[len("body: "):] if msg.startswith("body: ") else msg) from None
+        raise ConfigError("run: " + msg[len("body: ") :] if msg.startswith("body: ") else msg) from None
     if not src.is_run:
         raise ConfigError(f"run: {run_dir} is not a run directory")
     run = src.run_dir
+    assert run is not None  # is_run
     out = Path(out) if out is not None else run / "report"
     out.mkdir(parents=True, exist_ok=True)
     gens = read_jsonl(run / "generations.jsonl", tolerant=True)
@@ -190,7 +195,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
     ents = src.top(top)
     gallery_html = "<p>gallery: not rendered (gallery=false)</p>"
     if gallery:
-        from .render import RenderError, gallery as make_gallery, save_png
+        from .render import RenderError, save_png
+        from .render import gallery as make_gallery
 
         try:
             img = make_gallery(ents, src.scenario)
@@ -203,8 +209,11 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
     split = time_split(gens) if gens else {}
     last = gens[-1] if gens else {}
     summary = [
-        ("scenario", src.scenario.name), ("algo", cfg.get("algo", "?")), ("seed", cfg.get("seed", "?")),
-        ("generations", len(gens)), ("bodies", len(bodies)),
+        ("scenario", src.scenario.name),
+        ("algo", cfg.get("algo", "?")),
+        ("seed", cfg.get("seed", "?")),
+        ("generations", len(gens)),
+        ("bodies", len(bodies)),
         ("best fitness", f"{src.entries[0].fitness:.4f}" if src.entries[0].fitness is not None else "none"),
         ("best body", f"{src.entries[0].id} (generation {src.entries[0].generation})"),
         ("last classifier accuracy", f"{_num(last.get('classifier_accuracy')):.3f}" if last else "-"),

@@ -137,21 +137,36 @@ def collect(
 
         pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
         try:
-            return _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise,
-                                   same_primitive, flat)
+            return _collect_native(
+                bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive, flat
+            )
         finally:
             pool.close()
-    return _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise,
-                           same_primitive, flat, buffers, max_overflow_retries)
+    return _collect_mjwarp(
+        bodies,
+        sc,
+        episodes,
+        rng,
+        out,
+        dev,
+        slots,
+        terrains,
+        labels,
+        reset_noise,
+        same_primitive,
+        flat,
+        buffers,
+        max_overflow_retries,
+    )
 
 
-def _collect_native(bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive,
-                    flat) -> Rollouts:
+def _collect_native(
+    bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive, flat
+) -> Rollouts:
     """Each body in its own unpadded model: the episodes MuJoCo gives for that body's MJCF."""
     for b, body in enumerate(bodies):
         t0 = time.perf_counter()
-        pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None,
-                              pad=False)
+        pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None, pad=False)
         out.setup_seconds += time.perf_counter() - t0
         given = [labels[b]] if labels is not None else None
         lab = labels_for_batch(pm, episodes, rng, given, same_primitive)
@@ -173,8 +188,22 @@ def _append(out: Rollouts, pm: PopulationModel, batch, lab, states, valid, episo
         out.body_steps += episodes * sc.rollout.steps
 
 
-def _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels, reset_noise, same_primitive,
-                    flat, buffers, max_overflow_retries) -> Rollouts:
+def _collect_mjwarp(
+    bodies,
+    sc,
+    episodes,
+    rng,
+    out,
+    dev,
+    slots,
+    terrains,
+    labels,
+    reset_noise,
+    same_primitive,
+    flat,
+    buffers,
+    max_overflow_retries,
+) -> Rollouts:
     """mjwarp: batches of `slots` bodies (fewer where the terrain's columns would make a model too
     large: `scene.slots_per_model`), each batch one padded population model of the same sizes."""
     slots = slots_per_model(sc, slots)
@@ -189,8 +218,16 @@ def _collect_mjwarp(bodies, sc, episodes, rng, out, dev, slots, terrains, labels
         seed = int(rng.integers(0, 2**31 - 1))
         init_qpos, init_qvel = initial_state(pm, episodes, rng if reset_noise else None)
         states, valid, lab = _run_mjwarp(
-            pm, lab, init_qpos, init_qvel, out, device=dev, seed=seed, same_primitive=same_primitive,
-            buffers=buffers, max_retries=max_overflow_retries,
+            pm,
+            lab,
+            init_qpos,
+            init_qvel,
+            out,
+            device=dev,
+            seed=seed,
+            same_primitive=same_primitive,
+            buffers=buffers,
+            max_retries=max_overflow_retries,
         )
         _append(out, pm, batch, lab, states, valid, episodes)
         out.batches += 1
@@ -317,7 +354,10 @@ def _run_native(pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, poo
         valid[lo:hi] = ok
     rec.sim_seconds += time.perf_counter() - t0
     for d in datas:
-        full = d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number + d.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number
+        full = (
+            d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number
+            + d.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number
+        )
         if full:
             raise PhysicsOverflowError(
                 "native backend: MuJoCo's contact/constraint arena overflowed; raise the model's memory (spec.memory)"

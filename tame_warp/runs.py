@@ -19,15 +19,16 @@ import os
 import pickle
 import shutil
 import tempfile
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import torch
 import yaml
 
 from . import experiment, faults
-from .atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_text
 from .morphology import Morphology, MorphologyError, cheetah, parse_body, reacher
 from .scenarios import ConfigError, Scenario, load_scenario
 
@@ -39,21 +40,26 @@ class RunDirError(RuntimeError):
     """The run directory cannot be used (exists, read-only, full, corrupt); one-line message."""
 
 
-def check_resumable(where: Path | str, record: Any, packages: bool = True,
-                    warn: Callable[[str], None] = experiment.to_stderr) -> None:
+def check_resumable(
+    where: Path | str, record: Any, packages: bool = True, warn: Callable[[str], None] = experiment.to_stderr
+) -> None:
     """Refuse to continue a run directory whose `record` (its config.json or settings.json dict)
     was made with another experiment version, or none (made before versions were recorded):
     `RunDirError`, one line. With `packages`, other package or Python versions warn once."""
     version, current = experiment.recorded_version(record), experiment.expected_version(record)
     if version != current:
-        raise RunDirError(f"out: {where} was made with experiment version {experiment.describe(version, current)}, "
-                          f"this is {current}: other bodies, start pose, physics, state or classifier "
-                          "rules, so it is not continued; start the run fresh in a new out= directory")
+        raise RunDirError(
+            f"out: {where} was made with experiment version {experiment.describe(version, current)}, "
+            f"this is {current}: other bodies, start pose, physics, state or classifier "
+            "rules, so it is not continued; start the run fresh in a new out= directory"
+        )
     if packages:
         diff = experiment.package_differences(record)
         if diff:
-            warn(f"warning: {where} was made with {', '.join(diff)}; the resumed part may not match an "
-                 "uninterrupted run exactly")
+            warn(
+                f"warning: {where} was made with {', '.join(diff)}; the resumed part may not match an "
+                "uninterrupted run exactly"
+            )
 
 
 RECORDS = ("config.json", "settings.json", "eval/settings.json")
@@ -140,8 +146,10 @@ def check_space(out: Path, need: int) -> None:
         raise RunDirError(f"out: cannot read the free space at {out}: {exc.strerror or exc}") from None
     have = free + dir_bytes(out)
     if have < need:
-        raise RunDirError(f"out: {out} has {_mib(free)} free; this run needs about {_mib(need)} "
-                          f"(two checkpoints and a temporary one, bodies.jsonl, plots); free space or choose another out")
+        raise RunDirError(
+            f"out: {out} has {_mib(free)} free; this run needs about {_mib(need)} "
+            f"(two checkpoints and a temporary one, bodies.jsonl, plots); free space or choose another out"
+        )
 
 
 def _mib(n: int) -> str:

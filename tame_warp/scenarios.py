@@ -8,9 +8,10 @@ episode, primitives, noise, terrain). Overrides are Hydra/OmegaConf dotlist stri
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import Any, Sequence
+from typing import Any
 
 import yaml
 from omegaconf import OmegaConf
@@ -200,7 +201,7 @@ def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str,
             if "Key" in type(exc).__name__ or "not in struct" in str(exc):
                 raise ConfigError(f"{key}: unknown key") from None
             raise ConfigError(f"{key}: {str(exc).splitlines()[0]}") from None
-    return OmegaConf.to_container(cfg, resolve=True)
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]  # a mapping in, a mapping out
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
@@ -217,7 +218,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     for name, f in fields.items():
         key = f"{prefix}{name}"
         sub = _SECTIONS.get(name) if not prefix else None
-        kwargs[name] = _build(sub, data[name], f"{name}.") if sub else coerce(key, f.type, data[name])
+        kwargs[name] = _build(sub, data[name], f"{name}.") if sub else coerce(key, str(f.type), data[name])
     return cls(**kwargs)
 
 

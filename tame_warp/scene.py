@@ -61,13 +61,33 @@ class PopulationModel:
     def slots(self) -> int:
         return len(self.bodies)
 
+    def body(self, slot: int) -> Morphology:
+        """The body in `slot`; an empty slot is an error here (callers ask about real bodies)."""
+        b = self.bodies[slot]
+        if b is None:
+            raise ValueError(f"slot: {slot} is empty (this model's bodies are in slots 0..{self.slots - 1})")
+        return b
+
     def sizes(self) -> dict[str, int]:
         """The sizes that decide Warp's compiled kernels; equal across a run's generations."""
         m = self.model
         return {k: int(getattr(m, k)) for k in SIZE_KEYS}
 
 
-SIZE_KEYS = ("nbody", "ngeom", "njnt", "nq", "nv", "nu", "nhfield", "nhfielddata", "npair", "nexclude", "nmocap", "nsensor")
+SIZE_KEYS = (
+    "nbody",
+    "ngeom",
+    "njnt",
+    "nq",
+    "nv",
+    "nu",
+    "nhfield",
+    "nhfielddata",
+    "npair",
+    "nexclude",
+    "nmocap",
+    "nsensor",
+)
 
 
 def terrain_columns(sc: Scenario) -> int:
@@ -138,7 +158,7 @@ def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
         d_all = np.stack([gx, gy], -1)
         s = np.zeros_like(gx)
         for _ in range(t.count):
-            mu = rng.uniform(*t.mean_range, size=2)
+            centre = rng.uniform(*t.mean_range, size=2)
             while True:  # the release redraws all three until the covariance is diagonally dominant
                 v1, v2 = rng.uniform(*t.std_range, size=2)
                 c = (rng.uniform(0.0, 1.0) - 0.5) * rng.uniform(*t.std_range)
@@ -146,7 +166,7 @@ def sample_terrain(sc: Scenario, rng: np.random.Generator) -> np.ndarray | None:
                     break
             cov = np.array([[v1, c], [c, v2]])
             det = float(np.linalg.det(cov))
-            d = d_all - mu
+            d = d_all - centre
             q = np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov), d)
             s += np.exp(-0.5 * q) / (2.0 * math.pi * math.sqrt(det))
     return t.max_height * s / s.max()
@@ -215,8 +235,9 @@ class _SlotNames:
     boxes: list[str] = field(default_factory=list)
 
 
-def _add_slot(spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool,
-              on_terrain: bool) -> _SlotNames:
+def _add_slot(
+    spec, sc: Scenario, slot: int, body: Morphology | None, origin: np.ndarray, pad: bool, on_terrain: bool
+) -> _SlotNames:
     """Add one slot's body (or a fully parked placeholder): root, limbs, parked padding,
     actuators, push boxes, excluded pairs, in this order (the order fixes the model's ids)."""
     p = f"s{slot}_"
@@ -245,7 +266,11 @@ def _add_root(spec, sc: Scenario, p: str, body: Morphology | None, origin: np.nd
     # an arm's base has no joint: a child of the world body, welded to it
     root = spec.worldbody.add_body(name=f"{p}n0", pos=[float(v) for v in root_pos])
     if mcfg.root == "planar":
-        for name, typ, axis in (("rootx", "slide", (1, 0, 0)), ("rootz", "slide", (0, 0, 1)), ("rooty", "hinge", (0, 1, 0))):
+        for name, typ, axis in (
+            ("rootx", "slide", (1, 0, 0)),
+            ("rootz", "slide", (0, 0, 1)),
+            ("rooty", "hinge", (0, 1, 0)),
+        ):
             root.add_joint(
                 name=p + name,
                 type=mujoco.mjtJoint.mjJNT_SLIDE if typ == "slide" else mujoco.mjtJoint.mjJNT_HINGE,
@@ -273,8 +298,10 @@ def _add_limbs(root, sc: Scenario, p: str, body: Morphology | None, bit: int) ->
         n = nodes[i]
         par = body.nodes[n.parent]
         b = specs[n.parent].add_body(name=f"{p}n{i}", pos=[float(v) for v in n.attachment * par.extent])
-        if n.joint.actuated:
-            _hinge(b, f"{p}j{i}", body.joint_axis(i), n.joint.limit, sc)
+        joint = n.joint
+        assert joint is not None  # every node but the root has one (tree.py)
+        if joint.actuated:
+            _hinge(b, f"{p}j{i}", body.joint_axis(i), joint.limit, sc)
             names.joints.append(f"{p}j{i}")
             names.active.append(True)
         _add_limb_geom(b, n, sc, bit, density, f"{p}g{i}")
@@ -318,7 +345,8 @@ def _add_actuators(spec, p: str, body: Morphology | None, names: _SlotNames) -> 
     """One motor per joint (real: the node's gear; parked: gear 0), named after its node."""
     for j, jn in enumerate(names.joints):
         node_idx = int(jn.rsplit("j", 1)[1])
-        gear = body.nodes[node_idx].joint.gear if names.active[j] else 0.0
+        joint = body.nodes[node_idx].joint if body is not None and names.active[j] else None
+        gear = joint.gear if joint is not None else 0.0
         spec.add_actuator(
             name=f"{p}a{node_idx}",
             target=jn,
@@ -338,7 +366,9 @@ def _add_boxes(spec, sc: Scenario, p: str, origin: np.ndarray, bit: int) -> list
         for axis_name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
             limited = axis_name == "z"
             bb.add_joint(
-                name=f"{p}box{bi}_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis),
+                name=f"{p}box{bi}_{axis_name}",
+                type=mujoco.mjtJoint.mjJNT_SLIDE,
+                axis=list(axis),
                 limited=mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE,
                 range=[-BOX_Z_RANGE, BOX_Z_RANGE] if limited else [0.0, 0.0],
             )
@@ -454,16 +484,22 @@ def _new_spec(sc: Scenario) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
     spec.option.timestep = sc.physics.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4 if sc.physics.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    spec.option.integrator = (
+        mujoco.mjtIntegrator.mjINT_RK4 if sc.physics.integrator == "rk4" else mujoco.mjtIntegrator.mjINT_EULER
+    )
     return spec
 
 
-def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: np.ndarray) -> None:
+def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray | None] | None, origins: np.ndarray) -> None:
     """The plane everywhere (outside a terrain's [-4, 4] too) and, with terrains, each slot's
     terrain on it: the release's box columns (SPEC 3), or a height field with the same heights
     at the same points (terrain.form=hfield)."""
     spec.worldbody.add_geom(
-        name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=ALL_BITS, conaffinity=ALL_BITS,
+        name="ground",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        contype=ALL_BITS,
+        conaffinity=ALL_BITS,
         condim=sc.physics.condim,
     )
     if terrains is None:
@@ -471,6 +507,8 @@ def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: 
     t = sc.terrain
     for s, h in enumerate(terrains):
         ncol, nrow = t.resolution
+        if h is None:
+            raise ValueError(f"terrains[{s}]: missing (a slot on terrain needs its heights)")
         if h.shape != (nrow, ncol):
             raise ValueError(f"terrains[{s}]: shape {h.shape}, expected {(nrow, ncol)}")
         if t.form == "boxes":
@@ -478,12 +516,19 @@ def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray] | None, origins: 
             continue
         z, elevation = hfield_layout(h)
         spec.add_hfield(
-            name=f"s{s}_terrain", size=[t.half_size[0], t.half_size[1], elevation, 0.1], nrow=nrow, ncol=ncol,
+            name=f"s{s}_terrain",
+            size=[t.half_size[0], t.half_size[1], elevation, 0.1],
+            nrow=nrow,
+            ncol=ncol,
             userdata=[float(v) for v in h.ravel()],
         )
         spec.worldbody.add_geom(
-            name=f"s{s}_ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=f"s{s}_terrain",
-            pos=[float(origins[s][0]), float(origins[s][1]), z], contype=_bit(s), conaffinity=_bit(s),
+            name=f"s{s}_ground",
+            type=mujoco.mjtGeom.mjGEOM_HFIELD,
+            hfieldname=f"s{s}_terrain",
+            pos=[float(origins[s][0]), float(origins[s][1]), z],
+            contype=_bit(s),
+            conaffinity=_bit(s),
             condim=sc.physics.condim,
         )
 
@@ -555,9 +600,13 @@ def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.nd
         for c in range(ncol):
             half_h = max(float(h[r, c]) / 2.0, 1e-9)
             spec.worldbody.add_geom(
-                name=f"s{slot}_col{r}_{c}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, half_h],
+                name=f"s{slot}_col{r}_{c}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[hx, hy, half_h],
                 pos=[float(origin[0] + xs[c]), float(origin[1] + y), half_h],
-                contype=_bit(slot), conaffinity=_bit(slot), condim=sc.physics.condim,
+                contype=_bit(slot),
+                conaffinity=_bit(slot),
+                condim=sc.physics.condim,
             )
 
 
@@ -575,14 +624,27 @@ def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) ->
     most = nmax * (nmax - 1) // 2 - (nmax - 1) + grounds * nmax + nbox * (nmax + grounds) + (1 if nbox else 0)
     if pad:
         far = spec.worldbody.add_body(name="pair_pad", pos=[0.0, 0.0, -1000.0])
-        far.add_geom(name="pair_pad_a", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0,
-                     conaffinity=0, pos=[0.0, 0.0, 0.0])
-        far.add_geom(name="pair_pad_b", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0,
-                     conaffinity=0, pos=[0.0, 0.0, 10.0])
+        far.add_geom(
+            name="pair_pad_a",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[0.01, 0, 0],
+            contype=0,
+            conaffinity=0,
+            pos=[0.0, 0.0, 0.0],
+        )
+        far.add_geom(
+            name="pair_pad_b",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[0.01, 0, 0],
+            contype=0,
+            conaffinity=0,
+            pos=[0.0, 0.0, 10.0],
+        )
 
     def pair(a, b, friction):
-        spec.add_pair(geomname1=a, geomname2=b, condim=sc.physics.condim,
-                      friction=[friction, friction, 0.005, 0.0001, 0.0001])
+        spec.add_pair(
+            geomname1=a, geomname2=b, condim=sc.physics.condim, friction=[friction, friction, 0.005, 0.0001, 0.0001]
+        )
 
     excluded = set(structural_excludes(sc.name)) | ({(0, 1)} if sc.morphology.root == "fixed_base" else set())
     static_root = sc.morphology.root == "fixed_base"  # a welded base never touches the static ground
@@ -614,7 +676,9 @@ def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) ->
             count += 1
 
 
-def body_model(body: Morphology, sc: Scenario, *, terrain: np.ndarray | None = None, flat: bool = True) -> PopulationModel:
+def body_model(
+    body: Morphology, sc: Scenario, *, terrain: np.ndarray | None = None, flat: bool = True
+) -> PopulationModel:
     """A single body, unpadded, on flat ground (or its own terrain with flat=False)."""
     return build_population([body], sc, terrains=[terrain], flat=flat, pad=False)
 

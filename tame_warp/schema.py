@@ -16,11 +16,11 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
-
 
 MISSING = dataclasses.MISSING  # a key without a default: the command must be given it
 
@@ -50,13 +50,31 @@ class Spec:
     refusal: str | None = None  # when set, every refusal of this key is ``<key>: <refusal>``
 
 
-def key(default: Any = dataclasses.MISSING, help: str = "", *, lo: float | None = None, hi: float | None = None,
-        choices: Sequence | None = None, text: str = "number", shown: str | None = None,
-        convert: Callable[[str, Any], Any] | None = None, refine: Callable[[str, Any], None] | None = None,
-        refusal: str | None = None) -> Any:
+def key(
+    default: Any = dataclasses.MISSING,
+    help: str = "",
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    choices: Sequence | None = None,
+    text: str = "number",
+    shown: str | None = None,
+    convert: Callable[[str, Any], Any] | None = None,
+    refine: Callable[[str, Any], None] | None = None,
+    refusal: str | None = None,
+) -> Any:
     """A dataclass field that is a command key (the metadata `Spec` is built from)."""
-    meta = {"help": help, "lo": lo, "hi": hi, "choices": None if choices is None else tuple(choices), "text": text,
-            "shown": shown, "convert": convert, "refine": refine, "refusal": refusal}
+    meta = {
+        "help": help,
+        "lo": lo,
+        "hi": hi,
+        "choices": None if choices is None else tuple(choices),
+        "text": text,
+        "shown": shown,
+        "convert": convert,
+        "refine": refine,
+        "refusal": refusal,
+    }
     return dataclasses.field(default=default, metadata={"key": meta})
 
 
@@ -74,8 +92,9 @@ def specs(cls: type) -> dict[str, Spec]:
             default = f.default_factory()
         else:
             default = dataclasses.MISSING
-        out[f.name] = Spec(f.name, f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type)),
-                           default, **meta)
+        out[f.name] = Spec(
+            f.name, f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type)), default, **meta
+        )
     return out
 
 
@@ -138,8 +157,12 @@ def _check(spec: Spec, value: Any, name: str) -> Any:
     if spec.convert is not None:
         value = spec.convert(name, value)
     else:
-        if (spec.type.replace("| None", "").strip() == "str" and value is not None and not isinstance(value, str)
-                and spec.text != "exact"):
+        if (
+            spec.type.replace("| None", "").strip() == "str"
+            and value is not None
+            and not isinstance(value, str)
+            and spec.text != "exact"
+        ):
             if spec.text == "any" or (isinstance(value, (int, float)) and not isinstance(value, bool)):
                 value = str(value)
         value = coerce(name, spec.type, value)
@@ -162,7 +185,7 @@ class Sweep(list):
 def parse_overrides(words: Sequence[str]) -> list[tuple[str, Any]]:
     """Hydra-grammar words -> [(key, value or Sweep of values)]; errors name the word."""
     parser = OverridesParser.create()
-    out = []
+    out: list[tuple[str, Any]] = []
     for w in words:
         if "=" not in w:
             raise ConfigError(f"{w}: expected key=value")
@@ -219,19 +242,24 @@ def pairs_from_words(words: Sequence[str], positional: str | None = None) -> lis
         raise ConfigError(f"{positional}: one value expected, got {len(bare)} ({', '.join(bare)})")
     pairs = parse_overrides([w for w in words if "=" in w])
     if bare:
+        assert positional is not None  # a bare word without a positional key was refused above
         if any(k == positional for k, _ in pairs):
             raise ConfigError(f"{positional}: given twice ({bare[0]} and {positional}=...)")
         pairs.append((positional, bare[0]))
     return pairs
 
 
-def from_pairs(cls: type, pairs: Sequence[tuple[str, Any]] | dict[str, Any], single: str = SINGLE,
-               nested: dict[str, type] | None = None):
+def from_pairs(
+    cls: type,
+    pairs: Sequence[tuple[str, Any]] | dict[str, Any],
+    single: str = SINGLE,
+    nested: Mapping[str, type] | None = None,
+):
     """(key, value) pairs (or a dict: the study's) -> a `cls` with every key checked and the rest
     at their defaults. `nested` maps a field of `cls` to a config class whose keys the command
     takes as its own (the evaluation's PPO keys: `lr=`, not `ppo.lr=`)."""
     nested = nested or {}
-    owners = {name: None for name in specs(cls)}
+    owners: dict[str, str | None] = {name: None for name in specs(cls)}
     for field_name, sub in nested.items():
         owners.update({name: field_name for name in specs(sub)})
     all_specs = keys_of(cls, nested)
@@ -246,7 +274,7 @@ def from_pairs(cls: type, pairs: Sequence[tuple[str, Any]] | dict[str, Any], sin
     return cls(**values[None], **{f: sub(**values[f]) for f, sub in nested.items()})
 
 
-def keys_of(cls: type, nested: dict[str, type] | None = None) -> dict[str, Spec]:
+def keys_of(cls: type, nested: Mapping[str, type] | None = None) -> dict[str, Spec]:
     """Every command key of `cls` and its `nested` config classes."""
     out = dict(specs(cls))
     for sub in (nested or {}).values():
@@ -254,8 +282,13 @@ def keys_of(cls: type, nested: dict[str, type] | None = None) -> dict[str, Spec]
     return out
 
 
-def parse_words(cls: type, words: Sequence[str], positional: str | None = None, single: str = SINGLE,
-                nested: dict[str, type] | None = None):
+def parse_words(
+    cls: type,
+    words: Sequence[str],
+    positional: str | None = None,
+    single: str = SINGLE,
+    nested: dict[str, type] | None = None,
+):
     """Command words -> a `cls` instance (see `pairs_from_words`, `from_pairs`)."""
     return from_pairs(cls, pairs_from_words(words, positional), single, nested)
 

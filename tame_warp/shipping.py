@@ -42,9 +42,10 @@ import tarfile
 import tempfile
 import time
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO, Sequence
+from typing import Any, BinaryIO
 
 from .atomic import atomic_write_text
 from .experiment import EXPERIMENT_VERSION
@@ -69,8 +70,16 @@ LEFT_OUT_RULES = (
 )
 
 # what a later session needs of a finished cell (the table reads these; nothing resumes from them)
-RECORD_CELL_FILES = ("eval/eval.json", "eval/settings.json", "best.json", "generations.jsonl", "config.yaml",
-                     "config.json", "study.json", "evolved.json")
+RECORD_CELL_FILES = (
+    "eval/eval.json",
+    "eval/settings.json",
+    "best.json",
+    "generations.jsonl",
+    "config.yaml",
+    "config.json",
+    "study.json",
+    "evolved.json",
+)
 RECORD_STUDY_FILES = ("study.resolved.yaml", "status.json", "failures.jsonl")
 
 
@@ -108,7 +117,7 @@ class Manifest:
         return {**dataclasses.asdict(self), "bytes": self.bytes}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "Manifest":
+    def from_dict(cls, data: dict[str, Any]) -> Manifest:
         names = {f.name for f in dataclasses.fields(cls)}
         kw = {k: v for k, v in data.items() if k in names}
         kw["parts"] = [Part(**p) for p in data["parts"]]
@@ -116,6 +125,7 @@ class Manifest:
 
 
 # ---- what goes in --------------------------------------------------------------------------
+
 
 def _left_out(rel: Path, evolved: bool) -> bool:
     """Whether a study-relative file path is left out of the pack (LEFT_OUT_RULES)."""
@@ -163,12 +173,19 @@ def fit_order(study: Path, cost: dict[Path, int]) -> list[tuple[str, str]]:
     """What fit=true leaves out, in order: the bodies.jsonl of cells whose evolution finished
     (largest first; every file the table and the resume read stays), then whole unfinished
     evolutions, least advanced first (they start again: compute lost, no result)."""
-    bodies = sorted((p for p in cost if p.name == "bodies.jsonl" and len(p.parts) == 3
-                     and (study / p.parent / "evolved.json").is_file()), key=lambda p: -cost[p])
+    bodies = sorted(
+        (
+            p
+            for p in cost
+            if p.name == "bodies.jsonl" and len(p.parts) == 3 and (study / p.parent / "evolved.json").is_file()
+        ),
+        key=lambda p: -cost[p],
+    )
     return [("file", p.as_posix()) for p in bodies] + [("cell", c) for c in in_evolution(study)]
 
 
 # ---- writing parts ---------------------------------------------------------------------------
+
 
 class PartWriter(io.RawIOBase):
     """A byte sink that fills `state.part00`, `state.part01`, ... of `part_bytes` each and hashes
@@ -261,16 +278,23 @@ def _largest(cost: dict[Path, int], n: int = 3) -> str:
     return ", ".join(f"{p.as_posix()} {v / MIB:.1f} MiB" for p, v in top)
 
 
-def pack(study: str | Path, out: str | Path, total_mib: float = DEFAULT_TOTAL_MIB,
-         part_mib: float = DEFAULT_PART_MIB, fit: bool = False) -> Manifest:
+def pack(
+    study: str | Path,
+    out: str | Path,
+    total_mib: float = DEFAULT_TOTAL_MIB,
+    part_mib: float = DEFAULT_PART_MIB,
+    fit: bool = False,
+) -> Manifest:
     """Pack the study folder `study` into `out` (state.partNN + state.manifest.json); see the module doc."""
     study, out = Path(study), Path(out)
     if not (study / "study.resolved.yaml").is_file():
         raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no study.resolved.yaml)")
     part_bytes, limit = int(part_mib * MIB), int(total_mib * MIB)
     if part_bytes < 1 or -(-limit // part_bytes) > MAX_FILES_BACK - 1:
-        raise ShippingError(f"part_mib: {part_mib} MiB parts make more than {MAX_FILES_BACK - 1} parts of "
-                            f"{total_mib} MiB; allowed: part_mib >= total_mib / {MAX_FILES_BACK - 1}")
+        raise ShippingError(
+            f"part_mib: {part_mib} MiB parts make more than {MAX_FILES_BACK - 1} parts of "
+            f"{total_mib} MiB; allowed: part_mib >= total_mib / {MAX_FILES_BACK - 1}"
+        )
     out.mkdir(parents=True, exist_ok=True)
     if (out / MANIFEST).exists() or any(out.glob("state.part*")):
         raise ShippingError(f"out_dir: {str(out)!r} already holds a pack ({MANIFEST}); choose an empty folder")
@@ -293,10 +317,15 @@ def pack(study: str | Path, out: str | Path, total_mib: float = DEFAULT_TOTAL_MI
             candidates = fit_order(study, cost)
         if not fit or not candidates:
             what = "" if not dropped_files + dropped_cells else " after fit=true left out all it can"
-            hint = "; fit=true leaves out finished cells' bodies.jsonl, then unfinished evolutions" \
-                if not fit and candidates else ""
-            raise ShippingError(f"study_dir: the state is {sink.total / MIB:.1f} MiB compressed{what}, more than "
-                                f"total_mib={total_mib:g}; largest: {_largest(cost)}{hint}")
+            hint = (
+                "; fit=true leaves out finished cells' bodies.jsonl, then unfinished evolutions"
+                if not fit and candidates
+                else ""
+            )
+            raise ShippingError(
+                f"study_dir: the state is {sink.total / MIB:.1f} MiB compressed{what}, more than "
+                f"total_mib={total_mib:g}; largest: {_largest(cost)}{hint}"
+            )
         # leave out candidates until their measured bytes cover the excess
         excess = sink.total - limit
         while excess > 0 and candidates:
@@ -307,15 +336,23 @@ def pack(study: str | Path, out: str | Path, total_mib: float = DEFAULT_TOTAL_MI
             else:
                 dropped_cells.append(what)
                 excess -= sum(v for p, v in cost.items() if cell_of(p) == what)
-    manifest = Manifest(study=study.name, parts=sink.parts, files=len(keep),
-                        file_bytes=sum((study / f).stat().st_size for f in keep),
-                        made=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), host=socket.gethostname(),
-                        dropped_files=dropped_files, dropped_cells=dropped_cells, status=_status_counts(study))
+    manifest = Manifest(
+        study=study.name,
+        parts=sink.parts,
+        files=len(keep),
+        file_bytes=sum((study / f).stat().st_size for f in keep),
+        made=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        host=socket.gethostname(),
+        dropped_files=dropped_files,
+        dropped_cells=dropped_cells,
+        status=_status_counts(study),
+    )
     atomic_write_text(out / MANIFEST, json.dumps(manifest.to_dict(), indent=1) + "\n")
     return manifest
 
 
 # ---- reading parts ---------------------------------------------------------------------------
+
 
 class PartReader(io.RawIOBase):
     """The parts read back to back as one stream."""
@@ -323,7 +360,7 @@ class PartReader(io.RawIOBase):
     def __init__(self, paths: list[Path]):
         super().__init__()
         self.paths = list(paths)
-        self.file: BinaryIO | None = None
+        self.file: io.BufferedReader | None = None
 
     def readable(self) -> bool:
         return True
@@ -359,11 +396,13 @@ def verify(src: Path, manifest: Manifest) -> None:
     for p in manifest.parts:
         path = src / p.name
         if not path.is_file():
-            raise ShippingError(f"in_dir: {p.name} is missing from {str(src)!r} "
-                                f"(the pack has {len(manifest.parts)} parts)")
+            raise ShippingError(
+                f"in_dir: {p.name} is missing from {str(src)!r} (the pack has {len(manifest.parts)} parts)"
+            )
         if path.stat().st_size != p.bytes:
-            raise ShippingError(f"in_dir: {p.name} has {path.stat().st_size} bytes, the manifest says {p.bytes} "
-                                "(a partial copy)")
+            raise ShippingError(
+                f"in_dir: {p.name} has {path.stat().st_size} bytes, the manifest says {p.bytes} (a partial copy)"
+            )
         h = hashlib.sha256()
         with open(path, "rb") as f:
             for block in iter(lambda: f.read(MIB), b""):
@@ -397,7 +436,10 @@ def unpack(src: str | Path, study: str | Path) -> Manifest:
                     (tmp / rel).mkdir(parents=True, exist_ok=True)
                     continue
                 (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-                with tar.extractfile(m) as f, open(tmp / rel, "wb") as g:
+                member = tar.extractfile(m)
+                if member is None:  # neither a file nor a folder: _safe_member lets none through
+                    raise ShippingError(f"pack: {m.name} is not a regular file")
+                with member as f, open(tmp / rel, "wb") as g:
                     shutil.copyfileobj(f, g, MIB)
                 os.utime(tmp / rel, (m.mtime, m.mtime))
         if study.exists():
@@ -413,6 +455,7 @@ def unpack(src: str | Path, study: str | Path) -> Manifest:
 
 
 # ---- the record ------------------------------------------------------------------------------
+
 
 def _spec(rd: Path) -> dict[str, Any] | None:
     try:
@@ -431,6 +474,7 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
     """Copy the finished cells' small files and the study's YAML and status into `dest` (created or
     updated: cells recorded earlier stay); returns the cells written. Writes the table there too."""
     from . import table
+
     study, dest = Path(study), Path(dest)
     if not (study / "study.resolved.yaml").is_file():
         raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no study.resolved.yaml)")
@@ -438,8 +482,10 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
     for rd in cells:  # a cell recorded under other settings is not overwritten
         old, new = _spec(dest / "runs" / rd.name), _spec(rd)
         if old is not None and new is not None and json.dumps(old, sort_keys=True) != json.dumps(new, sort_keys=True):
-            raise ShippingError(f"record_dir: runs/{rd.name} in {str(dest)!r} was recorded with another "
-                                f"{_first_difference(old, new)!r}; record this study into another folder")
+            raise ShippingError(
+                f"record_dir: runs/{rd.name} in {str(dest)!r} was recorded with another "
+                f"{_first_difference(old, new)!r}; record this study into another folder"
+            )
     dest.mkdir(parents=True, exist_ok=True)  # a record before any cell finished holds the study's files
     for rd in cells:
         for rel in RECORD_CELL_FILES:
@@ -458,6 +504,7 @@ def _mark_recorded_finished(dest: Path) -> None:
     """status.json of a record says finished for every cell the record holds finished (cells
     recorded by an earlier session may be missing from this study folder's status)."""
     from .runs import write_json
+
     try:
         status = json.loads((dest / "status.json").read_text())
     except (OSError, ValueError):
@@ -485,11 +532,14 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
         if not is_finished(rd) or rd.name not in specs:
             continue
         spec = _spec(rd)
-        if spec is None or json.dumps(spec, sort_keys=True) != json.dumps(json.loads(json.dumps(specs[rd.name])),
-                                                                          sort_keys=True):
+        if spec is None or json.dumps(spec, sort_keys=True) != json.dumps(
+            json.loads(json.dumps(specs[rd.name])), sort_keys=True
+        ):
             what = "no study.json" if spec is None else f"another {_first_difference(spec, specs[rd.name])!r}"
-            raise ShippingError(f"record_dir: runs/{rd.name} was made with {what} than this study plans; "
-                                "restore it into a study with the record's settings")
+            raise ShippingError(
+                f"record_dir: runs/{rd.name} was made with {what} than this study plans; "
+                "restore it into a study with the record's settings"
+            )
         if not is_finished(out / "runs" / rd.name):
             todo.append(rd)
     for rd in todo:
@@ -531,8 +581,9 @@ def _pack_options(words: Sequence[str]) -> dict[str, Any]:
         elif key == "fit":
             raise ShippingError(f"fit: {value!r}; allowed: true, false")
         else:
-            raise ShippingError(f"{key}: unknown argument; allowed: total_mib=<MiB <= 64>, part_mib=<MiB <= 16>, "
-                                "fit=true|false")
+            raise ShippingError(
+                f"{key}: unknown argument; allowed: total_mib=<MiB <= 64>, part_mib=<MiB <= 16>, fit=true|false"
+            )
     return opts
 
 
@@ -549,10 +600,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ShippingError(f"{verb}: expected two folders ({USAGE})")
         if verb == "pack":
             m = pack(args[0], args[1], **_pack_options(args[2:]))
-            dropped = (f"; fit=true left out {len(m.dropped_files)} finished cells' bodies.jsonl" if m.dropped_files
-                       else "") + (f"; left out unfinished: {', '.join(m.dropped_cells)}" if m.dropped_cells else "")
-            print(f"packed {m.files} files ({m.file_bytes / MIB:.1f} MiB) into {len(m.parts)} part(s), "
-                  f"{m.bytes / MIB:.1f} MiB, in {args[1]}{dropped}")
+            dropped = (
+                f"; fit=true left out {len(m.dropped_files)} finished cells' bodies.jsonl" if m.dropped_files else ""
+            ) + (f"; left out unfinished: {', '.join(m.dropped_cells)}" if m.dropped_cells else "")
+            print(
+                f"packed {m.files} files ({m.file_bytes / MIB:.1f} MiB) into {len(m.parts)} part(s), "
+                f"{m.bytes / MIB:.1f} MiB, in {args[1]}{dropped}"
+            )
         elif verb == "unpack":
             m = unpack(args[0], args[1])
             print(f"unpacked {m.files} files of {m.study} (made {m.made} on {m.host}) into {args[1]}")

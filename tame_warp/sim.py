@@ -15,8 +15,9 @@ backend uses `UNSTABLE_THRESHOLD`, `BufferSizes` and `PhysicsOverflowError` with
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class BufferSizes:
     njmax: int
 
     @classmethod
-    def for_model(cls, pm: "PopulationModel") -> "BufferSizes":
+    def for_model(cls, pm: PopulationModel) -> BufferSizes:
         # Each active limb touches the ground at both ends and may touch two other limbs:
         # ~4 contacts per limb, condim 3 -> 3 rows (pyramidal: 4) each, plus joint limits.
         # MuJoCo C measured ~0.55 contacts per limb per world on 2d terrain (97 for 24 bodies);
@@ -65,7 +66,7 @@ class BufferSizes:
         njmax = max(64, 4 * ncon + int(pm.joint_active.sum()))
         return cls(round_up(ncon), round_up(njmax))
 
-    def doubled(self) -> "BufferSizes":
+    def doubled(self) -> BufferSizes:
         return BufferSizes(self.nconmax * 2, self.njmax * 2)
 
 
@@ -73,8 +74,8 @@ def hard_overflow_bits() -> int:
     """Overflow bits that make results wrong (the solver's iteration limits only cost accuracy)."""
     import mujoco_warp as mjw
 
-    O = mjw.OverflowType
-    bits = O.NEFC | O.NJMAX_NNZ | O.BROADPHASE | O.NARROWPHASE | O.CCD | O.HFIELD | O.EPA_HORIZON
+    kind = mjw.OverflowType
+    bits = kind.NEFC | kind.NJMAX_NNZ | kind.BROADPHASE | kind.NARROWPHASE | kind.CCD | kind.HFIELD | kind.EPA_HORIZON
     return int(bits)
 
 
@@ -106,7 +107,10 @@ def capture(fn: Callable[[], None], device):
             fn()
         return cap.graph
     except Exception as exc:  # still correct, just slower: say so instead of hiding it
-        warnings.warn(f"mjwarp: graph capture on {device} failed ({type(exc).__name__}: {exc}); stepping without a graph")
+        warnings.warn(
+            f"mjwarp: graph capture on {device} failed ({type(exc).__name__}: {exc}); stepping without a graph",
+            stacklevel=2,
+        )
         return None
 
 
@@ -122,7 +126,7 @@ class WarpSim:
     capture again after a growth (the old graph refers to the old arrays).
     """
 
-    def __init__(self, mj_model: "mujoco.MjModel", nworld: int, buffers: BufferSizes | None, device):
+    def __init__(self, mj_model: mujoco.MjModel, nworld: int, buffers: BufferSizes | None, device):
         import mujoco_warp as mjw
 
         from .mjwarp_fixes import align_with_mujoco_c
@@ -190,8 +194,10 @@ class WarpSim:
     def overflow(self) -> Overflow:
         """Read mujoco_warp's per-world overflow flags (one host sync)."""
         flags = self.data.overflow.numpy()
-        self.last_overflow = Overflow(hard_bits=int(np.bitwise_or.reduce(flags & hard_overflow_bits())),
-                                      solver_limited=int(np.count_nonzero(flags & ~hard_overflow_bits())))
+        self.last_overflow = Overflow(
+            hard_bits=int(np.bitwise_or.reduce(flags & hard_overflow_bits())),
+            solver_limited=int(np.count_nonzero(flags & ~hard_overflow_bits())),
+        )
         return self.last_overflow
 
     def grow(self, max_growths: int, who: str, keep_state: bool = False) -> None:
@@ -201,10 +207,12 @@ class WarpSim:
         b = self.buffers
         if b is None or self.growths >= max_growths:
             at = "mujoco_warp's default sizes" if b is None else f"nconmax={b.nconmax}, njmax={b.njmax} per world"
-            raise PhysicsOverflowError(f"{who}: contact/constraint buffers overflow at {at} after {self.growths} "
-                                       f"doublings (overflow bits {self.last_overflow.hard_bits})")
+            raise PhysicsOverflowError(
+                f"{who}: contact/constraint buffers overflow at {at} after {self.growths} "
+                f"doublings (overflow bits {self.last_overflow.hard_bits})"
+            )
         old = self.data
-        self.buffers = self.buffers.doubled()
+        self.buffers = b.doubled()
         self.graph = None
         with self.scope():
             self.data = self._make_data()

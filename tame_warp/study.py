@@ -26,9 +26,10 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import yaml
 
@@ -47,7 +48,7 @@ HUMAN_BODY = {"2d": "cheetah", "cheetah": "cheetah", "reach": "reacher", "push":
 
 # The paper's ablations of TAME (the evolve keys that make them). "swapped_primitive" is the other
 # primitive than the scenario's own; it is resolved per scenario.
-ABLATIONS = {
+ABLATIONS: dict[str, dict[str, Any]] = {
     "swapped_primitive": {"primitive": "swapped"},
     "same_primitive": {"same_primitive": True},
     "no_terrain": {"terrain": False},
@@ -109,51 +110,107 @@ def _non_empty(where: str, value: str) -> None:
 
 @dataclass
 class StudyConfig:
-    out: str = key(MISSING, "the study folder", shown="`studies/<file name>`", text="exact", refine=_non_empty,
-                   refusal="a non-empty path")
+    out: str = key(
+        MISSING,
+        "the study folder",
+        shown="`studies/<file name>`",
+        text="exact",
+        refine=_non_empty,
+        refusal="a non-empty path",
+    )
     scenarios: list[str] = key(MISSING, "any of `2d`, `3d`, `reach`, `push`, `cheetah`", convert=_str_list(SCENARIOS))
-    algos: list[str] = key(MISSING, "any `evolve` algo (`tame`, `tamr`, `random`, `varea`, `nge`, `nge_prune`) and "
-                           "`human`: the predefined body evaluated (the cheetah for 2d/cheetah, the reacher for "
-                           "reach/push; none for 3d, the paper's \"-\")", shown="`[tame]`",
-                           convert=_str_list(ALGOS + (HUMAN,)))
-    seeds: list[int] = key(MISSING, "a count n (seeds 0..n-1) or a list; the seed of the evolution and of PPO",
-                           shown="1", convert=_seeds)
-    ablations: list[str] = key(None, "TAME variants, each a set of evolve keys: `swapped_primitive` (`primitive=` "
-                               "the other one than the scenario's), `same_primitive` (`same_primitive=true`), "
-                               "`no_terrain` (`terrain=false`; skipped for arms, which have none), `no_resets` "
-                               "(`reset_every=0`), `lambda_1` (`lam=1.0`), `varea` (`algo=varea`)", shown="none",
-                               convert=lambda where, v: [] if v is None else _str_list(tuple(ABLATIONS))(where, v))
-    ablation_scenarios: list[str] | None = key(None, "the scenarios that get the ablations (some of `scenarios`)",
-                                               shown="all", convert=lambda where, v: v)
-    evolve: dict[str, Any] = key(None, "evolve keys for every run (docs/runs.md), e.g. `{generations: 16, "
-                                 "tamr_bodies: 408}`; `scenario`, `algo`, `seed`, `out` are the study's",
-                                 shown="`{}`", convert=_mapping)
-    eval: dict[str, Any] = key(None, "evaluation keys: `steps` (per task) or `scale` (x the paper's budgets), "
-                               "`envs`, `tasks`, and PPO's `steps_per_env`, `lr`, `epochs`, `minibatches`, `entropy`",
-                               shown="`{}`", convert=_mapping)
-    per_scenario: dict[str, dict[str, dict[str, Any]]] = key(None, "`{<scenario>: {evolve: {...}, eval: {...}}}` "
-                                                             "over the two above", shown="`{}`", convert=_mapping)
-    device: str = key("auto", "`auto`: CUDA when the Ray cluster has GPUs, else CPU; `cpu`; `cuda`", choices=DEVICES,
-                      text="exact")
-    cpus_per_run: float = key(1.0, "CPUs each run asks Ray for (also torch's threads in it)", shown="1", lo=0.01,
-                              hi=1024, refusal="a number of CPUs in [0.01, 1024]")
-    runs_per_gpu: int = key(DEFAULT_RUNS_PER_GPU, "runs sharing one GPU: each run asks for `1/runs_per_gpu` GPU "
-                            "(pending measurement, below)", lo=1, hi=256, refusal="an integer in [1, 256]")
-    retries: int = key(1, "a failed run is tried this many more times in the same call", lo=0, hi=10,
-                       refusal="an integer in [0, 10]")
-    address: str | None = key(None, "a Ray address to join (`auto`, `host:port`, `ray://...`); null starts a local Ray",
-                              text="exact", refusal="a Ray address (auto, host:port, ray://host:port) or null for a "
-                              "local Ray")
-    num_cpus: int | None = key(None, "the local Ray's CPUs (the tests use `num_cpus: 2`)", shown="Ray's", lo=1,
-                               hi=100000, refusal="an integer in [1, 100000] or null")
-    num_gpus: int | None = key(None, "the local Ray's GPUs", shown="Ray's", lo=0, hi=10000,
-                               refusal="an integer in [0, 10000] or null")
-    object_store_mb: int | None = key(None, "the local Ray's object store in MiB (the tests use "
-                                      "`object_store_mb: 100`)", shown="Ray's", lo=80, hi=10**7,
-                                      refusal="an integer in [80, 10000000] or null")
+    algos: list[str] = key(
+        MISSING,
+        "any `evolve` algo (`tame`, `tamr`, `random`, `varea`, `nge`, `nge_prune`) and "
+        "`human`: the predefined body evaluated (the cheetah for 2d/cheetah, the reacher for "
+        'reach/push; none for 3d, the paper\'s "-")',
+        shown="`[tame]`",
+        convert=_str_list(ALGOS + (HUMAN,)),
+    )
+    seeds: list[int] = key(
+        MISSING, "a count n (seeds 0..n-1) or a list; the seed of the evolution and of PPO", shown="1", convert=_seeds
+    )
+    ablations: list[str] = key(
+        None,
+        "TAME variants, each a set of evolve keys: `swapped_primitive` (`primitive=` "
+        "the other one than the scenario's), `same_primitive` (`same_primitive=true`), "
+        "`no_terrain` (`terrain=false`; skipped for arms, which have none), `no_resets` "
+        "(`reset_every=0`), `lambda_1` (`lam=1.0`), `varea` (`algo=varea`)",
+        shown="none",
+        convert=lambda where, v: [] if v is None else _str_list(tuple(ABLATIONS))(where, v),
+    )
+    ablation_scenarios: list[str] | None = key(
+        None, "the scenarios that get the ablations (some of `scenarios`)", shown="all", convert=lambda where, v: v
+    )
+    evolve: dict[str, Any] = key(
+        None,
+        "evolve keys for every run (docs/runs.md), e.g. `{generations: 16, "
+        "tamr_bodies: 408}`; `scenario`, `algo`, `seed`, `out` are the study's",
+        shown="`{}`",
+        convert=_mapping,
+    )
+    eval: dict[str, Any] = key(
+        None,
+        "evaluation keys: `steps` (per task) or `scale` (x the paper's budgets), "
+        "`envs`, `tasks`, and PPO's `steps_per_env`, `lr`, `epochs`, `minibatches`, `entropy`",
+        shown="`{}`",
+        convert=_mapping,
+    )
+    per_scenario: dict[str, dict[str, dict[str, Any]]] = key(
+        None, "`{<scenario>: {evolve: {...}, eval: {...}}}` over the two above", shown="`{}`", convert=_mapping
+    )
+    device: str = key(
+        "auto", "`auto`: CUDA when the Ray cluster has GPUs, else CPU; `cpu`; `cuda`", choices=DEVICES, text="exact"
+    )
+    cpus_per_run: float = key(
+        1.0,
+        "CPUs each run asks Ray for (also torch's threads in it)",
+        shown="1",
+        lo=0.01,
+        hi=1024,
+        refusal="a number of CPUs in [0.01, 1024]",
+    )
+    runs_per_gpu: int = key(
+        DEFAULT_RUNS_PER_GPU,
+        "runs sharing one GPU: each run asks for `1/runs_per_gpu` GPU (pending measurement, below)",
+        lo=1,
+        hi=256,
+        refusal="an integer in [1, 256]",
+    )
+    retries: int = key(
+        1, "a failed run is tried this many more times in the same call", lo=0, hi=10, refusal="an integer in [0, 10]"
+    )
+    address: str | None = key(
+        None,
+        "a Ray address to join (`auto`, `host:port`, `ray://...`); null starts a local Ray",
+        text="exact",
+        refusal="a Ray address (auto, host:port, ray://host:port) or null for a local Ray",
+    )
+    num_cpus: int | None = key(
+        None,
+        "the local Ray's CPUs (the tests use `num_cpus: 2`)",
+        shown="Ray's",
+        lo=1,
+        hi=100000,
+        refusal="an integer in [1, 100000] or null",
+    )
+    num_gpus: int | None = key(
+        None, "the local Ray's GPUs", shown="Ray's", lo=0, hi=10000, refusal="an integer in [0, 10000] or null"
+    )
+    object_store_mb: int | None = key(
+        None,
+        "the local Ray's object store in MiB (the tests use `object_store_mb: 100`)",
+        shown="Ray's",
+        lo=80,
+        hi=10**7,
+        refusal="an integer in [80, 10000000] or null",
+    )
     video: bool = key(False, "videos of the trained policies", refusal="true or false")
-    fresh_worker: bool = key(True, "a new worker process per run; false lets Ray reuse workers (saves ~15 s of "
-                             "imports per run: the smoke grid)", refusal="true or false")
+    fresh_worker: bool = key(
+        True,
+        "a new worker process per run; false lets Ray reuse workers (saves ~15 s of imports per run: the smoke grid)",
+        refusal="true or false",
+    )
 
 
 KEYS = specs(StudyConfig)
@@ -177,12 +234,21 @@ class RunSpec:
         """study.json's `spec` and study.resolved.yaml's runs: the evolve keys as the words of the
         equivalent `python -m tame_warp.evolve` command, as the record always held them."""
         words = None if self.evolve is None else [f"{k}={to_word(v)}" for k, v in self.evolve.items()]
-        return {"id": self.id, "scenario": self.scenario, "method": self.method, "algo": self.algo,
-                "ablation": self.ablation, "seed": self.seed, "evolve_words": words, "body": self.body,
-                "eval": dict(self.eval)}
+        return {
+            "id": self.id,
+            "scenario": self.scenario,
+            "method": self.method,
+            "algo": self.algo,
+            "ablation": self.ablation,
+            "seed": self.seed,
+            "evolve_words": words,
+            "body": self.body,
+            "eval": dict(self.eval),
+        }
 
 
 # ---- the YAML ---------------------------------------------------------------------------------
+
 
 def load_study(path: str | Path, overrides: Sequence[str] = ()) -> StudyConfig:
     """study.yaml (+ ``key=value`` overrides in Hydra's grammar, dotted keys for nested ones) -> a
@@ -212,10 +278,16 @@ def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> Stud
     for name in raw:
         if name not in KEYS:
             raise ConfigError(f"{name}: unknown key; allowed: {', '.join(KEYS)}")
-    given = {**raw, "out": raw.get("out") or default_out, "algos": raw.get("algos", ["tame"]),
-             "seeds": raw.get("seeds", 1)}
-    values = {name: check(spec, given.get(name, None if spec.default is MISSING else spec.default))
-              for name, spec in KEYS.items()}
+    given = {
+        **raw,
+        "out": raw.get("out") or default_out,
+        "algos": raw.get("algos", ["tame"]),
+        "seeds": raw.get("seeds", 1),
+    }
+    values = {
+        name: check(spec, given.get(name, None if spec.default is MISSING else spec.default))
+        for name, spec in KEYS.items()
+    }
     scenarios = values["scenarios"]
     if values.get("ablation_scenarios") is not None:
         values["ablation_scenarios"] = _str_list(scenarios)("ablation_scenarios", values["ablation_scenarios"])
@@ -227,8 +299,10 @@ def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> Stud
         for k in v:
             if k not in ("evolve", "eval"):
                 raise ConfigError(f"per_scenario.{s}.{k}: unknown key; allowed: evolve, eval")
-        per_sc[s] = {"evolve": _mapping(f"per_scenario.{s}.evolve", v.get("evolve")),
-                     "eval": _mapping(f"per_scenario.{s}.eval", v.get("eval"))}
+        per_sc[s] = {
+            "evolve": _mapping(f"per_scenario.{s}.evolve", v.get("evolve")),
+            "eval": _mapping(f"per_scenario.{s}.eval", v.get("eval")),
+        }
     values["per_scenario"] = per_sc
     cfg = StudyConfig(**values)
     plan(cfg)  # every run's evolve and eval keys are checked before anything starts
@@ -236,6 +310,7 @@ def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> Stud
 
 
 # ---- the grid ---------------------------------------------------------------------------------
+
 
 def _check_evolve(where: str, keys: dict[str, Any], scenario: str) -> None:
     for k in keys:
@@ -291,8 +366,11 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
             if algo == HUMAN and s not in HUMAN_BODY:
                 continue  # no human design for 3d (the paper's '-')
             if algo != HUMAN:  # the whole run's keys together (the study's, the scenario's, the ablation's)
-                _check_evolve(f"ablations.{abl}" if abl else ("evolve" if not per["evolve"] else
-                                                              f"per_scenario.{s}.evolve"), {**base, **keys}, s)
+                _check_evolve(
+                    f"ablations.{abl}" if abl else ("evolve" if not per["evolve"] else f"per_scenario.{s}.evolve"),
+                    {**base, **keys},
+                    s,
+                )
             for seed in cfg.seeds:
                 rid = f"{s}-{method.replace('+', '-')}-s{seed}"
                 if algo == HUMAN:
@@ -305,6 +383,7 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
 
 # ---- one run (inside a Ray task) --------------------------------------------------------------
 
+
 def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video: bool) -> dict[str, Any]:
     """Evolve (resuming a killed evolution) then evaluate one grid cell; never raises: returns
     {"ok", "stage", "error", "traceback", "seconds", "score"}. Logs go to <run_dir>/study.log."""
@@ -312,8 +391,12 @@ def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video
     rd.mkdir(parents=True, exist_ok=True)
     stage, t_start = "setup", time.time()
     info: dict[str, Any] = {"id": spec.id, "ok": False, "stage": stage, "host": os.uname().nodename, "device": device}
-    with open(rd / "study.log", "a", buffering=1) as logf, contextlib.redirect_stdout(logf), \
-            contextlib.redirect_stderr(logf):
+    with (
+        open(rd / "study.log", "a", buffering=1) as logf,
+        contextlib.redirect_stdout(logf),
+        contextlib.redirect_stderr(logf),
+    ):
+
         def log(msg: str) -> None:
             print(msg, flush=True)
 
@@ -338,9 +421,8 @@ def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video
             stage = "eval"
             t0 = time.perf_counter()
             report = _evaluate(spec, rd, device, video, log)
-            info.update(ok=True, score=report.get("score"), evolve_seconds=t_evo,
-                        eval_seconds=time.perf_counter() - t0)
-        except BaseException as exc:  # noqa: BLE001: a run's failure is data, recorded by the driver
+            info.update(ok=True, score=report.get("score"), evolve_seconds=t_evo, eval_seconds=time.perf_counter() - t0)
+        except BaseException as exc:  # noqa: BLE001 - a run's failure is data, recorded by the driver
             first = str(exc).splitlines()[0] if str(exc) else ""
             info.update(error=f"{type(exc).__name__}: {first}".rstrip(": "), traceback=traceback.format_exc())
             log(info["traceback"])
@@ -372,12 +454,25 @@ def _evolve(keys: dict[str, Any], rd: Path, device: str, threads: int | None, lo
 def _evaluate(spec: RunSpec, rd: Path, device: str, video: bool, log) -> dict[str, Any]:
     body = spec.body if spec.body is not None else str(rd)
     cfg = config_from_pairs({**spec.eval, "body": body})
-    return evaluate(cfg.body, spec.scenario, rd / "eval", tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
-                    envs=cfg.ppo.envs, seed=spec.seed, device="cuda:0" if device == "cuda" else "cpu", ppo=cfg.ppo,
-                    video=video, progress=False, log=log)
+    return evaluate(
+        cfg.body,
+        spec.scenario,
+        rd / "eval",
+        tasks=cfg.tasks,
+        steps=cfg.steps,
+        scale=cfg.scale,
+        envs=cfg.ppo.envs,
+        seed=spec.seed,
+        device="cuda:0" if device == "cuda" else "cpu",
+        ppo=cfg.ppo,
+        video=video,
+        progress=False,
+        log=log,
+    )
 
 
 # ---- the driver ------------------------------------------------------------------------------
+
 
 class Recorder:
     """The study folder's bookkeeping: status.json (one entry per run) and failures.jsonl."""
@@ -385,8 +480,10 @@ class Recorder:
     def __init__(self, out: Path, specs: list[RunSpec]):
         self.out = out
         (out / "errors").mkdir(parents=True, exist_ok=True)
-        self.status: dict[str, dict[str, Any]] = {s.id: {"method": s.method, "scenario": s.scenario, "seed": s.seed,
-                                                         "state": "pending", "attempts": 0} for s in specs}
+        self.status: dict[str, dict[str, Any]] = {
+            s.id: {"method": s.method, "scenario": s.scenario, "seed": s.seed, "state": "pending", "attempts": 0}
+            for s in specs
+        }
 
     def set(self, rid: str, **kw) -> None:
         self.status[rid].update(kw)
@@ -395,8 +492,14 @@ class Recorder:
     def failure(self, rid: str, attempt: int, stage: str, error: str, tb: str) -> None:
         name = f"errors/{rid}.attempt{attempt}.{time.strftime('%Y%m%d-%H%M%S')}.txt"
         runs.atomic_write_text(self.out / name, tb)
-        row = {"run": rid, "attempt": attempt, "stage": stage, "error": error, "traceback": name,
-               "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+        row = {
+            "run": rid,
+            "attempt": attempt,
+            "stage": stage,
+            "error": error,
+            "traceback": name,
+            "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+        }
         with open(self.out / "failures.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
 
@@ -440,8 +543,10 @@ def execute(cfg: StudyConfig, log=print) -> int:
         check_run_dir(out / "runs" / s.id)
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
-    runs.atomic_write_text(out / "study.resolved.yaml", yaml.safe_dump(
-        {"config": dataclasses.asdict(cfg), "runs": [s.to_dict() for s in specs]}, sort_keys=False))
+    runs.atomic_write_text(
+        out / "study.resolved.yaml",
+        yaml.safe_dump({"config": dataclasses.asdict(cfg), "runs": [s.to_dict() for s in specs]}, sort_keys=False),
+    )
     rec = Recorder(out, specs)
     todo = []
     for s in specs:
@@ -455,10 +560,15 @@ def execute(cfg: StudyConfig, log=print) -> int:
         gpus = float(ray.cluster_resources().get("GPU", 0.0))
         device, ncpu, ngpu = resources(cfg, gpus)
         threads = max(1, int(ncpu))
-        log(f"ray: {ray.cluster_resources().get('CPU', 0):g} CPUs, {gpus:g} GPUs; each run asks for {ncpu:g} CPU(s)"
-            + (f" and {ngpu:g} GPU ({cfg.runs_per_gpu} runs per GPU)" if ngpu else "") + f"; device {device}")
+        log(
+            f"ray: {ray.cluster_resources().get('CPU', 0):g} CPUs, {gpus:g} GPUs; each run asks for {ncpu:g} CPU(s)"
+            + (f" and {ngpu:g} GPU ({cfg.runs_per_gpu} runs per GPU)" if ngpu else "")
+            + f"; device {device}"
+        )
         # max_calls=1: a fresh worker process per run (torch threads, Warp and MuJoCo state never leak between runs)
-        task = ray.remote(max_calls=1 if cfg.fresh_worker else 0)(run_one).options(num_cpus=ncpu, num_gpus=ngpu, max_retries=0)
+        task = ray.remote(max_calls=1 if cfg.fresh_worker else 0)(run_one).options(
+            num_cpus=ncpu, num_gpus=ngpu, max_retries=0
+        )
         pending: dict[Any, tuple[RunSpec, int]] = {}
 
         def submit(s: RunSpec, attempt: int) -> None:
@@ -475,15 +585,27 @@ def execute(cfg: StudyConfig, log=print) -> int:
             try:
                 info = ray.get(ready[0])
             except Exception as exc:  # the worker died (segfault, OOM kill): no traceback from it
-                info = {"ok": False, "stage": "worker", "error": f"{type(exc).__name__}: "
-                        f"{(str(exc).splitlines() or [''])[0]}", "traceback": str(exc)}
+                info = {
+                    "ok": False,
+                    "stage": "worker",
+                    "error": f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}",
+                    "traceback": str(exc),
+                }
             if info.get("ok") and is_finished(out / "runs" / s.id):
                 done_n += 1
-                rec.set(s.id, state="finished", skipped=False, score=info.get("score"),
-                        seconds=info.get("seconds"), error=None)
+                rec.set(
+                    s.id,
+                    state="finished",
+                    skipped=False,
+                    score=info.get("score"),
+                    seconds=info.get("seconds"),
+                    error=None,
+                )
                 sc = info.get("score")
-                log(f"[{done_n}/{len(specs)}] {s.id}: finished, score {sc if sc is None else round(sc, 2)} "
-                    f"({info.get('seconds', 0):.0f} s)")
+                log(
+                    f"[{done_n}/{len(specs)}] {s.id}: finished, score {sc if sc is None else round(sc, 2)} "
+                    f"({info.get('seconds', 0):.0f} s)"
+                )
                 continue
             err = info.get("error") or "no eval.json written"
             rec.failure(s.id, attempt, info.get("stage", "?"), err, info.get("traceback") or err)
@@ -497,7 +619,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
     try:
         paths = table.write(out)
         log(f"table: {', '.join(str(p) for p in paths)}")
-    except Exception as exc:  # noqa: BLE001: the runs are done; the table can be rewritten by tame_warp.table
+    except Exception as exc:  # noqa: BLE001 - the runs are done; the table can be rewritten by tame_warp.table
         log(f"table: not written ({type(exc).__name__}: {exc}); run python -m tame_warp.table {out}")
     if failed:
         log(f"{len(failed)} run(s) not finished: {', '.join(failed)}; run the same command again to retry them")

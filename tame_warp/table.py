@@ -17,9 +17,10 @@ import io
 import json
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from .cli import main_guard
 from .experiment import EXPERIMENT_VERSION, is_old, read_record
@@ -35,37 +36,80 @@ def _non_empty(name: str, value: str | None) -> None:
 
 @dataclass
 class TableArgs:
-    study: str | None = key(None, "the study folder (the first bare word): its `runs/`, or run directories in it",
-                            shown="required", text="any")
-    out: str | None = key(None, "where results.md, results.csv and runs.csv go", shown="the study folder",
-                          text="any", refine=_non_empty)
+    study: str | None = key(
+        None,
+        "the study folder (the first bare word): its `runs/`, or run directories in it",
+        shown="required",
+        text="any",
+    )
+    out: str | None = key(
+        None, "where results.md, results.csv and runs.csv go", shown="the study folder", text="any", refine=_non_empty
+    )
 
 
 KEYS = specs(TableArgs)
 
 ENVS = ("cheetah", "2d", "3d", "reach", "push")
 METHODS = ("tame", "tamr", "random", "nge", "nge_prune", "human")
-NAMES = {"tame": "TAME", "tamr": "TAMR", "random": "Random", "nge": "NGE-like", "nge_prune": "NGE-Prune",
-         "human": "Human", "varea": "VarEA"}
-ABLATION_NAMES = {"swapped_primitive": "swapped primitive", "same_primitive": "same primitive for all joints",
-                  "no_terrain": "no terrain", "no_resets": "no resets", "lambda_1": "lambda = 1"}
+NAMES = {
+    "tame": "TAME",
+    "tamr": "TAMR",
+    "random": "Random",
+    "nge": "NGE-like",
+    "nge_prune": "NGE-Prune",
+    "human": "Human",
+    "varea": "VarEA",
+}
+ABLATION_NAMES = {
+    "swapped_primitive": "swapped primitive",
+    "same_primitive": "same primitive for all joints",
+    "no_terrain": "no terrain",
+    "no_resets": "no resets",
+    "lambda_1": "lambda = 1",
+}
 ABLATION_ROWS = ("tame", "swapped_primitive", "same_primitive", "no_terrain", "no_resets", "lambda_1", "varea")
 
 # SPEC section 7 (the paper's Table 1, mean +- s.e.)
-PAPER = {
-    "cheetah": {"tame": (1000, 56), "tamr": (955, 25), "random": (975, 42), "nge": (1013, 54), "nge_prune": (1034, 52),
-                "human": (847, 12)},
-    "2d": {"tame": (700, 43), "tamr": (467, 36), "random": (330, 37), "nge": (649, 43), "nge_prune": (641, 23),
-           "human": (847, 12)},
+PAPER: dict[str, dict[str, tuple[float, float]]] = {
+    "cheetah": {
+        "tame": (1000, 56),
+        "tamr": (955, 25),
+        "random": (975, 42),
+        "nge": (1013, 54),
+        "nge_prune": (1034, 52),
+        "human": (847, 12),
+    },
+    "2d": {
+        "tame": (700, 43),
+        "tamr": (467, 36),
+        "random": (330, 37),
+        "nge": (649, 43),
+        "nge_prune": (641, 23),
+        "human": (847, 12),
+    },
     "3d": {"tame": (534, 39), "tamr": (348, 38), "random": (302, 22), "nge": (476, 48), "nge_prune": (538, 72)},
-    "reach": {"tame": (-0.1, 15), "tamr": (8.1, 10), "random": (-40.7, 26), "nge": (-117.5, 14),
-              "nge_prune": (-131.5, 17), "human": (89.1, 0.4)},
-    "push": {"tame": (-296, 16), "tamr": (-313, 15), "random": (-449, 10), "nge": (-364, 24), "nge_prune": (-344, 13),
-             "human": (-389, 37)},
+    "reach": {
+        "tame": (-0.1, 15),
+        "tamr": (8.1, 10),
+        "random": (-40.7, 26),
+        "nge": (-117.5, 14),
+        "nge_prune": (-131.5, 17),
+        "human": (89.1, 0.4),
+    },
+    "push": {
+        "tame": (-296, 16),
+        "tamr": (-313, 15),
+        "random": (-449, 10),
+        "nge": (-364, 24),
+        "nge_prune": (-344, 13),
+        "human": (-389, 37),
+    },
 }
-PAPER_VAREA = {"2d": 360, "3d": 226, "push": -293}
-PAPER_HOURS = {"tame": {"2d": 2.3, "3d": 3.3, "reach": 1.1, "push": 1.4},
-               "nge": {"2d": 3.9, "3d": 5.2, "reach": 1.4, "push": 1.8}}
+PAPER_VAREA: dict[str, float] = {"2d": 360, "3d": 226, "push": -293}
+PAPER_HOURS: dict[str, dict[str, float]] = {
+    "tame": {"2d": 2.3, "3d": 3.3, "reach": 1.1, "push": 1.4},
+    "nge": {"2d": 3.9, "3d": 5.2, "reach": 1.4, "push": 1.8},
+}
 PAPER_HOURS_NOTE = "paper: TAME on 2 cores, NGE-like on 8 cores"
 
 
@@ -98,7 +142,7 @@ def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
     run, sc = config.get("run", {}), config.get("scenario", {})
     try:
         default = load_scenario(run["scenario"])
-    except Exception:  # noqa: BLE001: an unknown scenario has no defaults to compare with
+    except Exception:  # noqa: BLE001 - an unknown scenario has no defaults to compare with
         return ()
     found = []
     prim = (sc.get("rollout") or {}).get("primitive", run.get("primitive"))
@@ -107,8 +151,9 @@ def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
     if run.get("same_primitive"):
         found.append("same_primitive")
     kind = (sc.get("terrain") or {}).get("kind")
-    if (kind == "none" and default.terrain.kind != "none") or (run.get("terrain") is False
-                                                              and default.terrain.kind != "none"):
+    if (kind == "none" and default.terrain.kind != "none") or (
+        run.get("terrain") is False and default.terrain.kind != "none"
+    ):
         found.append("no_terrain")
     if run.get("reset_every") == 0:
         found.append("no_resets")
@@ -163,9 +208,11 @@ def collect(study: str | Path) -> list[Run]:
             if _old_run(rd):
                 old.append(rd.name)
     if old:
-        print(f"note: {len(old)} of {len(out)} runs in {study} were made with another experiment version than "
-              f"their scenario's current one (latest {EXPERIMENT_VERSION}; other rules; {', '.join(old[:3])}{', ...' if len(old) > 3 else ''})",
-              file=sys.stderr)
+        print(
+            f"note: {len(old)} of {len(out)} runs in {study} were made with another experiment version than "
+            f"their scenario's current one (latest {EXPERIMENT_VERSION}; other rules; {', '.join(old[:3])}{', ...' if len(old) > 3 else ''})",
+            file=sys.stderr,
+        )
     return out
 
 
@@ -175,7 +222,7 @@ def _old_run(rd: Path) -> bool:
     return any(is_old(r) for r in records if r is not None)
 
 
-def mean_se(values: Sequence[float]) -> tuple[float | None, float | None, int]:
+def mean_se(values: Sequence[float | None]) -> tuple[float | None, float | None, int]:
     v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
     n = len(v)
     if n == 0:
@@ -234,17 +281,34 @@ def cells(runs: list[Run]) -> list[dict[str, Any]]:
                 mean, se, n = mean_se([r.score for r in fin])
                 ev_h = mean_se([r.evolve_seconds / 3600 for r in rs if r.evolve_seconds is not None])[0]
                 eval_h = mean_se([r.eval_seconds / 3600 for r in fin if r.eval_seconds is not None])[0]
+                paper: float | tuple[float, float] | None
                 if table == "table1":
                     paper = PAPER.get(env, {}).get(m)
                 else:
-                    paper = PAPER_VAREA.get(env) if m == "varea" else (PAPER.get(env, {}).get("tame") if m == "tame"
-                                                                       else None)
+                    paper = (
+                        PAPER_VAREA.get(env)
+                        if m == "varea"
+                        else (PAPER.get(env, {}).get("tame") if m == "tame" else None)
+                    )
                 pm, pse = (paper if isinstance(paper, tuple) else (paper, None)) if paper is not None else (None, None)
-                rows.append({"table": table, "env": env, "method": m, "runs": len(rs), "finished": len(fin), "n": n,
-                             "mean": mean, "se": se, "paper_mean": pm, "paper_se": pse,
-                             "evolve_hours": ev_h, "eval_hours": eval_h,
-                             "seeds": " ".join(str(r.seed) for r in sorted(fin, key=lambda r: r.seed or 0)),
-                             "devices": " ".join(sorted({r.device for r in rs if r.device}))})
+                rows.append(
+                    {
+                        "table": table,
+                        "env": env,
+                        "method": m,
+                        "runs": len(rs),
+                        "finished": len(fin),
+                        "n": n,
+                        "mean": mean,
+                        "se": se,
+                        "paper_mean": pm,
+                        "paper_se": pse,
+                        "evolve_hours": ev_h,
+                        "eval_hours": eval_h,
+                        "seeds": " ".join(str(r.seed) for r in sorted(fin, key=lambda r: r.seed or 0)),
+                        "devices": " ".join(sorted({r.device for r in rs if r.device})),
+                    }
+                )
     return rows
 
 
@@ -260,13 +324,18 @@ def markdown(study: Path, runs: list[Run], rows: list[dict[str, Any]]) -> str:
     envs = [e for e in dict.fromkeys(r["env"] for r in t1) if e in ENVS or any(x["runs"] for x in t1 if x["env"] == e)]
     methods = list(dict.fromkeys(r["method"] for r in t1))
     get = {(r["table"], r["env"], r["method"]): r for r in rows}
-    out = [f"# Results of `{study}`", "",
-           "Score = mean over the scenario's tasks of the maximum 25-episode moving average of PPO training return "
-           "(SPEC 6). Each cell: ours, mean ± standard error over seeds (n runs with a score) / the paper's "
-           "Table 1 (SPEC 7). Empty: no run yet.", "",
-           "## Table 1", "",
-           "| env | " + " | ".join(_label(m) for m in methods) + " |",
-           "|---|" + "---|" * len(methods)]
+    out = [
+        f"# Results of `{study}`",
+        "",
+        "Score = mean over the scenario's tasks of the maximum 25-episode moving average of PPO training return "
+        "(SPEC 6). Each cell: ours, mean ± standard error over seeds (n runs with a score) / the paper's "
+        "Table 1 (SPEC 7). Empty: no run yet.",
+        "",
+        "## Table 1",
+        "",
+        "| env | " + " | ".join(_label(m) for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
     for e in envs:
         cs = []
         for m in methods:
@@ -276,10 +345,16 @@ def markdown(study: Path, runs: list[Run], rows: list[dict[str, Any]]) -> str:
             cs.append(f"{ours or ' '} / {paper}")
         out.append(f"| {e} | " + " | ".join(cs) + " |")
     # wall clock
-    out += ["", "## Wall-clock per method", "",
-            "Hours per run, mean over the runs: evolution (the generations' own timings in generations.jsonl) "
-            "+ evaluation (PPO, all tasks) / the paper's evolution hours (" + PAPER_HOURS_NOTE + ").", "",
-            "| method | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+    out += [
+        "",
+        "## Wall-clock per method",
+        "",
+        "Hours per run, mean over the runs: evolution (the generations' own timings in generations.jsonl) "
+        "+ evaluation (PPO, all tasks) / the paper's evolution hours (" + PAPER_HOURS_NOTE + ").",
+        "",
+        "| method | " + " | ".join(envs) + " |",
+        "|---|" + "---|" * len(envs),
+    ]
     for m in methods:
         cs = []
         for e in envs:
@@ -290,35 +365,47 @@ def markdown(study: Path, runs: list[Run], rows: list[dict[str, Any]]) -> str:
                 ours = f"{_hours(c['evolve_hours'])} + {_hours(c['eval_hours'])}"
                 if c["devices"]:
                     ours += f" ({c['devices']})"
-            paper = PAPER_HOURS.get(m, {}).get(e)
-            cs.append(f"{ours or ' '} / {_paper(paper)}")
+            cs.append(f"{ours or ' '} / {_paper(PAPER_HOURS.get(m, {}).get(e))}")
         out.append(f"| {_label(m)} | " + " | ".join(cs) + " |")
     # ablations
     ab = [r for r in rows if r["table"] == "ablations"]
     abl_rows = list(dict.fromkeys(r["method"] for r in ab))
-    out += ["", "## Ablations", "",
-            "TAME variants (recognised from each run's config.yaml against its scenario's defaults) and VarEA. "
-            "Paper: TAME's Table 1 number, and VarEA's numbers from the text (SPEC 7); the paper's other ablation "
-            "numbers are not in the spec (-).", "",
-            "| variant | " + " | ".join(envs) + " |", "|---|" + "---|" * len(envs)]
+    out += [
+        "",
+        "## Ablations",
+        "",
+        "TAME variants (recognised from each run's config.yaml against its scenario's defaults) and VarEA. "
+        "Paper: TAME's Table 1 number, and VarEA's numbers from the text (SPEC 7); the paper's other ablation "
+        "numbers are not in the spec (-).",
+        "",
+        "| variant | " + " | ".join(envs) + " |",
+        "|---|" + "---|" * len(envs),
+    ]
     for m in abl_rows:
         cs = []
         for e in envs:
             c = get[("ablations", e, m)]
             ours = _cell(c["mean"], c["se"], c["n"], c["finished"])
-            paper = PAPER_VAREA.get(e) if m == "varea" else PAPER.get(e, {}).get("tame") if m == "tame" else None
-            cs.append(f"{ours or ' '} / {_paper(paper)}")
+            ref = PAPER_VAREA.get(e) if m == "varea" else PAPER.get(e, {}).get("tame") if m == "tame" else None
+            cs.append(f"{ours or ' '} / {_paper(ref)}")
         out.append(f"| {_label(m)} | " + " | ".join(cs) + " |")
     # per-task
     fin = [r for r in runs if r.finished]
     if fin:
-        out += ["", "## Runs", "", "| run | env | method | seed | score | tasks (max MA25) | evolution h | eval h |",
-                "|---|---|---|---|---|---|---|---|"]
+        out += [
+            "",
+            "## Runs",
+            "",
+            "| run | env | method | seed | score | tasks (max MA25) | evolution h | eval h |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in sorted(fin, key=lambda r: (r.scenario, r.row, r.seed or 0)):
             tasks = ", ".join(f"{k} {_fmt(v)}" for k, v in r.tasks.items())
-            out.append(f"| {r.dir.name} | {r.scenario} | {_label(r.row)} | {r.seed} | {_fmt(r.score)} | {tasks} | "
-                       f"{_hours(r.evolve_seconds / 3600 if r.evolve_seconds is not None else None)} | "
-                       f"{_hours(r.eval_seconds / 3600 if r.eval_seconds is not None else None)} |")
+            out.append(
+                f"| {r.dir.name} | {r.scenario} | {_label(r.row)} | {r.seed} | {_fmt(r.score)} | {tasks} | "
+                f"{_hours(r.evolve_seconds / 3600 if r.evolve_seconds is not None else None)} | "
+                f"{_hours(r.eval_seconds / 3600 if r.eval_seconds is not None else None)} |"
+            )
     unfinished = [r for r in runs if not r.finished]
     if unfinished:
         out += ["", f"Not finished ({len(unfinished)}): " + ", ".join(r.dir.name for r in unfinished)]
@@ -349,10 +436,20 @@ def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
 
 
 def _run_row(r: Run) -> dict[str, Any]:
-    return {"run": r.dir.name, "env": r.scenario, "method": r.method, "ablations": "+".join(r.ablations),
-            "seed": r.seed, "finished": r.finished, "score": r.score, "evolve_seconds": r.evolve_seconds,
-            "eval_seconds": r.eval_seconds, "best_fitness": r.best_fitness, "device": r.device,
-            "tasks": json.dumps(r.tasks)}
+    return {
+        "run": r.dir.name,
+        "env": r.scenario,
+        "method": r.method,
+        "ablations": "+".join(r.ablations),
+        "seed": r.seed,
+        "finished": r.finished,
+        "score": r.score,
+        "evolve_seconds": r.evolve_seconds,
+        "eval_seconds": r.eval_seconds,
+        "best_fitness": r.best_fitness,
+        "device": r.device,
+        "tasks": json.dumps(r.tasks),
+    }
 
 
 def _csv(rows: list[dict[str, Any]]) -> str:

@@ -49,7 +49,7 @@ class Recording:
 
     def body_labels(self, slot: int) -> np.ndarray:
         """(E, num_joints) primitive labels of the body in `slot`, joints in `joint_nodes()` order."""
-        body = self.pm.bodies[slot]
+        body = self.pm.body(slot)
         return self.labels[:, self.pm.joint_actuator[slot, : body.num_joints]].astype(np.int64)
 
     def poses(self, episode: int, frame: int, data: mujoco.MjData | None = None) -> mujoco.MjData:

@@ -21,10 +21,11 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -42,8 +43,8 @@ HOST = "127.0.0.1"
 class NewtonScene:
     """A Newton model of a recording's population and the map from its bodies to MuJoCo's."""
 
-    model: object  # newton.Model
-    state: object  # newton.State whose body_q is written every frame
+    model: Any  # newton.Model (newton is imported when a viewer is made)
+    state: Any  # newton.State whose body_q is written every frame
     mj_body: np.ndarray  # (newton body_count,) MuJoCo body id of each Newton body
     rec: Recording
     data: mujoco.MjData
@@ -60,7 +61,7 @@ def newton_scene(rec: Recording, decorate: bool = True) -> NewtonScene:
     import newton
     import warp as wp
 
-    wp.config.quiet = True
+    wp.config.quiet = True  # type: ignore[attr-defined]  # a runtime setting Warp's stubs omit
     if decorate:  # the renderer's colours, so both viewers show the same bodies
         from .render import decorate as _decorate
 
@@ -102,7 +103,9 @@ def camera_pose(rec: Recording) -> tuple[np.ndarray, float, float]:
     return pos, pitch, yaw
 
 
-def replay(viewer, scene: NewtonScene, loops: int = 1, realtime: bool = False, stop: threading.Event | None = None) -> int:
+def replay(
+    viewer, scene: NewtonScene, loops: int = 1, realtime: bool = False, stop: threading.Event | None = None
+) -> int:
     """Log every frame of every episode to `viewer` (`loops` times; 0 = until `stop` is set or the
     viewer closes). Returns the frames logged."""
     rec = scene.rec
@@ -134,11 +137,12 @@ def viser_viewer(scene: NewtonScene, port: int | None = None, record_to: str | N
     """A `newton.viewer.ViewerViser` on 127.0.0.1 showing `scene`, its camera on the population."""
     import newton
 
-    v = newton.viewer.ViewerViser(host=HOST, port=port or free_port(), verbose=verbose, record_to_viser=record_to,
-                                  label="tame_warp")
+    v = newton.viewer.ViewerViser(
+        host=HOST, port=port or free_port(), verbose=verbose, record_to_viser=record_to, label="tame_warp"
+    )
     v.set_model(scene.model)
     pos, pitch, yaw = camera_pose(scene.rec)
-    v.set_camera(pos, pitch, yaw)
+    v.set_camera(pos, pitch, yaw)  # type: ignore[arg-type]  # Newton takes any 3-sequence
     return v
 
 
@@ -191,8 +195,12 @@ def play_server(path: str | Path, port: int | None = None):
         def log_message(self, *args):
             pass
 
-    Handler.extensions_map = {**SimpleHTTPRequestHandler.extensions_map, ".js": "application/javascript",
-                              ".wasm": "application/wasm", ".viser": "application/octet-stream"}
+    Handler.extensions_map = {
+        **SimpleHTTPRequestHandler.extensions_map,
+        ".js": "application/javascript",
+        ".wasm": "application/wasm",
+        ".viser": "application/octet-stream",
+    }
     server = ThreadingHTTPServer((HOST, port or free_port()), Handler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     return server, f"http://{HOST}:{server.server_address[1]}/?playbackPath=recording.viser"
@@ -201,9 +209,13 @@ def play_server(path: str | Path, port: int | None = None):
 # ---- command line ------------------------------------------------------------------------------
 @dataclass
 class ViewerArgs:
-    body: str | None = key(None, "body JSON, run directory (its best `top` bodies side by side, as in one "
-                           "population model) or a predefined body (`cheetah`, `reacher`)", shown="required",
-                           text="any")
+    body: str | None = key(
+        None,
+        "body JSON, run directory (its best `top` bodies side by side, as in one "
+        "population model) or a predefined body (`cheetah`, `reacher`)",
+        shown="required",
+        text="any",
+    )
     top: int = key(6, "a run: how many of its best bodies", lo=1, hi=30)
     episodes: int = key(2, "random-primitive episodes, one after the other (as for `render` videos)", lo=1, hi=100)
     seed: int = key(0, "the seed of the primitives, start noise and terrain", lo=0, hi=2**31 - 1)
@@ -211,11 +223,18 @@ class ViewerArgs:
     terrain: bool = key(True, "the scenario's terrain (false: flat ground)")
     viser: str | None = key(None, "write a Viser replay file (`.viser`) and exit", shown="none", text="any")
     usd: str | None = key(None, "write a USD stage (`.usd`, `.usda`, `.usdc`) and exit", shown="none", text="any")
-    serve: bool | None = key(None, "live viewer at http://127.0.0.1:<port>, replaying the episodes in a loop in real "
-                             "time until Ctrl-C", shown="true when neither `viser` nor `usd`")
+    serve: bool | None = key(
+        None,
+        "live viewer at http://127.0.0.1:<port>, replaying the episodes in a loop in real time until Ctrl-C",
+        shown="true when neither `viser` nor `usd`",
+    )
     port: int = key(8080, "the live viewer's or `play`'s port", lo=1024, hi=65535)
-    play: str | None = key(None, "serve a replay file written with `viser=`: nothing is simulated, no run directory "
-                           "needed", shown="none", text="any")
+    play: str | None = key(
+        None,
+        "serve a replay file written with `viser=`: nothing is simulated, no run directory needed",
+        shown="none",
+        text="any",
+    )
 
 
 KEYS = specs(ViewerArgs)
@@ -233,6 +252,7 @@ def _check_out(key: str, path: str | None, suffixes: tuple[str, ...]) -> None:
 
 def _wait_forever(msg: str) -> None:
     """Block until Ctrl-C or SIGTERM (both end in a clean shutdown)."""
+
     def _stop(signum, frame):
         raise KeyboardInterrupt
 
@@ -262,8 +282,14 @@ def _run(words: list[str]) -> int:
     serve = a.serve if a.serve is not None else (a.viser is None and a.usd is None)
     src = load_source(a.body)
     entries = src.top(a.top)
-    rec = record([e.body for e in entries], src.scenario, a.episodes, np.random.default_rng(a.seed),
-                 flat=not a.terrain, every=a.every)
+    rec = record(
+        [e.body for e in entries],
+        src.scenario,
+        a.episodes,
+        np.random.default_rng(a.seed),
+        flat=not a.terrain,
+        every=a.every,
+    )
     scene = newton_scene(rec)
     what = f"{len(entries)} bodies x {rec.episodes} episodes x {rec.frames} frames"
     if a.viser:

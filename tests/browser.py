@@ -18,7 +18,9 @@ def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def screenshot(url: str, path: str, width: int = 960, height: int = 640, wait: float = 6.0, timeout: float = 90.0) -> bytes:
+def screenshot(
+    url: str, path: str, width: int = 960, height: int = 640, wait: float = 6.0, timeout: float = 90.0
+) -> bytes:
     """Open `url`, wait `wait` seconds, write a PNG of the viewport to `path` and return it."""
     from websockets.sync.client import connect
 
@@ -27,9 +29,18 @@ def screenshot(url: str, path: str, width: int = 960, height: int = 640, wait: f
         raise RuntimeError("chromium is not installed (Debian: apt-get install chromium)")
     profile = tempfile.mkdtemp(prefix="tw-chromium-")
     proc = subprocess.Popen(
-        [exe, *FLAGS, f"--window-size={width},{height}", "--remote-debugging-port=0", f"--user-data-dir={profile}",
-         "--enable-unsafe-swiftshader", "about:blank"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        [
+            exe,
+            *FLAGS,
+            f"--window-size={width},{height}",
+            "--remote-debugging-port=0",
+            f"--user-data-dir={profile}",
+            "--enable-unsafe-swiftshader",
+            "about:blank",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         ws_url, t0 = None, time.monotonic()

@@ -1,5 +1,6 @@
 """Fixtures shared by the test files (pytest finds this file itself; helpers that are plain
 functions live in tests/bodies.py and tests/commands.py, imported by name)."""
+
 from __future__ import annotations
 
 import os
@@ -9,6 +10,27 @@ import torch
 
 # Every figure the tests draw goes to files: no display on CI
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--runslow", action="store_true", default=False, help="also run the tests marked slow (.ci/run does)"
+    )
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "slow: over ~20 s on a 2-core CPU; skipped by `python -m pytest -q`, run by `--runslow` (.ci/run)"
+    )
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--runslow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --runslow (.ci/run runs every test)")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture

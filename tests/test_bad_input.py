@@ -20,8 +20,15 @@ from tame_warp.scenarios import ConfigError
 GOOD = cheetah().to_dict()
 FIELDS = ["parent", "extent", "radius", "attachment", "joint"]
 junk = st.one_of(
-    st.none(), st.booleans(), st.text(max_size=5), st.just(float("nan")), st.just(float("inf")), st.just(-1e300),
-    st.integers(-10**6, 10**6), st.lists(st.integers(), max_size=4), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+    st.none(),
+    st.booleans(),
+    st.text(max_size=5),
+    st.just(float("nan")),
+    st.just(float("inf")),
+    st.just(-1e300),
+    st.integers(-(10**6), 10**6),
+    st.lists(st.integers(), max_size=4),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
 )
 
 
@@ -60,10 +67,28 @@ def test_from_dict_names_the_field(mutate, needle):
     assert needle in str(exc.value) and "\n" not in str(exc.value)
 
 
-KEYS = ["generations", "population", "episodes", "seed", "lr", "epochs", "rollout.steps", "physics.timestep",
-        "morphology.max_nodes", "terrain.max_height", "algo", "scenario", "backend", "nonsense_key"]
-VALUES = st.one_of(st.integers(-10**9, 10**9), st.floats(allow_nan=True, allow_infinity=True), st.text(
-    alphabet="abcxyz-_.0123456789", min_size=1, max_size=8), st.sampled_from(["null", "true", "[1,2]", "nan", "inf"]))
+KEYS = [
+    "generations",
+    "population",
+    "episodes",
+    "seed",
+    "lr",
+    "epochs",
+    "rollout.steps",
+    "physics.timestep",
+    "morphology.max_nodes",
+    "terrain.max_height",
+    "algo",
+    "scenario",
+    "backend",
+    "nonsense_key",
+]
+VALUES = st.one_of(
+    st.integers(-(10**9), 10**9),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(alphabet="abcxyz-_.0123456789", min_size=1, max_size=8),
+    st.sampled_from(["null", "true", "[1,2]", "nan", "inf"]),
+)
 
 
 @settings(max_examples=300, deadline=None)
@@ -78,13 +103,29 @@ def test_run_config_overrides_fail_with_one_line(key, value):
 
 
 # ---- whole-structure fuzzing of the JSON contract ----------------------------------------------
-huge = st.one_of(st.just(10**400), st.just(-(10**400)), st.just(1e308), st.just(-1e308), st.just(float("-inf")),
-                 st.just(1e-320), st.just(2**63), st.just(-(2**63)))
-anything = st.recursive(st.one_of(junk, huge), lambda inner: st.one_of(st.lists(inner, max_size=4),
-                        st.dictionaries(st.sampled_from(["type", "limit", "gear", "parent", "x"]), inner, max_size=3)),
-                        max_leaves=6)
-BODIES = [cheetah().to_dict()] + [__import__("bodies").walker(s).to_dict() for s in ("2d", "3d")] + [
-    __import__("bodies").arm(s).to_dict() for s in ("reach", "push")]
+huge = st.one_of(
+    st.just(10**400),
+    st.just(-(10**400)),
+    st.just(1e308),
+    st.just(-1e308),
+    st.just(float("-inf")),
+    st.just(1e-320),
+    st.just(2**63),
+    st.just(-(2**63)),
+)
+anything = st.recursive(
+    st.one_of(junk, huge),
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4),
+        st.dictionaries(st.sampled_from(["type", "limit", "gear", "parent", "x"]), inner, max_size=3),
+    ),
+    max_leaves=6,
+)
+BODIES = (
+    [cheetah().to_dict()]
+    + [__import__("bodies").walker(s).to_dict() for s in ("2d", "3d")]
+    + [__import__("bodies").arm(s).to_dict() for s in ("reach", "push")]
+)
 
 
 @st.composite
@@ -165,16 +206,29 @@ def random_geometry(draw):
         length = draw(st.floats(0.1, 0.75))
         a, b = draw(st.floats(0, 2 * math.pi)), draw(st.floats(0, math.pi)) if scen == "3d" else math.pi / 2
         ext = [length * math.cos(a) * math.sin(b), length * math.cos(b), length * math.sin(a) * math.sin(b)]
-        joint = None if i == 0 else {"type": "hinge_y" if scen == "2d" else draw(st.sampled_from(["hinge_y", "hinge_z"])),
-                                      "limit": 45.0, "gear": 60}
+        joint = (
+            None
+            if i == 0
+            else {
+                "type": "hinge_y" if scen == "2d" else draw(st.sampled_from(["hinge_y", "hinge_z"])),
+                "limit": 45.0,
+                "gear": 60,
+            }
+        )
         free = [k for k in range(i) if children[k] < 3]
         parent = -1 if i == 0 else draw(st.sampled_from(free))
         if parent >= 0:
             children[parent] += 1
         children.append(0)
-        nodes.append({"parent": parent, "extent": [round(v, 9) for v in ext], "radius": draw(st.floats(0.04, 0.07)),
-                      "attachment": 0.0 if i == 0 else draw(st.sampled_from([0.0, 0.5, 1.0, draw(st.floats(0, 1))])),
-                      "joint": joint})
+        nodes.append(
+            {
+                "parent": parent,
+                "extent": [round(v, 9) for v in ext],
+                "radius": draw(st.floats(0.04, 0.07)),
+                "attachment": 0.0 if i == 0 else draw(st.sampled_from([0.0, 0.5, 1.0, draw(st.floats(0, 1))])),
+                "joint": joint,
+            }
+        )
     return {"scenario": scen, "nodes": nodes}
 
 
@@ -215,15 +269,50 @@ def test_load_json_of_a_bad_file_is_one_line(tmp_path):
 
 # ---- the evolve command line, end to end through main() ---------------------------------------
 RUN_KEYS = [f.name for f in dataclasses.fields(RunConfig)]
-SC_KEYS = ["rollout.steps", "rollout.primitive", "physics.timestep", "morphology.max_nodes", "morphology.gear",
-           "morphology.radius", "terrain.max_height", "fitness.lam", "mutation.bogus", "nonsense.key"]
+SC_KEYS = [
+    "rollout.steps",
+    "rollout.primitive",
+    "physics.timestep",
+    "morphology.max_nodes",
+    "morphology.gear",
+    "morphology.radius",
+    "terrain.max_height",
+    "fitness.lam",
+    "mutation.bogus",
+    "nonsense.key",
+]
 word_value = st.one_of(
-    VALUES, st.sampled_from(["", "[]", "[1,[2]]", "{a:1}", "'quoted'", '"x y"', "a,b", "1,2,3", "${oc.env:HOME}",
-                             "-1", "1e400", "-0.0", "0x1f", "üñí", "a=b", "tame", "cpu", "cuda:0", "native"]))
+    VALUES,
+    st.sampled_from(
+        [
+            "",
+            "[]",
+            "[1,[2]]",
+            "{a:1}",
+            "'quoted'",
+            '"x y"',
+            "a,b",
+            "1,2,3",
+            "${oc.env:HOME}",
+            "-1",
+            "1e400",
+            "-0.0",
+            "0x1f",
+            "üñí",
+            "a=b",
+            "tame",
+            "cpu",
+            "cuda:0",
+            "native",
+        ]
+    ),
+)
 word = st.one_of(
-    st.builds(lambda k, v: f"{k}={v}", st.sampled_from(RUN_KEYS + SC_KEYS + ["", "+seed", "~seed", "a b", "--x"]),
-              word_value),
-    st.text(alphabet="abcz=,.-+~[]{}'\" 019", max_size=12))
+    st.builds(
+        lambda k, v: f"{k}={v}", st.sampled_from(RUN_KEYS + SC_KEYS + ["", "+seed", "~seed", "a b", "--x"]), word_value
+    ),
+    st.text(alphabet="abcz=,.-+~[]{}'\" 019", max_size=12),
+)
 
 
 @settings(max_examples=800, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -234,8 +323,11 @@ def test_cli_words_fail_with_one_line_exit_2(words, multirun, tmp_path_factory):
     calls = []
     argv = (["-m"] if multirun else []) + words
     err = io.StringIO()
-    with mock.patch.object(evolve.command, "run", lambda cfg, sc, ov, given=None: calls.append(cfg)), \
-            contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    with (
+        mock.patch.object(evolve.command, "run", lambda cfg, sc, ov, given=None: calls.append(cfg)),
+        contextlib.redirect_stderr(err),
+        contextlib.redirect_stdout(io.StringIO()),
+    ):
         code = evolve.main(argv)
     if code == 0:
         assert calls or any(w in ("-h", "--help") for w in words)
@@ -245,5 +337,5 @@ def test_cli_words_fail_with_one_line_exit_2(words, multirun, tmp_path_factory):
     lines = err.getvalue().strip().splitlines()
     assert code == 2 and not calls and len(lines) == 1, (code, lines)
     assert lines[0].startswith("error: ")
-    field_ = lines[0][len("error: "):].split(":", 1)[0]
+    field_ = lines[0][len("error: ") :].split(":", 1)[0]
     assert any(field_ == w.split("=", 1)[0].lstrip("+~") or field_ in w for w in words) or field_ in RUN_KEYS, lines

@@ -39,8 +39,11 @@ def _bodies(sc, n, seed=0):
 def _signal_states(body, labels, rng, gain=1.0, base_noise=0.0):
     """(E, num_nodes, 3): a limb's x/z = gain * (sign pattern of its joint's label) + noise."""
     E = labels.shape[0]
-    st = rng.normal(0.0, base_noise, size=(E, body.num_nodes, 3)).astype(np.float32) if base_noise else \
-        np.zeros((E, body.num_nodes, 3), np.float32)
+    st = (
+        rng.normal(0.0, base_noise, size=(E, body.num_nodes, 3)).astype(np.float32)
+        if base_noise
+        else np.zeros((E, body.num_nodes, 3), np.float32)
+    )
     for j, node in enumerate(body.joint_nodes()):
         lab = labels[:, j]
         st[:, node, 0] += gain * np.where(lab % 2 == 0, 1.0, -1.0)
@@ -110,7 +113,7 @@ def test_packed_graphs_match_pyg_and_the_padded_forward(aggr):
         b = bodies[int(body[s])]
         J = b.num_joints
         ref = pyg(x[s, :J], torch.from_numpy(line_graph(b, SC2D)[1]))
-        torch.testing.assert_close(packed[start:start + J], ref, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(packed[start : start + J], ref, rtol=1e-5, atol=1e-5)
         start += J
 
 
@@ -124,8 +127,11 @@ def test_packed_training_and_fitness_reproduce_the_padded_ones():
         trainer = Trainer.fresh(buf, ClassifierConfig(layout=layout, precision="fp32"), seed=2)
         assert trainer.packed == (layout == "packed")
         stats = trainer.train(buf, 4, generator=7)
-        out[layout] = (stats, fitness(trainer.model, buf, noise_seed=3),
-                       torch.cat([p.detach().reshape(-1) for p in trainer.model.parameters()]))
+        out[layout] = (
+            stats,
+            fitness(trainer.model, buf, noise_seed=3),
+            torch.cat([p.detach().reshape(-1) for p in trainer.model.parameters()]),
+        )
     (sa, fa, wa), (sb, fb, wb) = out["padded"], out["packed"]
     assert sa.batches == sb.batches == 12 and sa.samples == sb.samples == 270
     assert sa.loss == pytest.approx(sb.loss, rel=1e-5) and sa.accuracy == pytest.approx(sb.accuracy, abs=1e-3)
@@ -153,13 +159,16 @@ def _four_joint_2d_body():
     """0 root; 1 (end of 0) and 2 (start of 0) children of 0; 3 and 4 children of 1.
     Joints 0-3 are nodes 1-4; bodies {0,1}, {0,2}, {1,3}, {1,4}: pairs 0-1 (root), 0-2, 0-3, 2-3
     (node 1); joint 1 shares nothing with 2 or 3."""
-    return Morphology("2d", [
-        Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
-        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
-        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.0, Joint("hinge_y", 40.0, 60.0)),
-        Node(1, np.array([0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
-        Node(1, np.array([-0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
-    ])
+    return Morphology(
+        "2d",
+        [
+            Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
+            Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+            Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.0, Joint("hinge_y", 40.0, 60.0)),
+            Node(1, np.array([0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+            Node(1, np.array([-0.3, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_y", 40.0, 60.0)),
+        ],
+    )
 
 
 FOUR_JOINT_EDGES = [  # every directed edge twice, sorted by (source, target)
@@ -196,8 +205,9 @@ def test_sum_over_doubled_edges_is_twice_the_single_sum_and_mean_is_unchanged():
     b = _four_joint_2d_body()
     buf = ClassifierBuffer(SC2D)
     rng = np.random.default_rng(0)
-    buf.add_body(0, b, SC2D, rng.integers(0, 4, (3, 4)), rng.normal(size=(3, 5, 3)).astype(np.float32),
-                 np.ones(3, bool))
+    buf.add_body(
+        0, b, SC2D, rng.integers(0, 4, (3, 4)), rng.normal(size=(3, 5, 3)).astype(np.float32), np.ones(3, bool)
+    )
     x, adj2, _, _ = buf.batch(torch.arange(3), torch.Generator().manual_seed(0))
     adj1 = (adj2 > 0).float()
     assert adj2.max() == 2.0
@@ -227,6 +237,7 @@ def test_default_aggregation_is_sum_and_mean_is_a_key():
     with pytest.raises(ValueError, match="aggr"):
         ClassifierConfig.from_dict({"aggr": "max"})
     from tame_warp.config import RunConfig, build
+
     assert RunConfig().aggr == "add"
     assert build([("aggr", "mean")])[0].aggr == "mean"
 
@@ -258,22 +269,25 @@ def test_arm_with_base_has_nodes_minus_one_joints_and_reads_the_base():
     F_ = buf.feat_dim
     for e in range(2):
         for j, (p, c) in enumerate(joint_bodies(b).tolist()):
-            torch.testing.assert_close(x[e, j, F_: F_ + 3], torch.from_numpy(st[e, p]))  # base xpos for j = 0
-            torch.testing.assert_close(x[e, j, F_ + 3:], torch.from_numpy(st[e, c]))
+            torch.testing.assert_close(x[e, j, F_ : F_ + 3], torch.from_numpy(st[e, p]))  # base xpos for j = 0
+            torch.testing.assert_close(x[e, j, F_ + 3 :], torch.from_numpy(st[e, c]))
     assert (labels[:, 3:] == IGNORE_INDEX).all() and (labels[:, :3] == 0).all()
 
 
 def test_segment_features_are_relative_to_the_root_start():
     """SPEC 4: limb start / end points at rest relative to the root's start (the root at 0)."""
     sc = load_scenario("3d")
-    b = Morphology("3d", [
-        Node(-1, np.array([0.4, 0.2, 0.0]), 0.05, 0.0, None),
-        Node(0, np.array([0.0, 0.3, -0.2]), 0.05, 0.5, Joint("hinge_y", 40.0, 60.0)),
-        Node(1, np.array([0.1, 0.0, 0.3]), 0.05, 1.0, Joint("hinge_z", 40.0, 60.0)),
-    ])
+    b = Morphology(
+        "3d",
+        [
+            Node(-1, np.array([0.4, 0.2, 0.0]), 0.05, 0.0, None),
+            Node(0, np.array([0.0, 0.3, -0.2]), 0.05, 0.5, Joint("hinge_y", 40.0, 60.0)),
+            Node(1, np.array([0.1, 0.0, 0.3]), 0.05, 1.0, Joint("hinge_z", 40.0, 60.0)),
+        ],
+    )
     feats, _ = line_graph(b, sc)
     ld = 11
-    root, n1, n2 = feats[0, :ld], feats[0, ld:2 * ld], feats[1, ld:2 * ld]
+    root, n1, n2 = feats[0, :ld], feats[0, ld : 2 * ld], feats[1, ld : 2 * ld]
     np.testing.assert_allclose(root[5:], [0, 0, 0, 0.4, 0.2, 0.0], atol=1e-6)
     np.testing.assert_allclose(n1[5:], [0.2, 0.1, 0.0, 0.2, 0.4, -0.2], atol=1e-6)
     np.testing.assert_allclose(n2[5:], [0.2, 0.4, -0.2, 0.3, 0.4, 0.1], atol=1e-6)
@@ -474,7 +488,11 @@ def test_fitness_formula_by_hand():
             x = np.concatenate([feats, par, st[jb[:, 1]]], axis=1)
             logits = pyg(torch.tensor(x, dtype=torch.float32), torch.from_numpy(ei)).double().detach().numpy()
             lab = buf.labels[s0 + e, : b.num_joints].numpy()
-            logp = logits - np.log(np.exp(logits - logits.max(1, keepdims=True)).sum(1, keepdims=True)) - logits.max(1, keepdims=True)
+            logp = (
+                logits
+                - np.log(np.exp(logits - logits.max(1, keepdims=True)).sum(1, keepdims=True))
+                - logits.max(1, keepdims=True)
+            )
             ces += list(-logp[np.arange(len(lab)), lab])
             hits += list(logits.argmax(1) == lab)
         ce_m = np.mean(ces)
@@ -728,9 +746,21 @@ def test_tiny_run_trains_from_a_fresh_model_at_the_releases_generations(tmp_path
     from tame_warp import evolve
     from tame_warp.config import build
 
-    cfg, sc, ov = build([("scenario", "2d"), ("backend", "native"), ("progress", False), ("generations", 10),
-                         ("population", 2), ("episodes", 2), ("epochs", 1), ("reset_every", 4),
-                         ("precision", "fp32"), ("rollout.steps", 5), ("out", str(tmp_path / "run"))])
+    cfg, sc, ov = build(
+        [
+            ("scenario", "2d"),
+            ("backend", "native"),
+            ("progress", False),
+            ("generations", 10),
+            ("population", 2),
+            ("episodes", 2),
+            ("epochs", 1),
+            ("reset_every", 4),
+            ("precision", "fp32"),
+            ("rollout.steps", 5),
+            ("out", str(tmp_path / "run")),
+        ]
+    )
     evo = evolve.make_evolution(cfg, sc, ov, tmp_path / "run", log=lambda *a: None)
     monkeypatch.setattr(evo, "write_outputs", lambda: None)
     monkeypatch.setattr(evo, "checkpoint", lambda: None)

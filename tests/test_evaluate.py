@@ -51,8 +51,18 @@ def _step_and_check(env: BodyVecEnv, rng: np.random.Generator, steps: int = 5) -
         assert not done.any(), "a world finished during the kernel check"
         ctrl = K.apply_actions_np(actions, lay["actuator"], np.zeros_like(after["ctrl"]))
         np.testing.assert_allclose(after["ctrl"], ctrl, atol=1e-6)
-        ref = K.reward_done_np(after, lay, tab, after["task_of"], after["goal"], before["prev_dist"],
-                               before["ep_step"], before["ep_return"], env.max_episode_length, UNSTABLE_THRESHOLD)
+        ref = K.reward_done_np(
+            after,
+            lay,
+            tab,
+            after["task_of"],
+            after["goal"],
+            before["prev_dist"],
+            before["ep_step"],
+            before["ep_return"],
+            env.max_episode_length,
+            UNSTABLE_THRESHOLD,
+        )
         np.testing.assert_allclose(rew.numpy(), ref["reward"], rtol=1e-4, atol=1e-4)
         np.testing.assert_array_equal(after["ep_step"], ref["ep_step"])
         np.testing.assert_allclose(after["ep_return"], ref["ep_return"], rtol=1e-4, atol=1e-3)
@@ -68,8 +78,9 @@ def test_vecenv_contract_and_time_limit():
     # 8 limbs x 6 + 6 joints x 2, no task extras for a velocity task
     assert env.num_obs == 6 * 8 + 2 * 6 and env.num_actions == 6
     assert env.stats.graph_captured
-    env.episode_length_buf.copy_(torch.tensor([0, 0, env.max_episode_length - 2, env.max_episode_length - 1],
-                                              dtype=torch.int32))
+    env.episode_length_buf.copy_(
+        torch.tensor([0, 0, env.max_episode_length - 2, env.max_episode_length - 1], dtype=torch.int32)
+    )
     zeros = torch.zeros(4, env.num_actions)
     _, _, d1, e1 = env.step(zeros)
     assert d1.tolist() == [0, 0, 0, 1] and e1["time_outs"].tolist() == [0, 0, 0, 1]
@@ -237,13 +248,16 @@ def test_bodies_and_tasks_resolve(tmp_path):
         config_from_words(["body=cheetah", "envs=0"])
 
 
-@pytest.mark.parametrize("words,field", [
-    (["body=cheetah", "steps=-5"], "steps"),
-    (["body=cheetah", "colour=red"], "colour"),
-    (["body=/nonexistent.json"], "body"),
-    (["body=cheetah", "tasks=[forward,fly]"], "tasks"),
-    (["body=cheetah", "steps=10", "scale=0.5"], "steps"),
-])
+@pytest.mark.parametrize(
+    "words,field",
+    [
+        (["body=cheetah", "steps=-5"], "steps"),
+        (["body=cheetah", "colour=red"], "colour"),
+        (["body=/nonexistent.json"], "body"),
+        (["body=cheetah", "tasks=[forward,fly]"], "tasks"),
+        (["body=cheetah", "steps=10", "scale=0.5"], "steps"),
+    ],
+)
 def test_cli_bad_input_is_one_line_exit_2(words, field):
     p = subprocess.run([sys.executable, "-m", "tame_warp.evaluate", *words], capture_output=True, text=True)
     assert p.returncode == 2, p.stderr

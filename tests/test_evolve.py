@@ -13,9 +13,9 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
-
 from bodies import walker
 from commands import run_module
+
 from tame_warp import evolve
 from tame_warp.morphology import Morphology
 
@@ -57,17 +57,27 @@ def test_best_body_ranks_non_finite_last_and_keeps_the_first_of_equals():
     assert evolve.best_body(recs).id == 3
     assert evolve.best_body(recs[:1]).id == 0  # nothing scored: the first body
     cols = fitness_columns(recs)
-    assert cols["best_id"] == 3 and cols["best_fitness"] == 0.7 and cols["top5_mean_fitness"] == pytest.approx(0.6333333)
+    assert (
+        cols["best_id"] == 3 and cols["best_fitness"] == 0.7 and cols["top5_mean_fitness"] == pytest.approx(0.6333333)
+    )
 
 
 def _check_run_dir(out: Path, scenario: str, algo: str = "tame"):
     cfg = yaml.safe_load((out / "config.yaml").read_text())
     assert cfg["run"]["scenario"] == scenario and cfg["run"]["algo"] == algo
-    gens = [json.loads(l) for l in (out / "generations.jsonl").read_text().splitlines()]
-    for key in ("generation", "best_fitness", "mean_fitness", "n_bodies", "seconds", "sim_seconds", "train_seconds",
-                "classifier_accuracy"):
+    gens = [json.loads(line) for line in (out / "generations.jsonl").read_text().splitlines()]
+    for key in (
+        "generation",
+        "best_fitness",
+        "mean_fitness",
+        "n_bodies",
+        "seconds",
+        "sim_seconds",
+        "train_seconds",
+        "classifier_accuracy",
+    ):
         assert key in gens[-1], key
-    bodies = [json.loads(l) for l in (out / "bodies.jsonl").read_text().splitlines()]
+    bodies = [json.loads(line) for line in (out / "bodies.jsonl").read_text().splitlines()]
     assert [b["id"] for b in bodies] == list(range(len(bodies)))
     for b in bodies:
         Morphology.from_dict(b["morphology"])
@@ -114,8 +124,12 @@ def test_kill_and_resume_gives_the_same_bodies(tmp_path):
     assert _cli(*words, f"out={ref}").returncode == 0
     out = tmp_path / "killed"
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.Popen([sys.executable, "-m", "tame_warp.evolve", *words, f"out={out}"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tame_warp.evolve", *words, f"out={out}"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     gens = out / "generations.jsonl"
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:

@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from tame_warp import evolve, experiment, runs, study, table
-from tame_warp.runs import load_source
 from tame_warp.evaluate import _prepare_out
 from tame_warp.evaluate import main as evaluate_main
 from tame_warp.experiment import EXPERIMENT_VERSION, version_for
+from tame_warp.runs import load_source
 
 # algo=random: one sampled body, no rollout, no training: the cheapest run directory there is
 WORDS = ["scenario=reach", "algo=random", "preset=smoke", "backend=native", "progress=false"]
@@ -61,8 +61,10 @@ def test_each_scenario_has_the_version_of_its_last_rule_change():
 
 
 def test_a_run_records_its_experiment_and_resumes(run_dir, capsys):
-    for made in (json.loads((run_dir / "config.json").read_text())["experiment"],
-                 runs.load_checkpoint(run_dir)["config"]["experiment"]):
+    for made in (
+        json.loads((run_dir / "config.json").read_text())["experiment"],
+        runs.load_checkpoint(run_dir)["config"]["experiment"],
+    ):
         assert made["version"] == CURRENT
         assert set(made["packages"]) == set(experiment.PACKAGES) and made["packages"]["mujoco"]
         assert made["python"]
@@ -93,7 +95,7 @@ def test_other_package_versions_only_warn(run_dir, capsys):
     _edit_config(run_dir, lambda c: c["experiment"]["packages"].update(numpy="0.0.1"))
     capsys.readouterr()
     assert evolve.main([f"out={run_dir}", "resume=true", "progress=false"]) == 0
-    warned = [l for l in capsys.readouterr().err.splitlines() if l.startswith("warning:")]
+    warned = [w for w in capsys.readouterr().err.splitlines() if w.startswith("warning:")]
     assert len(warned) == 1 and "numpy 0.0.1 (now " in warned[0] and str(run_dir) in warned[0]
     assert json.loads((run_dir / "config.json").read_text())["experiment"]["packages"]["numpy"] == "0.0.1"
 

@@ -20,9 +20,9 @@ from unittest import mock
 
 import numpy as np
 import pytest
-
 from bodies import walker
 from commands import run_module
+
 from tame_warp import evolve, faults, runs
 from tame_warp.config import run_from_words
 from tame_warp.rollout import PhysicsOverflowError
@@ -34,14 +34,23 @@ TIMING = {"seconds", "sim_seconds", "train_seconds", "initial_sim_seconds"}
 
 def _cli(*words, fault=None, timeout=600):
     """The evolve command with `fault` injected (tame_warp.faults), or none even if this process has one."""
-    return run_module("tame_warp.evolve", *words, timeout=timeout, env={faults.ENV: fault} if fault else None,
-                      drop_env=() if fault else (faults.ENV,), cwd=REPO)
+    return run_module(
+        "tame_warp.evolve",
+        *words,
+        timeout=timeout,
+        env={faults.ENV: fault} if fault else None,
+        drop_env=() if fault else (faults.ENV,),
+        cwd=REPO,
+    )
 
 
 def _snapshot(d: Path) -> dict[str, tuple[str, int]]:
     """Every file under d: (sha256, mtime_ns)."""
-    return {str(p.relative_to(d)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(d.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(d)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+        for p in sorted(d.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _gens(out: Path) -> list[dict]:
@@ -236,8 +245,9 @@ def test_exploding_body_is_excluded_and_ranked_last(tmp_path, monkeypatch):
     monkeypatch.setattr(evolve.tame.M, "sample", sample)
     monkeypatch.setattr(evolve.tame, "collect", collect)
     out = tmp_path / "run"
-    cfg, sc, ov = run_from_words(["scenario=2d", "generations=3", "preset=smoke", "backend=native",
-                                     "progress=false", f"out={out}"])
+    cfg, sc, ov = run_from_words(
+        ["scenario=2d", "generations=3", "preset=smoke", "backend=native", "progress=false", f"out={out}"]
+    )
     said = []
     evolve.run(cfg, sc, ov, log=said.append)
     bodies = runs.read_jsonl(out / "bodies.jsonl")
@@ -332,8 +342,9 @@ def _in_namespace(script: str, timeout=600):
         pytest.skip("no private mount namespace here (unshare -m / -rm refused): cannot mount a small or read-only fs")
     env = dict(os.environ, MPLBACKEND="Agg", PY=sys.executable)
     env.pop(faults.ENV, None)
-    return subprocess.run([*prefix, "sh", "-c", script], capture_output=True, text=True, timeout=timeout, env=env,
-                          cwd=REPO)
+    return subprocess.run(
+        [*prefix, "sh", "-c", script], capture_output=True, text=True, timeout=timeout, env=env, cwd=REPO
+    )
 
 
 def test_real_full_disk(tmp_path, reference):
@@ -367,7 +378,11 @@ cp -r {fs}/run {keep}/run
     rd = lambda n: (keep / n).read_text()  # noqa: E731
     # (a) refused up front: exit 2, one line naming out and the sizes, nothing written
     assert rd("a.rc").strip() == "2", rd("a.err")
-    assert rd("a.err").count("\n") == 1 and rd("a.err").startswith(f"error: out: {fs}/big has ") and "needs about" in rd("a.err")
+    assert (
+        rd("a.err").count("\n") == 1
+        and rd("a.err").startswith(f"error: out: {fs}/big has ")
+        and "needs about" in rd("a.err")
+    )
     assert rd("a.ls").strip() == ""
     # (b) the kernel's ENOSPC mid-run
     assert rd("b.rc").strip() == "1", rd("b.err")
@@ -391,7 +406,7 @@ def test_read_only_out_fails_early(tmp_path, reference):
     shutil.copytree(reference, ro / "run")
     before = _snapshot(ro / "run")
     words = " ".join(WORDS)
-    probe = f'touch {ro}/run/probe 2>/dev/null && {{ rm -f {ro}/run/probe; echo writable; exit 98; }}'
+    probe = f"touch {ro}/run/probe 2>/dev/null && {{ rm -f {ro}/run/probe; echo writable; exit 98; }}"
     script = f"""
 cd {REPO}
 {probe}
@@ -402,8 +417,13 @@ cd {REPO}
         os.chmod(ro / "run", 0o555)
         os.chmod(ro, 0o555)
         try:
-            p = subprocess.run(["sh", "-c", script], capture_output=True, text=True, env=dict(
-                os.environ, MPLBACKEND="Agg", PY=sys.executable), timeout=600)
+            p = subprocess.run(
+                ["sh", "-c", script],
+                capture_output=True,
+                text=True,
+                env=dict(os.environ, MPLBACKEND="Agg", PY=sys.executable),
+                timeout=600,
+            )
         finally:
             os.chmod(ro, 0o755)
             os.chmod(ro / "run", 0o755)

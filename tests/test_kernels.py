@@ -68,9 +68,7 @@ def test_primitive_controls_np():
     np.testing.assert_allclose(c[0, :, 1], np.cos(2 * np.pi / 60 * t + np.pi))
     np.testing.assert_allclose(c[1, :, 0], np.cos(2 * np.pi / 30 * t + np.pi))
     # `start` is a window of the same sequence
-    np.testing.assert_allclose(
-        K.primitive_controls_np(labels, 5, 0, active, start=7), c[:, 7:12], atol=1e-12
-    )
+    np.testing.assert_allclose(K.primitive_controls_np(labels, 5, 0, active, start=7), c[:, 7:12], atol=1e-12)
     k = K.primitive_controls_np(labels, steps=3, mode=1, active=active)
     np.testing.assert_array_equal(k[0, 0], [-1, -0.5, 0, 1])
     np.testing.assert_array_equal(k[1, 2], [1, 0.5, 0, -1])
@@ -102,7 +100,9 @@ def test_primitive_ctrl_matches_numpy(dev, mode):
     # late in a 350-step episode float32 phase error stays small
     t.assign(np.array([349], dtype=np.int32))
     K.primitive_ctrl(wl, wa, t, mode, ctrl)
-    np.testing.assert_allclose(ctrl.numpy(), K.primitive_controls_np(labels, 1, mode, active, start=349)[:, 0], atol=2e-5)
+    np.testing.assert_allclose(
+        ctrl.numpy(), K.primitive_controls_np(labels, 1, mode, active, start=349)[:, 0], atol=2e-5
+    )
 
 
 def test_draw_labels_uniform_and_deterministic(dev):
@@ -210,7 +210,9 @@ def test_on_mujoco_warp_data(dev):
     np.testing.assert_allclose(
         K.gather_body_xyz(data.xpos, arr(ids, wp.int32, dev)).numpy(), np.tile(d.xpos[1:], (nworld, 1, 1)), atol=1e-6
     )
-    np.testing.assert_allclose(K.gather_body_xyz(data.xipos, arr(ids, wp.int32, dev)).numpy()[0], d.xipos[1:], atol=1e-6)
+    np.testing.assert_allclose(
+        K.gather_body_xyz(data.xipos, arr(ids, wp.int32, dev)).numpy()[0], d.xipos[1:], atol=1e-6
+    )
     labels = arr(np.array([[0, 3]] * nworld), wp.int32, dev)
     t = wp.zeros(1, dtype=wp.int32, device=dev)
     K.primitive_ctrl(labels, arr(np.ones(m.nu), float, dev), t, "constant", data.ctrl)

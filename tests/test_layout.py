@@ -6,6 +6,7 @@ them fails here instead of in review:
 - no import circle among the package's modules, counting every import (function-level ones too);
 - data flows one way: no module imports a later stage (docs/architecture.md draws the stages).
 """
+
 from __future__ import annotations
 
 import ast
@@ -23,8 +24,14 @@ STAGES: list[tuple[str, ...]] = [
     # scenario config -> bodies; the command guard (it turns their errors into one line)
     ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli"),
     ("tame_warp.kernels", "tame_warp.scene", "tame_warp.runs"),  # -> one model; run directories, body sources
-    ("tame_warp.mjwarp_fixes", "tame_warp.sim", "tame_warp.rollout", "tame_warp.trajectory", "tame_warp.divergence",
-     "tame_warp.render"),
+    (
+        "tame_warp.mjwarp_fixes",
+        "tame_warp.sim",
+        "tame_warp.rollout",
+        "tame_warp.trajectory",
+        "tame_warp.divergence",
+        "tame_warp.render",
+    ),
     ("tame_warp.classifier", "tame_warp.fitness", "tame_warp.evaluate"),  # -> classifier -> fitness; PPO
     ("tame_warp.config",),  # the evolve command's run keys
     ("tame_warp.evolve",),  # -> next population
@@ -108,8 +115,12 @@ def test_no_private_name_crosses_a_module_line():
             bad += [f"{module}: from {target} import {n}" for n in names or () if private(n)]
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and private(node.attr) and isinstance(node.value, ast.Name)
-                    and aliases.get(node.value.id, module) != module):
+            if (
+                isinstance(node, ast.Attribute)
+                and private(node.attr)
+                and isinstance(node.value, ast.Name)
+                and aliases.get(node.value.id, module) != module
+            ):
                 bad.append(f"{module}:{node.lineno}: {node.value.id}.{node.attr}")
     assert not bad, "private names used across modules:\n" + "\n".join(sorted(set(bad)))
 
@@ -127,6 +138,7 @@ def edges() -> dict[str, set[str]]:
 
 def test_no_import_circle():
     graph = edges()
+
     # a module's submodules may import each other's siblings through the package: fold each
     # top-level subpackage (tame_warp.evolve, tame_warp.classifier, ...) into one node
     def node(m: str) -> str:
@@ -145,7 +157,7 @@ def test_no_import_circle():
         state[n] = 1
         for t in sorted(folded.get(n, ())):
             if state.get(t) == 1:
-                cycle.extend(stack[stack.index(t):] + [n, t] if t in stack else [n, t])
+                cycle.extend(stack[stack.index(t) :] + [n, t] if t in stack else [n, t])
                 return True
             if state.get(t) is None and visit(t, stack + [n]):
                 return True
@@ -181,8 +193,11 @@ def test_the_checks_see_what_they_claim(tmp_path):
     module alias, written here, are found by the same function."""
     probe = tmp_path / "probe.py"
     probe.write_text("from .rollout import _x\nfrom . import rollout as R\nR._y\n")
-    known = {"tame_warp": ROOT / "tame_warp" / "__init__.py", "tame_warp.rollout": ROOT / "tame_warp" / "rollout.py",
-             "tame_warp.probe": probe}
+    known = {
+        "tame_warp": ROOT / "tame_warp" / "__init__.py",
+        "tame_warp.rollout": ROOT / "tame_warp" / "rollout.py",
+        "tame_warp.probe": probe,
+    }
     found = list(imports_of("tame_warp.probe", probe, known))
     assert ("tame_warp.rollout", ["_x"], {}) in found
     assert any(b.get("R") == "tame_warp.rollout" for _, _, b in found)

@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 import pytest
+from bodies import lifo_order_ok
 
 from tame_warp.morphology import (
     Joint,
@@ -37,11 +38,10 @@ from tame_warp.morphology import (
     sample,
     save_json,
     segment_distance,
+    validity,
 )
-from tame_warp.morphology import validity
 from tame_warp.morphology._work import Work
 from tame_warp.scenarios import SCENARIOS, load_scenario
-from bodies import lifo_order_ok
 
 N_SAMPLES = 10_000
 
@@ -152,10 +152,13 @@ def test_segment_distance_broadcasts_and_float_version_is_bitwise_equal():
 
 def two_limbs(angle_deg: float, radius: float = 0.05, attachment: float = 0.5) -> Morphology:
     a = math.radians(angle_deg)
-    return body("2d", [
-        (-1, (1.0, 0, 0), radius, 0.0, None, 0, 0),
-        (0, (0.5 * math.cos(a), 0, 0.5 * math.sin(a)), radius, attachment, "hinge_y", 40, 60),
-    ])
+    return body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), radius, 0.0, None, 0, 0),
+            (0, (0.5 * math.cos(a), 0, 0.5 * math.sin(a)), radius, attachment, "hinge_y", 40, 60),
+        ],
+    )
 
 
 def test_validity_ignores_first_1p4_radius_of_the_child():
@@ -175,22 +178,31 @@ def test_validity_ignores_first_1p4_radius_of_the_child():
 
 def test_validity_of_short_limbs_and_far_limbs():
     # a limb shorter than 1.4 r: only its end point is checked
-    short = body("2d", [
-        (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (0.06, 0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),  # end on the parent's axis: invalid
-    ])
+    short = body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (0.06, 0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),  # end on the parent's axis: invalid
+        ],
+    )
     assert not is_valid(short)
-    lifted = body("2d", [
-        (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (0.0, 0, 0.06), 0.05, 0.5, "hinge_y", 40, 60),  # end 0.06 > r away: valid
-    ])
+    lifted = body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (0.0, 0, 0.06), 0.05, 0.5, "hinge_y", 40, 60),  # end 0.06 > r away: valid
+        ],
+    )
     assert is_valid(lifted)
     # a grandchild that folds back onto the root, and siblings that cross each other
-    fold = body("2d", [
-        (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (0.0, 0, 0.3), 0.05, 1.0, "hinge_y", 40, 60),
-        (1, (-0.6, 0, -0.28), 0.05, 1.0, "hinge_y", 40, 60),
-    ])
+    fold = body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (0.0, 0, 0.3), 0.05, 1.0, "hinge_y", 40, 60),
+            (1, (-0.6, 0, -0.28), 0.05, 1.0, "hinge_y", 40, 60),
+        ],
+    )
     assert not is_valid(fold)
     # the pair (0, 2) fails both ways (order-free form: no listing order accepts it); the root's
     # trimmed part is the first row that hits node 2's centre line (at node 2's end, 0.02 away)
@@ -198,17 +210,23 @@ def test_validity_of_short_limbs_and_far_limbs():
     assert not limb_is_valid(fold, 2)  # placing / redrawing node 2 is refused
     assert limb_is_valid(fold, 0)  # a redrawn root gets the crossing Decision only (SPEC 2)
     assert limb_is_valid(fold, 1)  # limb 1 hits nothing (node 2, its own child, is not checked)
-    cross = body("2d", [
-        (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (0.5, 0, 0.5), 0.05, 0.2, "hinge_y", 40, 60),
-        (0, (-0.5, 0, 0.5), 0.05, 0.8, "hinge_y", 40, 60),
-    ])
+    cross = body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (0.5, 0, 0.5), 0.05, 0.2, "hinge_y", 40, 60),
+            (0, (-0.5, 0, 0.5), 0.05, 0.8, "hinge_y", 40, 60),
+        ],
+    )
     assert not is_valid(cross)
-    apart = body("2d", [
-        (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (-0.3, 0, 0.5), 0.05, 0.2, "hinge_y", 40, 60),
-        (0, (0.3, 0, 0.5), 0.05, 0.8, "hinge_y", 40, 60),
-    ])
+    apart = body(
+        "2d",
+        [
+            (-1, (1.0, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (-0.3, 0, 0.5), 0.05, 0.2, "hinge_y", 40, 60),
+            (0, (0.3, 0, 0.5), 0.05, 0.8, "hinge_y", 40, 60),
+        ],
+    )
     assert is_valid(apart)
     assert limb_is_valid(apart, 2) and limb_is_valid(apart, 1)
 
@@ -308,8 +326,6 @@ def test_cheetah_samples_keep_structure_and_vary(samples):
             assert n.extent @ r.extent > 0
         limits.append(b.nodes[2].joint.limit)
     assert np.std(limits) > 10.0
-
-
 
 
 def test_sampling_child_prob_and_depth_first():
@@ -572,12 +588,15 @@ def test_mutation_with_nothing_to_change_raises():
 
 
 def a_2d_body():
-    return body("2d", [
-        (-1, (0.5, 0, 0), 0.05, 0.0, None, 0, 0),
-        (0, (0.0, 0, -0.4), 0.05, 0.0, "hinge_y", 40, 60),
-        (0, (0.0, 0, -0.4), 0.05, 1.0, "hinge_y", 40, 60),
-        (2, (0.3, 0, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
-    ])
+    return body(
+        "2d",
+        [
+            (-1, (0.5, 0, 0), 0.05, 0.0, None, 0, 0),
+            (0, (0.0, 0, -0.4), 0.05, 0.0, "hinge_y", 40, 60),
+            (0, (0.0, 0, -0.4), 0.05, 1.0, "hinge_y", 40, 60),
+            (2, (0.3, 0, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
+        ],
+    )
 
 
 @pytest.mark.parametrize(
@@ -586,7 +605,10 @@ def a_2d_body():
         (lambda b: setattr(b.nodes[3], "radius", 0.09), "node 3.radius: 0.09 is out of range [0.04, 0.07]"),
         (lambda b: b.nodes[1].extent.__setitem__(1, 0.1), "node 1.extent[1]: 0.1 must be 0"),
         (lambda b: b.nodes[1].extent.__setitem__(2, -0.8), "node 1.extent[2]: -0.8 is out of range [-0.75, 0.75]"),
-        (lambda b: setattr(b.nodes[3], "extent", np.array([0.0, 0.0, 0.0])), "node 3.extent: a limb needs a length > 0"),
+        (
+            lambda b: setattr(b.nodes[3], "extent", np.array([0.0, 0.0, 0.0])),
+            "node 3.extent: a limb needs a length > 0",
+        ),
         (lambda b: setattr(b.nodes[2].joint, "limit", 80.0), "node 2.joint.limit: 80 is out of range [30, 70]"),
         (lambda b: setattr(b.nodes[2].joint, "gear", 10.0), "node 2.joint.gear: 10 is out of range [50, 89]"),
         (lambda b: setattr(b.nodes[2].joint, "gear", 60.5), "node 2.joint.gear: 60.5 must be an integer in [50, 89]"),
@@ -594,8 +616,12 @@ def a_2d_body():
         (lambda b: setattr(b.nodes[2].joint, "type", "fixed"), "node 2.joint.type: 'fixed' is not allowed"),
         (lambda b: setattr(b.nodes[0], "joint", Joint("hinge_y", 40, 60)), "node 0.joint: must be null"),
         (lambda b: setattr(b.nodes[0], "attachment", 0.5), "node 0.attachment: the root has no parent"),
-        (lambda b: b.nodes.extend([Node(0, np.array([0.0, 0.0, -0.4]), 0.05, a, Joint("hinge_y", 40, 60)) for a in (0.3, 0.6)]),
-         "node 0: 4 children, at most 3 allowed"),
+        (
+            lambda b: b.nodes.extend(
+                [Node(0, np.array([0.0, 0.0, -0.4]), 0.05, a, Joint("hinge_y", 40, 60)) for a in (0.3, 0.6)]
+            ),
+            "node 0: 4 children, at most 3 allowed",
+        ),
         (lambda b: b.nodes.__delitem__(slice(2, None)), "body.nodes: 2 nodes, out of range [3, 10]"),
         (lambda b: setattr(b, "scenario", "3d"), "body.scenario: '3d' does not match scenario '2d'"),
         (lambda b: b.nodes[1].extent.__setitem__(0, float("nan")), "node 1.extent[0]: must be finite"),
@@ -624,8 +650,14 @@ def test_check_ranges_arm_rules(scenarios):
     sc = scenarios["reach"]
     check_ranges(reacher("reach"), sc)
     for edit, message in [
-        (lambda b: setattr(b.nodes[0], "joint", Joint("hinge_z", 90, 70)), "node 0.joint: must be null (the root's link to the world is the welded base)"),
-        (lambda b: setattr(b.nodes[0], "radius", 0.05), "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699"),
+        (
+            lambda b: setattr(b.nodes[0], "joint", Joint("hinge_z", 90, 70)),
+            "node 0.joint: must be null (the root's link to the world is the welded base)",
+        ),
+        (
+            lambda b: setattr(b.nodes[0], "radius", 0.05),
+            "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699",
+        ),
         (lambda b: setattr(b.nodes[2], "attachment", 0.5), "node 2.attachment: must be 1 here"),
         (lambda b: b.nodes[1].extent.__setitem__(0, 0.8), "node 1.extent[0]: 0.8 is out of range [-0.75, 0.75]"),
         (lambda b: setattr(b.nodes[1].joint, "gear", 80.0), "node 1.joint.gear: 80 is out of range [70, 79]"),
@@ -766,12 +798,15 @@ def test_line_graph_arm_and_cheetah(scenarios):
 
 def test_line_graph_fixed_link_counts_as_one_body(scenarios):
     # 0 -hinge- 1 -fixed- 2 -hinge- 3: the hinges at 1 and 3 share the rigid body {1, 2}
-    b = body("cheetah", [
-        (-1, (0.5, 0, 0), 0.04, 0.0, None, 0, 0),
-        (0, (0.3, 0, -0.3), 0.04, 1.0, "hinge_y", 40, 60),
-        (1, (0.3, 0, 0.3), 0.04, 1.0, "fixed", 40, 60),
-        (2, (0.3, 0, -0.3), 0.04, 1.0, "hinge_y", 40, 60),
-    ])
+    b = body(
+        "cheetah",
+        [
+            (-1, (0.5, 0, 0), 0.04, 0.0, None, 0, 0),
+            (0, (0.3, 0, -0.3), 0.04, 1.0, "hinge_y", 40, 60),
+            (1, (0.3, 0, 0.3), 0.04, 1.0, "fixed", 40, 60),
+            (2, (0.3, 0, -0.3), 0.04, 1.0, "hinge_y", 40, 60),
+        ],
+    )
     feats, edges = line_graph(b, scenarios["cheetah"])
     assert feats.shape[0] == 2
     assert edges.tolist() == [[0, 0, 1, 1], [1, 1, 0, 0]]

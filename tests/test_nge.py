@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import torch
 import yaml
-
 from bodies import arm, walker
 from commands import run_module
+
 from tame_warp import morphology as M
-from tame_warp.evolve import nge
 from tame_warp.evaluate.env import BodyVecEnv
-from tame_warp.evolve.graph_policy import GraphPolicyModel, graph_spec, inherit_state, rsl_cfg
 from tame_warp.evaluate.ppo import PPOConfig
+from tame_warp.evolve import nge
+from tame_warp.evolve.graph_policy import GraphPolicyModel, graph_spec, inherit_state, rsl_cfg
 from tame_warp.morphology._work import Work
 from tame_warp.scenarios import load_scenario
 
@@ -88,9 +88,10 @@ def _env(body, scenario, n=2, **kw):
 
 
 def _models(env, body, sc, actor_state=None):
-    from rsl_rl.algorithms import PPO
     import contextlib
     import io
+
+    from rsl_rl.algorithms import PPO
 
     cfg = rsl_cfg(PPOConfig(envs=env.num_envs, steps_per_env=4), graph_spec(body, sc, env.obs_layout()))
     with contextlib.redirect_stdout(io.StringIO()):
@@ -113,19 +114,19 @@ def test_node_inputs_gather_the_right_observations(scenario, body):
     x = actor.dynamic_features(obs)
     for k, node in enumerate(lay["joint_nodes"]):
         p = body.nodes[node].parent
-        want_p = obs[:, 6 * p: 6 * p + 6] if p >= 0 else torch.zeros(env.num_envs, 6)
+        want_p = obs[:, 6 * p : 6 * p + 6] if p >= 0 else torch.zeros(env.num_envs, 6)
         torch.testing.assert_close(x[:, k, :6], want_p)
-        torch.testing.assert_close(x[:, k, 6:12], obs[:, 6 * node: 6 * node + 6])
+        torch.testing.assert_close(x[:, k, 6:12], obs[:, 6 * node : 6 * node + 6])
         j0 = lay["joint"][0] + 2 * k
-        torch.testing.assert_close(x[:, k, 12:14], obs[:, j0: j0 + 2])
+        torch.testing.assert_close(x[:, k, 12:14], obs[:, j0 : j0 + 2])
         e0, ne = lay["extra"]
-        torch.testing.assert_close(x[:, k, 14:], obs[:, e0: e0 + ne])
+        torch.testing.assert_close(x[:, k, 14:], obs[:, e0 : e0 + ne])
     full = actor.node_inputs(obs)
-    torch.testing.assert_close(full[0, :, -feats.shape[1]:], torch.from_numpy(feats))
+    torch.testing.assert_close(full[0, :, -feats.shape[1] :], torch.from_numpy(feats))
     h0, nh = lay["onehot"]
     assert nh == (3 if scenario == "2d" else 6 if scenario == "push" else 0)
     if nh:
-        torch.testing.assert_close(full[:, 0, x.shape[2]: x.shape[2] + nh], obs[:, h0: h0 + nh])
+        torch.testing.assert_close(full[:, 0, x.shape[2] : x.shape[2] + nh], obs[:, h0 : h0 + nh])
     # SPEC 4, 5, 8: GraphConv's sum over the doubled line-graph edges, 2 per neighbour
     _, ei = M.line_graph(body, sc)
     row = {n: i for i, n in enumerate(body.joint_nodes())}
@@ -149,8 +150,10 @@ def test_weight_inheritance_maps_joints_when_a_limb_is_removed_or_added():
         alg.actor.distribution.std_param.copy_(std)
     pstate = alg.actor.state_dict()
     (rb, ro), (ab, ao) = _removed_and_added()
-    cases = [(rb, ro, [0.3, 0.7]),  # leg 2 gone: the foot (parent node 3) keeps 0.7
-             (ab, ao, [0.3, 0.5, 0.7, 0.5])]  # a new joint gets the mean of the parent's stds
+    cases = [
+        (rb, ro, [0.3, 0.7]),  # leg 2 gone: the foot (parent node 3) keeps 0.7
+        (ab, ao, [0.3, 0.5, 0.7, 0.5]),
+    ]  # a new joint gets the mean of the parent's stds
     for child, origin, want in cases:
         cstate = inherit_state(pstate, parent.joint_nodes(), child.joint_nodes(), origin)
         cenv, _ = _env(child, "2d")
@@ -268,8 +271,16 @@ def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra)
 
 
 def test_killed_run_resumes_to_the_same_bodies(tmp_path):
-    words = ["scenario=reach", "algo=nge_prune", "nge_prune_from=1", "population=4", "episodes=4", *SMOKE[1:],
-             "preset=smoke", "nge_envs=4"]
+    words = [
+        "scenario=reach",
+        "algo=nge_prune",
+        "nge_prune_from=1",
+        "population=4",
+        "episodes=4",
+        *SMOKE[1:],
+        "preset=smoke",
+        "nge_envs=4",
+    ]
     ref = tmp_path / "ref"
     assert _cli(*words, f"out={ref}").returncode == 0
     out = tmp_path / "killed"
@@ -282,8 +293,16 @@ def test_killed_run_resumes_to_the_same_bodies(tmp_path):
 
 def test_extended_run_equals_the_longer_run(tmp_path):
     """resume=true generations=G' continues a finished nge run as if it had been started with G'."""
-    words = ["scenario=reach", "algo=nge_prune", "nge_prune_from=1", "population=4", "episodes=4", "progress=false",
-             "preset=smoke", "nge_envs=4"]
+    words = [
+        "scenario=reach",
+        "algo=nge_prune",
+        "nge_prune_from=1",
+        "population=4",
+        "episodes=4",
+        "progress=false",
+        "preset=smoke",
+        "nge_envs=4",
+    ]
     ref = tmp_path / "ref"
     assert _cli(*words, "generations=3", f"out={ref}").returncode == 0
     out = tmp_path / "ext"
@@ -315,10 +334,15 @@ def test_tame_run_cannot_be_extended(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error: generations: 2 differs")
 
 
-@pytest.mark.parametrize("words,needle", [(["algo=nge", "nge_envs=0"], "nge_envs"),
-                                          (["algo=nge", "nge_steps=-5"], "nge_steps"),
-                                          (["algo=nge_prune", "nge_candidates=x"], "nge_candidates"),
-                                          (["algo=nge2"], "nge_prune")])
+@pytest.mark.parametrize(
+    "words,needle",
+    [
+        (["algo=nge", "nge_envs=0"], "nge_envs"),
+        (["algo=nge", "nge_steps=-5"], "nge_steps"),
+        (["algo=nge_prune", "nge_candidates=x"], "nge_candidates"),
+        (["algo=nge2"], "nge_prune"),
+    ],
+)
 def test_bad_nge_input_is_one_line_exit_2(tmp_path, words, needle):
     p = _cli(*words, f"out={tmp_path / 'x'}", "progress=false", timeout=120)
     assert p.returncode == 2

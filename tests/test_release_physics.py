@@ -10,8 +10,8 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
 from bodies import arm
+
 from tame_warp import rollout, scene
 from tame_warp.morphology import Joint, Morphology, Node
 from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
@@ -22,12 +22,15 @@ def hand_2d() -> Morphology:
     """Torso (0.4, 0, 0.1); leg 1 from its end, down-back; leg 2 from 0.25 along it, down-forward;
     a foot on leg 1 pointing back. Lowest centre-line end point: leg 1's end, z = 0.1 - 0.35 = -0.25,
     and the foot's end: -0.25 - 0.05 = -0.30 (the lowest)."""
-    return Morphology("2d", [
-        Node(-1, np.array([0.4, 0.0, 0.1]), 0.05, 0.0, None),
-        Node(0, np.array([-0.1, 0.0, -0.35]), 0.05, 1.0, Joint("hinge_y", 45.0, 60.0)),
-        Node(0, np.array([0.15, 0.0, -0.3]), 0.04, 0.25, Joint("hinge_y", 60.0, 80.0)),
-        Node(1, np.array([-0.25, 0.0, -0.05]), 0.045, 1.0, Joint("hinge_y", 35.0, 55.0)),
-    ])
+    return Morphology(
+        "2d",
+        [
+            Node(-1, np.array([0.4, 0.0, 0.1]), 0.05, 0.0, None),
+            Node(0, np.array([-0.1, 0.0, -0.35]), 0.05, 1.0, Joint("hinge_y", 45.0, 60.0)),
+            Node(0, np.array([0.15, 0.0, -0.3]), 0.04, 0.25, Joint("hinge_y", 60.0, 80.0)),
+            Node(1, np.array([-0.25, 0.0, -0.05]), 0.045, 1.0, Joint("hinge_y", 35.0, 55.0)),
+        ],
+    )
 
 
 # start z = 0.1 - min_z = 0.1 + 0.30 = 0.40 on flat ground; +0.16 on a terrain
@@ -141,7 +144,11 @@ def test_terrain_surface_has_the_release_heights_at_its_points():
 
 
 def _columns(m: mujoco.MjModel, slot: int) -> list[int]:
-    return [g for g in range(m.ngeom) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"s{slot}_col")]
+    return [
+        g
+        for g in range(m.ngeom)
+        if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"s{slot}_col")
+    ]
 
 
 @pytest.mark.parametrize("name", ["2d", "3d"])
@@ -194,10 +201,10 @@ def test_a_body_on_the_release_columns_matches_a_hand_written_mjcf():
     h = scene.sample_terrain(sc, np.random.default_rng(3))
     xml = HAND_2D_XML.replace('<body pos="0 0 0.4">', '<body pos="0 0 0.56">').replace(
         '<geom type="plane" size="0 0 0.05" condim="3"/>',
-        '<geom type="plane" size="0 0 0.05" condim="3"/>\n' + _hand_columns_xml(h[0]))
+        '<geom type="plane" size="0 0 0.05" condim="3"/>\n' + _hand_columns_xml(h[0]),
+    )
     labels = np.array([[0, 3, 1], [2, 2, 0]])
-    r = rollout.collect([hand_2d()], sc, 2, np.random.default_rng(0), backend="native", labels=[labels],
-                        terrains=[h])
+    r = rollout.collect([hand_2d()], sc, 2, np.random.default_rng(0), backend="native", labels=[labels], terrains=[h])
     for e in range(2):
         m, d = _hand_rollout(xml, labels[e], sc.rollout.steps, _cos_ctrl)
         assert np.abs(r.states[0][e] - d.xpos[[1, 2, 4, 3]]).max() < 1e-9
@@ -230,6 +237,7 @@ def test_terrain_pdfs_are_normalised():
 
     class Fixed:
         """mean 2.0, sd 0.2, then mean -2.0, sd 0.8"""
+
         vals = iter([2.0, 0.2, -2.0, 0.8])
 
         def uniform(self, lo=0.0, hi=1.0, size=None):
@@ -237,8 +245,9 @@ def test_terrain_pdfs_are_normalised():
 
     h = scene.sample_terrain(sc, Fixed())[0]
     xs = np.linspace(-4, 4, 60)
-    s = np.exp(-0.5 * ((xs - 2) / 0.2) ** 2) / (0.2 * math.sqrt(2 * math.pi)) + np.exp(
-        -0.5 * ((xs + 2) / 0.8) ** 2) / (0.8 * math.sqrt(2 * math.pi))
+    s = np.exp(-0.5 * ((xs - 2) / 0.2) ** 2) / (0.2 * math.sqrt(2 * math.pi)) + np.exp(-0.5 * ((xs + 2) / 0.8) ** 2) / (
+        0.8 * math.sqrt(2 * math.pi)
+    )
     assert np.allclose(h, 0.2 * s / s.max())
     assert h[xs > 0].max() > 3 * h[xs < 0].max()
 
@@ -290,11 +299,14 @@ def test_arm_base_blocks_links_that_fold_back_but_never_touches_link_1():
     """A short link 1 and a long link 2 folding back hard (-1 on link 2): link 2 sweeps over the
     base and is stopped by it. The base never touches link 1 (the Decision)."""
     sc = load_scenario("reach")
-    body = Morphology("reach", [
-        Node(-1, np.array(ARM_BASE_EXTENT), ARM_BASE_RADIUS, 0.0, None),
-        Node(0, np.array([0.12, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 90.0, 75.0)),
-        Node(1, np.array([0.6, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 175.0, 79.0)),
-    ])
+    body = Morphology(
+        "reach",
+        [
+            Node(-1, np.array(ARM_BASE_EXTENT), ARM_BASE_RADIUS, 0.0, None),
+            Node(0, np.array([0.12, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 90.0, 75.0)),
+            Node(1, np.array([0.6, 0.0, 0.0]), 0.05, 1.0, Joint("hinge_z", 175.0, 79.0)),
+        ],
+    )
     pm = scene.body_model(body, sc)
     m, d = pm.model, mujoco.MjData(pm.model)
     g = {k: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"s0_g{k}") for k in range(3)}

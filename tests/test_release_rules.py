@@ -13,7 +13,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from bodies import lifo_order_ok
 
+from tame_warp import scene
 from tame_warp.morphology import (
     Joint,
     Morphology,
@@ -27,22 +29,23 @@ from tame_warp.morphology import (
     mutate_tracked,
     reacher,
     sample,
+    validity,
 )
-from tame_warp.morphology import validity
 from tame_warp.morphology._work import _CHUNK, Work, grow_limb
 from tame_warp.morphology.mutation import mutation_pass
-from bodies import lifo_order_ok
 from tame_warp.morphology.tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
-from tame_warp import scene
 from tame_warp.scenarios import load_scenario
 
 
 def body(scenario: str, spec) -> Morphology:
     """Hand-made body from (parent, extent, radius, attachment, joint type or None, limit, gear)."""
-    return Morphology(scenario, [
-        Node(p, np.array(e, dtype=np.float64), r, a, None if t is None else Joint(t, lim, g))
-        for p, e, r, a, t, lim, g in spec
-    ])
+    return Morphology(
+        scenario,
+        [
+            Node(p, np.array(e, dtype=np.float64), r, a, None if t is None else Joint(t, lim, g))
+            for p, e, r, a, t, lim, g in spec
+        ],
+    )
 
 
 ROOT = (-1, (0.75, 0.0, 0.0), 0.05, 0.0, None, 0, 0)  # (0,0,0) -> (0.75,0,0), radius 0.05
@@ -110,7 +113,9 @@ def test_child_folding_back_on_its_parent(angle, attachment, valid):
 def test_fold_message_names_child_distance_and_parent():
     # 135 deg at the end: 0.07 sin 45 deg = 0.049497 -> "0.0495"
     msg = first_violation(folded(135.0, 1.0))
-    assert msg.startswith("node 1: limb comes within 0.0495 of node 0's centre line, closer than its radius 0.0500"), msg
+    assert msg.startswith("node 1: limb comes within 0.0495 of node 0's centre line, closer than its radius 0.0500"), (
+        msg
+    )
     assert "\n" not in msg
 
 
@@ -159,7 +164,7 @@ class ScriptedRng:
             out = np.full(size, 0.5)
             for k, r in enumerate(self.rows[:_CHUNK]):
                 out[k] = r
-            out[len(self.rows[:_CHUNK]):] = self.rows[-1]
+            out[len(self.rows[:_CHUNK]) :] = self.rows[-1]
             return out
         return np.full(size, 0.5) if size is not None else 0.5
 
@@ -261,8 +266,6 @@ def test_redraw_checks_the_node_not_its_subtree_nor_a_root():
 # ---- (b) sampling ---------------------------------------------------------------------------------
 
 
-
-
 @pytest.mark.parametrize("name", ["2d", "3d"])
 def test_sampled_trees(name):
     sc = load_scenario(name)
@@ -300,7 +303,11 @@ def test_child_prob_1_shows_the_lifo_order(monkeypatch):
     def grow(m, rng, geoms, parent, retries):  # any trial grows (a planar body can run out of room)
         calls.append(parent)
         got = real(m, rng, geoms, parent, retries)
-        return got if got is not None else (validity.limb_geom(0, 0, 0, 0.1, 0, 0, 0.05), (0.1, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40.0, 60.0)
+        return (
+            got
+            if got is not None
+            else (validity.limb_geom(0, 0, 0, 0.1, 0, 0, 0.05), (0.1, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40.0, 60.0)
+        )
 
     monkeypatch.setattr(sampling, "grow_limb", grow)
     for seed in range(10):
@@ -353,13 +360,16 @@ def test_root_children_hinge_about_world_axes():
     # The root's children use the identity basis: hinge_y = world y (0, 1, 0), though child 1
     # lies along y itself. Deeper nodes use their parent's frame (SPEC 2): for the parent extent
     # (0, 0.4, 0), e_y >= 0 so s = +1, z = (0, -0, 0.4) / 0.4 = (0, 0, 1) and y = z x x = (-1, 0, 0).
-    b = body("3d", [
-        (-1, (0.0, 0.0, 0.5), 0.05, 0.0, None, 0, 0),
-        (0, (0.0, 0.4, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
-        (1, (0.0, 0.0, 0.3), 0.05, 1.0, "hinge_z", 40, 60),
-        (0, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_z", 40, 60),
-        (1, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),
-    ])
+    b = body(
+        "3d",
+        [
+            (-1, (0.0, 0.0, 0.5), 0.05, 0.0, None, 0, 0),
+            (0, (0.0, 0.4, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
+            (1, (0.0, 0.0, 0.3), 0.05, 1.0, "hinge_z", 40, 60),
+            (0, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_z", 40, 60),
+            (1, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),
+        ],
+    )
     assert b.joint_axis(1).tolist() == [0.0, 1.0, 0.0]
     assert b.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
     # a root child hinge_z is world z, parallel to the root limb (the release does this)
@@ -380,8 +390,11 @@ FRAMES_3D = [
     # in the x-z plane: x = (0.6, 0, -0.8), z = (0, 0.4, 0) / 0.4 = (0, 1, 0), y = z x x = (-0.8, 0, -0.6)
     ((0.3, 0.0, -0.4), (-0.8, 0.0, -0.6), (0.0, 1.0, 0.0)),
     # general, e_y < 0: s = -1, z = (0, 0.5, 0.3) / sqrt(0.34); y = z x x with x = e / sqrt(0.38)
-    ((0.2, -0.3, 0.5), (0.34 / (0.34 * 0.38) ** 0.5, 0.06 / (0.34 * 0.38) ** 0.5, -0.1 / (0.34 * 0.38) ** 0.5),
-     (0.0, 0.5 / 0.34**0.5, 0.3 / 0.34**0.5)),
+    (
+        (0.2, -0.3, 0.5),
+        (0.34 / (0.34 * 0.38) ** 0.5, 0.06 / (0.34 * 0.38) ** 0.5, -0.1 / (0.34 * 0.38) ** 0.5),
+        (0.0, 0.5 / 0.34**0.5, 0.3 / 0.34**0.5),
+    ),
 ]
 
 
@@ -389,12 +402,15 @@ FRAMES_3D = [
 def test_3d_hinges_turn_about_the_release_frame(extent, want_y, want_z):
     # a grandchild's hinge_y / hinge_z on a 3d parent limb along `extent` are that frame's rows y / z,
     # in the compiled model too (no body frame is rotated, so a joint's axis is its world axis)
-    b = body("3d", [
-        (-1, (0.0, 0.0, -0.5), 0.05, 0.0, None, 0, 0),
-        (0, extent, 0.05, 1.0, "hinge_y", 40, 60),
-        (1, (0.0, 0.3, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
-        (1, (0.0, -0.3, 0.0), 0.05, 1.0, "hinge_z", 40, 60),
-    ])
+    b = body(
+        "3d",
+        [
+            (-1, (0.0, 0.0, -0.5), 0.05, 0.0, None, 0, 0),
+            (0, extent, 0.05, 1.0, "hinge_y", 40, 60),
+            (1, (0.0, 0.3, 0.0), 0.05, 1.0, "hinge_y", 40, 60),
+            (1, (0.0, -0.3, 0.0), 0.05, 1.0, "hinge_z", 40, 60),
+        ],
+    )
     np.testing.assert_allclose(b.joint_axis(2), want_y, atol=1e-15)
     np.testing.assert_allclose(b.joint_axis(3), want_z, atol=1e-15)
     m = scene.body_model(b, load_scenario("3d")).model
@@ -407,9 +423,14 @@ def test_2d_and_arm_hinges_ignore_the_3d_frame():
     # 2d hinges are world y at every depth, arms' world z (SPEC 2), whatever the parent's extent
     b2 = body("2d", [ROOT, limb(0, (0.3, 0.0, -0.4)), limb(1, (0.2, 0.0, 0.3))])
     assert b2.joint_axis(2).tolist() == [0.0, 1.0, 0.0]
-    arm = body("reach", [(-1, (0.001, 0.0, 0.0), 0.0699, 0.0, None, 0, 0),
-                         (0, (0.4, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75),
-                         (1, (0.3, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75)])
+    arm = body(
+        "reach",
+        [
+            (-1, (0.001, 0.0, 0.0), 0.0699, 0.0, None, 0, 0),
+            (0, (0.4, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75),
+            (1, (0.3, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75),
+        ],
+    )
     assert arm.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
 
 
@@ -441,8 +462,14 @@ def test_arm_base_never_changes():
 
 # 0 has children 1, 2, 3 (down at attachments 0, 0.5, 1); 3 has children 4 (at its end) and 5
 # (at its middle), both along +x: leaves 1, 2, 4, 5.
-SIX = [ROOT, limb(0, (0, 0, -0.4), attachment=0.0), limb(0, (0, 0, -0.4), attachment=0.5),
-       limb(0, (0, 0, -0.4)), limb(3, (0.3, 0, 0)), limb(3, (0.3, 0, 0), attachment=0.5)]
+SIX = [
+    ROOT,
+    limb(0, (0, 0, -0.4), attachment=0.0),
+    limb(0, (0, 0, -0.4), attachment=0.5),
+    limb(0, (0, 0, -0.4)),
+    limb(3, (0.3, 0, 0)),
+    limb(3, (0.3, 0, 0), attachment=0.5),
+]
 
 
 def test_leaves_are_removed_only_while_size_is_above_3():
@@ -472,8 +499,13 @@ def test_leaves_are_removed_only_while_size_is_above_3():
 
 
 # 0 has children 1, 2, 3 (3 children, from sampling); 3 has child 4 (1 child); 1, 2, 4 none.
-GROW = [ROOT, limb(0, (0, 0, -0.4), attachment=0.0), limb(0, (0, 0, -0.4), attachment=0.5),
-        limb(0, (0, 0, -0.4)), limb(3, (0.3, 0, 0))]
+GROW = [
+    ROOT,
+    limb(0, (0, 0, -0.4), attachment=0.0),
+    limb(0, (0, 0, -0.4), attachment=0.5),
+    limb(0, (0, 0, -0.4)),
+    limb(3, (0.3, 0, 0)),
+]
 
 
 @pytest.mark.parametrize("max_children,parents", [(2, [1, 2, 3, 4]), (3, [1, 2, 3, 4]), (4, [0, 1, 2, 3, 4])])
@@ -625,19 +657,37 @@ def walker():
 @pytest.mark.parametrize(
     "scenario,make,message",
     [
-        ("2d", lambda: _edit(walker(), lambda b: setattr(b.nodes[2].joint, "gear", 60.5)),
-         "node 2.joint.gear: 60.5 must be an integer in [50, 89]"),
-        ("2d", lambda: _edit(walker(), lambda b: setattr(b.nodes[2].joint, "gear", 90.0)),
-         "node 2.joint.gear: 90 is out of range [50, 89]"),
-        ("reach", lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "radius", 0.05)),
-         "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699, got extent [0.001, 0.0, 0.0] and radius 0.05"),
-        ("reach", lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "extent", np.array([0.5, 0.0, 0.0]))),
-         "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699, got extent [0.5, 0.0, 0.0]"),
-        ("reach", lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "joint", Joint("hinge_z", 120.0, 75.0))),
-         "node 0.joint: must be null (the root's link to the world is the welded base)"),
+        (
+            "2d",
+            lambda: _edit(walker(), lambda b: setattr(b.nodes[2].joint, "gear", 60.5)),
+            "node 2.joint.gear: 60.5 must be an integer in [50, 89]",
+        ),
+        (
+            "2d",
+            lambda: _edit(walker(), lambda b: setattr(b.nodes[2].joint, "gear", 90.0)),
+            "node 2.joint.gear: 90 is out of range [50, 89]",
+        ),
+        (
+            "reach",
+            lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "radius", 0.05)),
+            "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699, got extent [0.001, 0.0, 0.0] and radius 0.05",
+        ),
+        (
+            "reach",
+            lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "extent", np.array([0.5, 0.0, 0.0]))),
+            "node 0: an arm's root is its base, extent [0.001, 0.0, 0.0] and radius 0.0699, got extent [0.5, 0.0, 0.0]",
+        ),
+        (
+            "reach",
+            lambda: _edit(reacher(), lambda b: setattr(b.nodes[0], "joint", Joint("hinge_z", 120.0, 75.0))),
+            "node 0.joint: must be null (the root's link to the world is the welded base)",
+        ),
         # four children of the root, 0.25 apart, all hanging down: no crossing, one too many
-        ("2d", lambda: body("2d", [ROOT] + [limb(0, (0, 0, -0.3), attachment=a) for a in (0.0, 0.25, 0.5, 0.75)]),
-         "node 0: 4 children, at most 3 allowed"),
+        (
+            "2d",
+            lambda: body("2d", [ROOT] + [limb(0, (0, 0, -0.3), attachment=a) for a in (0.0, 0.25, 0.5, 0.75)]),
+            "node 0: 4 children, at most 3 allowed",
+        ),
     ],
 )
 def test_check_ranges_messages(scenario, make, message):

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from bodies import arm, walker
+
 from tame_warp import rollout, sim
 from tame_warp.scenarios import load_scenario
 
@@ -37,8 +37,9 @@ def test_batches():
     bodies = [arm() for _ in range(5)]
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="native", slots=2)
     assert r.batches == 5 and len(r.states) == 5  # native: every body in a model of its own
-    r = rollout.collect([walker() for _ in range(3)], load_scenario("2d"), E, np.random.default_rng(0),
-                        backend="native", slots=2)
+    r = rollout.collect(
+        [walker() for _ in range(3)], load_scenario("2d"), E, np.random.default_rng(0), backend="native", slots=2
+    )
     assert r.batches == 3
     r = rollout.collect(bodies, sc, E, np.random.default_rng(0), backend="mjwarp", device="cpu", slots=2)
     assert r.batches == 3 and len(r.states) == 5 and all(v.all() for v in r.valid)
@@ -170,8 +171,9 @@ def test_bad_arguments():
 @pytest.mark.parametrize("backend", ["native", "mjwarp"])
 def test_same_primitive_ablation(backend):
     sc = load_scenario("2d", ["terrain.kind=none", "rollout.steps=5"])
-    r = rollout.collect([walker(), walker()], sc, 16, np.random.default_rng(0), backend=backend, device="cpu",
-                        same_primitive=True)
+    r = rollout.collect(
+        [walker(), walker()], sc, 16, np.random.default_rng(0), backend=backend, device="cpu", same_primitive=True
+    )
     for lab in r.labels:
         assert (lab == lab[:, :1]).all()  # one primitive for every joint of an episode
         assert len(np.unique(lab[:, 0])) > 1  # but it varies between episodes
@@ -190,8 +192,10 @@ def test_sampled_bodies_stay_within_the_measured_parity_envelope():
         rng = np.random.default_rng(11)
         bodies = [M.sample(sc, rng) for _ in range(6)]
         labels = _labels(bodies, seed=3)
-        runs = [rollout.collect(bodies, sc, E, np.random.default_rng(0), backend=be, device="cpu", labels=labels,
-                                slots=2) for be in ("native", "mjwarp")]
+        runs = [
+            rollout.collect(bodies, sc, E, np.random.default_rng(0), backend=be, device="cpu", labels=labels, slots=2)
+            for be in ("native", "mjwarp")
+        ]
         cmp = compare(runs[0], runs[1], sc)
         assert cmp.errors.size == 6
         assert np.median(cmp.errors) < bound, (name, cmp.errors)
@@ -216,9 +220,11 @@ def _step_agreements(name, over, n=6):
     return [step_agreement(b, sc, lab, terrain=t) for b, lab, t in zip(bodies, _labels(bodies, seed=3), terrains)]
 
 
-@pytest.mark.parametrize("name,over", [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", []),
-                                       ("2d", []), ("3d", [])],
-                         ids=["2d", "3d", "reach", "2d-columns", "3d-columns"])
+@pytest.mark.parametrize(
+    "name,over",
+    [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", []), ("2d", []), ("3d", [])],
+    ids=["2d", "3d", "reach", "2d-columns", "3d-columns"],
+)
 def test_sampled_bodies_step_the_same_physics_in_both_backends(name, over):
     """Both engines step once from the same states of sampled bodies' episodes, on flat ground and
     on the release's box columns: the results agree to float32 rounding and neither makes a
@@ -252,12 +258,15 @@ def test_touching_limbs_are_accepted_and_stepped_alike():
     from tame_warp.divergence import step_agreement
     from tame_warp.morphology import Joint, Morphology, Node, check_ranges, validity
 
-    b = Morphology("2d", [
-        Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
-        Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
-        Node(0, np.array([0.3, 0.0, -0.3]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
-        Node(1, np.array([-0.3, 0.0, 0.0]), 0.04, 1.0, Joint("hinge_y", 40.0, 60.0)),
-    ])
+    b = Morphology(
+        "2d",
+        [
+            Node(-1, np.array([0.5, 0.0, 0.0]), 0.05, 0.0, None),
+            Node(0, np.array([0.0, 0.0, -0.4]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
+            Node(0, np.array([0.3, 0.0, -0.3]), 0.05, 0.5, Joint("hinge_y", 50.0, 70.0)),
+            Node(1, np.array([-0.3, 0.0, 0.0]), 0.04, 1.0, Joint("hinge_y", 40.0, 60.0)),
+        ],
+    )
     sc = load_scenario("2d")
     check_ranges(b, sc)
     assert validity.first_crossing(b).startswith("node 1: its centre line touches node 2's")

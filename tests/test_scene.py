@@ -3,8 +3,8 @@
 import mujoco
 import numpy as np
 import pytest
-
 from bodies import arm, walker
+
 from tame_warp import morphology as M
 from tame_warp import scene
 from tame_warp.scenarios import load_scenario

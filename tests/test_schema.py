@@ -10,11 +10,17 @@ from pathlib import Path
 import pytest
 
 from tame_warp import cli
-from tame_warp.schema import ConfigError, MISSING, check, from_pairs, key, key_table, parse_words, specs, usage
+from tame_warp.schema import MISSING, ConfigError, check, from_pairs, key, key_table, parse_words, specs, usage
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-DOCUMENTED = {"evolve": "runs.md", "evaluate": "evaluation.md", "study": "results.md", "render": "viewing.md",
-              "report": "viewing.md", "viewer": "viewing.md"}
+DOCUMENTED = {
+    "evolve": "runs.md",
+    "evaluate": "evaluation.md",
+    "study": "results.md",
+    "render": "viewing.md",
+    "report": "viewing.md",
+    "viewer": "viewing.md",
+}
 
 
 @pytest.mark.parametrize("command", sorted(DOCUMENTED))
@@ -23,7 +29,8 @@ def test_doc_key_table_is_the_schema(command):
     assert command in tables, f"docs/{DOCUMENTED[command]} has no <!-- keys: {command} --> table"
     assert tables[command] == key_table(cli.command_keys(command)), (
         f"docs/{DOCUMENTED[command]}: the {command} key table differs from the schema; "
-        "run python -m tame_warp.cli docs --write")
+        "run python -m tame_warp.cli docs --write"
+    )
 
 
 def test_every_marked_table_names_a_command():

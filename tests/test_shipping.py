@@ -23,10 +23,17 @@ evolve: {generations: 3, population: 2, episodes: 2}
 eval: {steps: 4096, envs: 2, tasks: [forward]}
 """
 DONE, EVOLVING = "2d-random-s0", "2d-tame-s0"
-LEFT_OUT = {f"runs/{DONE}/checkpoint.pt", f"runs/{DONE}/checkpoint.prev.pt", f"runs/{DONE}/tb/events.out",
-            f"runs/{DONE}/eval/tb/forward/events.out", f"runs/{DONE}/eval/tasks/forward/policy.pt",
-            f"runs/{DONE}/eval/tasks/forward/policy.mp4", f"runs/{DONE}/.checkpoint.pt.x1.tmp",
-            f"runs/{EVOLVING}/checkpoint.prev.pt", f"runs/{EVOLVING}/tb/events.out"}
+LEFT_OUT = {
+    f"runs/{DONE}/checkpoint.pt",
+    f"runs/{DONE}/checkpoint.prev.pt",
+    f"runs/{DONE}/tb/events.out",
+    f"runs/{DONE}/eval/tb/forward/events.out",
+    f"runs/{DONE}/eval/tasks/forward/policy.pt",
+    f"runs/{DONE}/eval/tasks/forward/policy.mp4",
+    f"runs/{DONE}/.checkpoint.pt.x1.tmp",
+    f"runs/{EVOLVING}/checkpoint.prev.pt",
+    f"runs/{EVOLVING}/tb/events.out",
+}
 
 
 def _write(path: Path, data: bytes | str) -> None:
@@ -63,8 +70,17 @@ def _make_study(root: Path, name: str = "s") -> tuple[Path, Path]:
     _write(d / "evolved.json", json.dumps({"seconds": 2.0}))
     _write(d / ".checkpoint.pt.x1.tmp", b"half")
     _write(d / "eval" / "settings.json", record)
-    _write(d / "eval" / "eval.json", json.dumps({"scenario": "2d", "body": DONE, "score": 12.5,
-                                                 "tasks": {"forward": {"max_ma25_return": 12.5, "seconds": 3.0}}}))
+    _write(
+        d / "eval" / "eval.json",
+        json.dumps(
+            {
+                "scenario": "2d",
+                "body": DONE,
+                "score": 12.5,
+                "tasks": {"forward": {"max_ma25_return": 12.5, "seconds": 3.0}},
+            }
+        ),
+    )
     _write(d / "eval" / "tasks" / "forward" / "result.json", json.dumps({"max_ma25_return": 12.5}))
     _write(d / "eval" / "tasks" / "forward" / "returns.npy", rng.bytes(64))
     _write(d / "eval" / "tasks" / "forward" / "policy.pt", rng.bytes(5000))
@@ -79,8 +95,9 @@ def _files(root: Path) -> dict[str, bytes]:
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tame_warp.shipping", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "tame_warp.shipping", *args], cwd=REPO, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_pack_unpack_round_trip_is_byte_identical(tmp_path):
@@ -193,23 +210,26 @@ def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
     assert not (tmp_path / "fourth").exists()
 
 
-@pytest.mark.parametrize("args, field", [
-    (["bogus", "a", "b"], "command"),
-    (["pack", "only_one"], "pack"),
-    (["unpack", "a", "b", "c"], "unpack"),
-    (["pack", "{src}", "{tmp}/p", "part_mib=abc"], "part_mib"),
-    (["pack", "{src}", "{tmp}/p", "total_mib=100"], "total_mib"),
-    (["pack", "{src}", "{tmp}/p", "total_mib=56", "part_mib=1"], "part_mib"),
-    (["pack", "{src}", "{tmp}/p", "fit=maybe"], "fit"),
-    (["pack", "{src}", "{tmp}/p", "speed=3"], "speed"),
-    (["pack", "{tmp}", "{tmp}/p"], "study_dir"),
-    (["unpack", "{tmp}", "{tmp}/u"], "in_dir"),
-    (["unpack", "{tmp}/packed", "{src}"], "study_dir"),
-    (["record", "{tmp}/nothing", "{tmp}/r"], "study_dir"),
-    (["restore", "{tmp}", "{tmp}/s.yaml"], "record_dir"),
-    (["restore", "{tmp}/rec", "{tmp}/missing.yaml"], "study"),
-    (["restore", "{tmp}/rec", "{tmp}/s.yaml", "seeds=zero"], "seeds"),
-])
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["bogus", "a", "b"], "command"),
+        (["pack", "only_one"], "pack"),
+        (["unpack", "a", "b", "c"], "unpack"),
+        (["pack", "{src}", "{tmp}/p", "part_mib=abc"], "part_mib"),
+        (["pack", "{src}", "{tmp}/p", "total_mib=100"], "total_mib"),
+        (["pack", "{src}", "{tmp}/p", "total_mib=56", "part_mib=1"], "part_mib"),
+        (["pack", "{src}", "{tmp}/p", "fit=maybe"], "fit"),
+        (["pack", "{src}", "{tmp}/p", "speed=3"], "speed"),
+        (["pack", "{tmp}", "{tmp}/p"], "study_dir"),
+        (["unpack", "{tmp}", "{tmp}/u"], "in_dir"),
+        (["unpack", "{tmp}/packed", "{src}"], "study_dir"),
+        (["record", "{tmp}/nothing", "{tmp}/r"], "study_dir"),
+        (["restore", "{tmp}", "{tmp}/s.yaml"], "record_dir"),
+        (["restore", "{tmp}/rec", "{tmp}/missing.yaml"], "study"),
+        (["restore", "{tmp}/rec", "{tmp}/s.yaml", "seeds=zero"], "seeds"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, field):
     _, src = _make_study(tmp_path)
     if "{tmp}/packed" in args:
@@ -226,11 +246,20 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, field):
 def test_script_refuses_bad_input_before_anything_runs(tmp_path):
     script = REPO / "benchmarks" / "gpu_study.sh"
     env = {**os.environ, "OUT": str(tmp_path)}
-    for args, field in ((["missing.yaml", "100"], "study"), (["studies/smoke.yaml", "30"], "seconds"),
-                        (["studies/smoke.yaml", "ten"], "seconds")):
+    for args, field in (
+        (["missing.yaml", "100"], "study"),
+        (["studies/smoke.yaml", "30"], "seconds"),
+        (["studies/smoke.yaml", "ten"], "seconds"),
+    ):
         r = subprocess.run(["bash", str(script), *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and r.stderr.strip().startswith(f"error: {field}: "), r.stderr
-    r = subprocess.run(["bash", str(script), "studies/smoke.yaml", "100"], cwd=REPO,
-                       env={k: v for k, v in env.items() if k != "OUT"}, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        ["bash", str(script), "studies/smoke.yaml", "100"],
+        cwd=REPO,
+        env={k: v for k, v in env.items() if k != "OUT"},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and r.stderr.startswith("error: OUT: ")
     assert list(tmp_path.iterdir()) == []

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from bodies import walker
+
 from tame_warp import scene, sim
 from tame_warp.scenarios import load_scenario
 
@@ -57,7 +57,7 @@ def test_capture_and_launch_replay_the_step():
         with s.scope():
             s.data.ctrl.fill_(0.5)
         if captured:
-            assert s.capture(s.step, warm_up=lambda: (s.step(), s.reset(), s.data.ctrl.fill_(0.5)))
+            assert s.capture(s.step, warm_up=lambda s=s: (s.step(), s.reset(), s.data.ctrl.fill_(0.5)))
         for _ in range(10):
             s.launch(s.step)
         assert not s.overflow().hard

@@ -31,8 +31,13 @@ POISONED = "2d-tame-s1"
 
 
 def _study(path: Path, *words: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tame_warp.study", str(path), *words], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "tame_warp.study", str(path), *words],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def _finished(out: Path) -> set[str]:
@@ -72,8 +77,13 @@ def grid(tmp_path_factory):
     poison.parent.mkdir(parents=True)
     poison.write_text("not an evaluation")
     words = [f"out={out}"]
-    p = subprocess.Popen([sys.executable, "-m", "tame_warp.study", str(SMOKE), *words], cwd=REPO,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "tame_warp.study", str(SMOKE), *words],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     t0 = time.time()
     while not _finished(out) and p.poll() is None and time.time() - t0 < 400:
         time.sleep(0.05)
@@ -134,15 +144,25 @@ def test_grid_table_has_the_right_cells(grid):
 
 # ---- the table on hand-made runs ------------------------------------------------------------
 
+
 def _fake_run(root: Path, name: str, words: list[str], score, seconds=(10.0, 20.0)) -> Path:
     rd = root / "runs" / name
     (rd / "eval").mkdir(parents=True)
     cfg, sc, ov = run_from_words(words)
     (rd / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(to_dict(cfg, sc, ov)))))
-    (rd / "generations.jsonl").write_text(json.dumps({"generation": 0, "seconds": seconds[0],
-                                                      "initial_sim_seconds": seconds[1]}) + "\n")
-    (rd / "eval" / "eval.json").write_text(json.dumps({"scenario": cfg.scenario, "body": name, "score": score,
-                                                       "tasks": {"t": {"max_ma25_return": score, "seconds": 36.0}}}))
+    (rd / "generations.jsonl").write_text(
+        json.dumps({"generation": 0, "seconds": seconds[0], "initial_sim_seconds": seconds[1]}) + "\n"
+    )
+    (rd / "eval" / "eval.json").write_text(
+        json.dumps(
+            {
+                "scenario": cfg.scenario,
+                "body": name,
+                "score": score,
+                "tasks": {"t": {"max_ma25_return": score, "seconds": 36.0}},
+            }
+        )
+    )
     return rd
 
 
@@ -159,12 +179,13 @@ def test_table_cells_means_standard_errors_and_ablations(tmp_path):
     _fake_run(tmp_path, "2d-noscore-s0", ["scenario=2d", "algo=random"], None)
     human = tmp_path / "runs" / "2d-human-s0" / "eval"
     human.mkdir(parents=True)
-    (human / "eval.json").write_text(json.dumps({"scenario": "2d", "body": "cheetah", "score": 800.0, "seed": 0,
-                                                 "tasks": {}}))
+    (human / "eval.json").write_text(
+        json.dumps({"scenario": "2d", "body": "cheetah", "score": 800.0, "seed": 0, "tasks": {}})
+    )
     table.write(tmp_path)
     rows = {(r["table"], r["env"], r["method"]): r for r in csv.DictReader((tmp_path / "results.csv").open())}
     tame = rows[("table1", "2d", "tame")]
-    assert (tame["n"], float(tame["mean"]), float(tame["se"])) == ("3", 200.0, pytest.approx(100 / 3 ** 0.5))
+    assert (tame["n"], float(tame["mean"]), float(tame["se"])) == ("3", 200.0, pytest.approx(100 / 3**0.5))
     assert float(tame["evolve_hours"]) == pytest.approx(30 / 3600) and float(tame["eval_hours"]) == 0.01
     assert float(tame["paper_mean"]) == 700 and float(tame["paper_se"]) == 43
     assert rows[("table1", "2d", "tamr")]["n"] == "1" and rows[("table1", "2d", "tamr")]["se"] == ""
@@ -186,8 +207,15 @@ def test_table_cells_means_standard_errors_and_ablations(tmp_path):
 
 
 def test_plan_grid_ablations_and_human():
-    cfg = study.parse_study({"scenarios": ["2d", "reach", "3d"], "algos": ["tame", "human"], "seeds": [3],
-                             "ablations": list(study.ABLATIONS), "evolve": {"generations": 2}})
+    cfg = study.parse_study(
+        {
+            "scenarios": ["2d", "reach", "3d"],
+            "algos": ["tame", "human"],
+            "seeds": [3],
+            "ablations": list(study.ABLATIONS),
+            "evolve": {"generations": 2},
+        }
+    )
     ids = [s.id for s in study.plan(cfg)]
     assert "3d-human-s3" not in ids and "2d-human-s3" in ids and "reach-human-s3" in ids
     assert "reach-tame-no_terrain-s3" not in ids and "2d-tame-no_terrain-s3" in ids  # arms have no terrain
@@ -204,26 +232,29 @@ def test_plan_grid_ablations_and_human():
     assert study.resources(cfg, 0.0) == ("cpu", 1.0, 0.0)
 
 
-@pytest.mark.parametrize("body, field", [
-    ("bogus: 1", "bogus"),
-    ("scenarios: [moon]", "scenarios"),
-    ("algos: [tame, magic]", "algos"),
-    ("seeds: -1", "seeds"),
-    ("seeds: [1, 1]", "seeds"),
-    ("evolve: {generations: -1}", "evolve.generations"),
-    ("evolve: {seed: 3}", "evolve.seed"),
-    ("evolve: {nope: 3}", "evolve.nope"),
-    ("eval: {steps: 0}", "eval.steps"),
-    ("eval: {speed: 1}", "eval.speed"),
-    ("per_scenario: {3d: {}}", "per_scenario.3d"),
-    ("per_scenario: {2d: {eval: {tasks: [fly]}}}", "per_scenario.2d.eval.tasks"),
-    ("ablations: [no_legs]", "ablations"),
-    ("device: tpu", "device"),
-    ("runs_per_gpu: 0", "runs_per_gpu"),
-    ("cpus_per_run: zero", "cpus_per_run"),
-    ("retries: -1", "retries"),
-    ("[1, 2]", "study"),
-])
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ("bogus: 1", "bogus"),
+        ("scenarios: [moon]", "scenarios"),
+        ("algos: [tame, magic]", "algos"),
+        ("seeds: -1", "seeds"),
+        ("seeds: [1, 1]", "seeds"),
+        ("evolve: {generations: -1}", "evolve.generations"),
+        ("evolve: {seed: 3}", "evolve.seed"),
+        ("evolve: {nope: 3}", "evolve.nope"),
+        ("eval: {steps: 0}", "eval.steps"),
+        ("eval: {speed: 1}", "eval.speed"),
+        ("per_scenario: {3d: {}}", "per_scenario.3d"),
+        ("per_scenario: {2d: {eval: {tasks: [fly]}}}", "per_scenario.2d.eval.tasks"),
+        ("ablations: [no_legs]", "ablations"),
+        ("device: tpu", "device"),
+        ("runs_per_gpu: 0", "runs_per_gpu"),
+        ("cpus_per_run: zero", "cpus_per_run"),
+        ("retries: -1", "retries"),
+        ("[1, 2]", "study"),
+    ],
+)
 def test_bad_study_yaml_is_one_line_and_exit_2(tmp_path, capsys, body, field):
     path = tmp_path / "s.yaml"
     base = "scenarios: [2d]\n" if not body.startswith(("scenarios", "[")) else ""
@@ -235,24 +266,35 @@ def test_bad_study_yaml_is_one_line_and_exit_2(tmp_path, capsys, body, field):
 
 def test_bad_input_on_the_command_line(tmp_path):
     r = _study(tmp_path / "missing.yaml", timeout=120)
-    assert r.returncode == 2 and r.stderr.strip().startswith("error: study: ") and len(r.stderr.strip().splitlines()) == 1
+    assert (
+        r.returncode == 2 and r.stderr.strip().startswith("error: study: ") and len(r.stderr.strip().splitlines()) == 1
+    )
     r = _study(SMOKE, "seeds=zero", timeout=120)
     assert r.returncode == 2 and r.stderr.strip().splitlines() == [r.stderr.strip()] and "error: seeds: " in r.stderr
-    r = subprocess.run([sys.executable, "-m", "tame_warp.table", str(tmp_path / "none")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "tame_warp.table", str(tmp_path / "none")], capture_output=True, text=True
+    )
     assert r.returncode == 2 and r.stderr.startswith("error: study: ")
 
 
 def test_command_line_overrides_use_the_word_grammar(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("scenarios: [2d]\nout: studies/x\nevolve: {generations: 2}\n")
-    cfg = study.load_study(path, ["seeds=[0,3]", "evolve.population=4", "address=ray://1.2.3.4:10001",
-                                  "eval.tasks=[forward]", "out="])
+    cfg = study.load_study(
+        path, ["seeds=[0,3]", "evolve.population=4", "address=ray://1.2.3.4:10001", "eval.tasks=[forward]", "out="]
+    )
     assert cfg.seeds == [0, 3] and cfg.evolve == {"generations": 2, "population": 4}
     assert cfg.address == "ray://1.2.3.4:10001" and cfg.eval == {"tasks": ["forward"]}
     assert cfg.out == f"studies/{path.stem}"  # out= is null, as an empty YAML value: the default
     spec = study.plan(cfg)[0]
-    assert spec.evolve == {"generations": 2, "population": 4, "scenario": "2d", "algo": "tame", "seed": 0,
-                           "progress": False}
+    assert spec.evolve == {
+        "generations": 2,
+        "population": 4,
+        "scenario": "2d",
+        "algo": "tame",
+        "seed": 0,
+        "progress": False,
+    }
     with pytest.raises(study.ConfigError, match=r"^seeds: several values given; this command takes one$"):
         study.load_study(path, ["seeds=0,1"])
     with pytest.raises(study.ConfigError, match=r"^runs_per_gpu: an integer in \[1, 256\]$"):

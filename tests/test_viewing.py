@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from bodies import walker
+
 from tame_warp import morphology as M
 from tame_warp import render, report, viewer
 from tame_warp.experiment import environment
@@ -43,18 +43,53 @@ def run_dir(tmp_path_factory, sc):
     fits = [0.31, 0.52, None]
     with open(d / "bodies.jsonl", "w") as f:
         for i, (b, fit) in enumerate(zip(bodies, fits)):
-            f.write(json.dumps({"id": i, "parent_id": None if i == 0 else 0, "generation": min(i, 1), "fitness": fit,
-                                "fitness_history": [[0, 0.1 * (i + 1)], [1, fit]], "valid_episodes": 8,
-                                "morphology": b.to_dict()}) + "\n")
+            f.write(
+                json.dumps(
+                    {
+                        "id": i,
+                        "parent_id": None if i == 0 else 0,
+                        "generation": min(i, 1),
+                        "fitness": fit,
+                        "fitness_history": [[0, 0.1 * (i + 1)], [1, fit]],
+                        "valid_episodes": 8,
+                        "morphology": b.to_dict(),
+                    }
+                )
+                + "\n"
+            )
     with open(d / "generations.jsonl", "w") as f:
         for g in range(2):
-            f.write(json.dumps({"generation": g, "best_fitness": 0.3 + 0.2 * g, "mean_fitness": 0.2, "top5_mean_fitness": 0.25,
-                                "best_id": 1, "n_bodies": 2 + g, "children": 1, "seconds": 3.0, "sim_seconds": 1.0,
-                                "train_seconds": 1.5, "classifier_accuracy": 0.3 + 0.1 * g, "classifier_loss": 1.3,
-                                "invalid_episodes": 0, "mean_joints": 3.0}) + "\n")
-    (d / "config.json").write_text(json.dumps({"run": {"scenario": "2d", "algo": "tame", "seed": 0},
-                                               "scenario": {"name": "2d"}, "scenario_overrides": ["rollout.steps=40"],
-                                               "experiment": environment()}))
+            f.write(
+                json.dumps(
+                    {
+                        "generation": g,
+                        "best_fitness": 0.3 + 0.2 * g,
+                        "mean_fitness": 0.2,
+                        "top5_mean_fitness": 0.25,
+                        "best_id": 1,
+                        "n_bodies": 2 + g,
+                        "children": 1,
+                        "seconds": 3.0,
+                        "sim_seconds": 1.0,
+                        "train_seconds": 1.5,
+                        "classifier_accuracy": 0.3 + 0.1 * g,
+                        "classifier_loss": 1.3,
+                        "invalid_episodes": 0,
+                        "mean_joints": 3.0,
+                    }
+                )
+                + "\n"
+            )
+    (d / "config.json").write_text(
+        json.dumps(
+            {
+                "run": {"scenario": "2d", "algo": "tame", "seed": 0},
+                "scenario": {"name": "2d"},
+                "scenario_overrides": ["rollout.steps=40"],
+                "experiment": environment(),
+            }
+        )
+    )
     return d
 
 
@@ -77,12 +112,20 @@ def test_gl_backend_by_environment(backend):
         if IN_CI:
             pytest.fail(f"lib{lib} is missing: the README's install command installs it (libegl-mesa0, libosmesa6)")
         pytest.skip(f"lib{lib} is not installed")
-    code = ("from tame_warp import render; from tame_warp.scenarios import load_scenario; import sys; "
-            "sys.path.insert(0, 'tests'); from bodies import walker; "
-            "img = render.body_image(walker(), load_scenario('2d'), 160, 120); "
-            "print(render.gl_backend(), img.shape, float(img.std()))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "MUJOCO_GL": backend})
+    code = (
+        "from tame_warp import render; from tame_warp.scenarios import load_scenario; import sys; "
+        "sys.path.insert(0, 'tests'); from bodies import walker; "
+        "img = render.body_image(walker(), load_scenario('2d'), 160, 120); "
+        "print(render.gl_backend(), img.shape, float(img.std()))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "MUJOCO_GL": backend},
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     name, rest = out.stdout.split(" ", 1)
     assert name == backend and "(120, 160, 3)" in rest and float(rest.rsplit(" ", 1)[1]) > 10
@@ -95,11 +138,13 @@ def test_falls_back_to_osmesa_when_egl_fails():
         if IN_CI:
             pytest.fail("libOSMesa is missing: the README's install command installs libosmesa6")
         pytest.skip("libOSMesa is not installed")
-    code = ("import tame_warp.render as r; real = r._import_context\n"
-            "def no_egl(name):\n"
-            "    if name == 'egl': raise ImportError('no EGL here')\n"
-            "    return real(name)\n"
-            "r._import_context = no_egl; print(r.gl_backend())")
+    code = (
+        "import tame_warp.render as r; real = r._import_context\n"
+        "def no_egl(name):\n"
+        "    if name == 'egl': raise ImportError('no EGL here')\n"
+        "    return real(name)\n"
+        "r._import_context = no_egl; print(r.gl_backend())"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0 and out.stdout.strip() == "osmesa", out.stderr[-2000:]
@@ -206,8 +251,13 @@ def test_bad_input_one_line_exit_2(mod, words, msg, run_dir, capsys):
 
 
 def test_bad_input_from_the_shell():
-    out = subprocess.run([sys.executable, "-m", "tame_warp.render", "body=/no/such.json"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "tame_warp.render", "body=/no/such.json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and out.stderr == "error: body: no such file or directory: /no/such.json\n"
 
 
@@ -272,8 +322,12 @@ def test_notebook_runs_top_to_bottom():
     from nbclient import NotebookClient
 
     nb = nbformat.read(ROOT / "notebooks" / "batched_rollouts.ipynb", as_version=4)
-    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    NotebookClient(
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}
+    ).execute()
     out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
     assert "rank 1: body" in out and "OpenGL backend:" in out
-    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    images = sum(
+        "image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+    )
     assert images == 3  # final states, confusion matrix, best and worst body

@@ -18,11 +18,28 @@ are the same to float rounding:
 """
 
 from .buffer import BUFFER_VERSION, ClassifierBuffer, PackedEdges, pack, state_slots, unpack
-from .config import (AGGRS, IGNORE_INDEX, LAYOUTS, MODELS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig,
-                     packs, resolve_model_kind)
+from .config import (
+    AGGRS,
+    IGNORE_INDEX,
+    LAYOUTS,
+    MODELS,
+    NUM_CLASSES,
+    PRECISIONS,
+    STATE_DIM,
+    ClassifierConfig,
+    packs,
+    resolve_model_kind,
+)
 from .inference import predict
-from .models import (DenseGraphConv, GraphClassifier, MLPClassifier, PygGraphClassifier, bf16_supported,
-                     make_model, resolve_precision)
+from .models import (
+    DenseGraphConv,
+    GraphClassifier,
+    MLPClassifier,
+    PygGraphClassifier,
+    bf16_supported,
+    make_model,
+    resolve_precision,
+)
 from .trainer import Trainer, TrainStats, as_generator, train_step
 
 __all__ = [

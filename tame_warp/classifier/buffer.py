@@ -46,8 +46,18 @@ def state_slots(sc: Scenario) -> int:
     return sc.morphology.max_nodes if sc.rollout.state == "bodies" else 2
 
 
-_BODY_FIELDS = ("body_ids", "num_joints", "num_nodes", "node_feats", "node_mask", "adj", "joint_src", "flat",
-                "sample_start", "sample_count")
+_BODY_FIELDS = (
+    "body_ids",
+    "num_joints",
+    "num_nodes",
+    "node_feats",
+    "node_mask",
+    "adj",
+    "joint_src",
+    "flat",
+    "sample_start",
+    "sample_count",
+)
 _SAMPLE_FIELDS = ("sample_body", "states", "labels", "valid")
 
 
@@ -69,8 +79,9 @@ class PackedEdges:
         return int(self.sample.shape[0])
 
 
-def pack(x: torch.Tensor, adj: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
-         ) -> tuple[torch.Tensor, PackedEdges, torch.Tensor]:
+def pack(
+    x: torch.Tensor, adj: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
+) -> tuple[torch.Tensor, PackedEdges, torch.Tensor]:
     """A padded batch (x (n, J, F), adj (n, J, J) edge counts j -> i, labels (n, J)) -> its real
     joints end to end: (x (nodes, F), edges, labels (nodes,))."""
     n, J = mask.shape
@@ -263,7 +274,7 @@ class ClassifierBuffer:
             return self.feat_dim + STATE_DIM
         return self.flat_dim + 3 * self.kmax
 
-    def to(self, device: torch.device | str) -> "ClassifierBuffer":
+    def to(self, device: torch.device | str) -> ClassifierBuffer:
         """Move the stored tensors to a device (e.g. CUDA for a GPU-resident training loop)."""
         self.device = torch.device(device)
         self.storage = {k: v.to(self.device) for k, v in self.storage.items()}
@@ -282,8 +293,9 @@ class ClassifierBuffer:
             st = st + noise.mul_(std)
         return torch.cat([st, st.new_zeros(st.shape[0], 1, 3)], dim=1)
 
-    def batch(self, idx: torch.Tensor, generator: torch.Generator | None = None, packed: bool = False
-              ) -> tuple[torch.Tensor, torch.Tensor | PackedEdges | None, torch.Tensor, torch.Tensor]:
+    def batch(
+        self, idx: torch.Tensor, generator: torch.Generator | None = None, packed: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor | PackedEdges | None, torch.Tensor, torch.Tensor]:
         """(x, adj, labels, body) of the samples `idx`, state noise drawn from `generator`.
 
         gnn: x (n, Jmax, F + 6), adj (n, Jmax, Jmax), labels (n, Jmax) with -100 where there is no
@@ -307,10 +319,10 @@ class ClassifierBuffer:
         n = idx.shape[0]
         gathered = torch.gather(st, 1, src.reshape(n, -1, 1).expand(-1, -1, 3))  # (n, 2J, 3)
         x = torch.cat([t["node_feats"].index_select(0, body), gathered.reshape(n, self.jmax, STATE_DIM)], dim=2)
-        adj = t["adj"].index_select(0, body)
+        dense = t["adj"].index_select(0, body)
         if packed:
-            x, adj, labels = pack(x, adj, labels, t["node_mask"].index_select(0, body))
-        return x, adj, labels, body
+            return (*pack(x, dense, labels, t["node_mask"].index_select(0, body)), body)
+        return x, dense, labels, body
 
     # ---- persistence -------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -331,7 +343,9 @@ class ClassifierBuffer:
         torch.save(self.state_dict(), path)
 
     @classmethod
-    def from_state_dict(cls, state: dict[str, Any], sc: Scenario, device: torch.device | str = "cpu") -> "ClassifierBuffer":
+    def from_state_dict(
+        cls, state: dict[str, Any], sc: Scenario, device: torch.device | str = "cpu"
+    ) -> ClassifierBuffer:
         if state.get("version") != BUFFER_VERSION:
             raise ValueError(f"buffer version {state.get('version')!r}, expected {BUFFER_VERSION}")
         buf = cls(sc, state["kind"], device=device)
@@ -349,5 +363,5 @@ class ClassifierBuffer:
         return buf
 
     @classmethod
-    def load(cls, path, sc: Scenario, device: torch.device | str = "cpu") -> "ClassifierBuffer":
+    def load(cls, path, sc: Scenario, device: torch.device | str = "cpu") -> ClassifierBuffer:
         return cls.from_state_dict(torch.load(path, map_location="cpu", weights_only=True), sc, device)

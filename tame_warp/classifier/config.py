@@ -67,7 +67,7 @@ class ClassifierConfig:
     threads: int | None = None
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any] | None) -> "ClassifierConfig":
+    def from_dict(cls, data: dict[str, Any] | None) -> ClassifierConfig:
         data = dict(data or {})
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
@@ -77,7 +77,7 @@ class ClassifierConfig:
         cfg.validate()
         return cfg
 
-    def validate(self) -> "ClassifierConfig":
+    def validate(self) -> ClassifierConfig:
         if self.model not in MODELS:
             raise ValueError(f"classifier.model: {self.model!r} is not one of {', '.join(MODELS)}")
         if self.aggr not in AGGRS:

@@ -12,9 +12,14 @@ from .trainer import as_generator
 
 
 @torch.no_grad()
-def predict(model: nn.Module, buffer: ClassifierBuffer, idx: torch.Tensor | None = None, noise_seed: int | None = 0,
-            batch_size: int | None = None, layout: str = "auto"
-            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def predict(
+    model: nn.Module,
+    buffer: ClassifierBuffer,
+    idx: torch.Tensor | None = None,
+    noise_seed: int | torch.Generator | None = 0,
+    batch_size: int | None = None,
+    layout: str = "auto",
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Per-joint cross entropy and correctness of the samples `idx` (default: all valid), with
     fresh state noise drawn from `noise_seed` (an int, a generator, or None for a random seed).
     Batched (`batch_size`, default ``ClassifierConfig.eval_batch_size``), no grad, in the model's
@@ -35,8 +40,9 @@ def predict(model: nn.Module, buffer: ClassifierBuffer, idx: torch.Tensor | None
     for lo in range(0, int(idx.shape[0]), batch_size):
         x, adj, labels, body = buffer.batch(idx[lo : lo + batch_size], gen, packed=packed)
         logits = model(x, adj)
-        ce = F.cross_entropy(logits.reshape(-1, NUM_CLASSES), labels.reshape(-1), ignore_index=IGNORE_INDEX,
-                             reduction="none").reshape(labels.shape)
+        ce = F.cross_entropy(
+            logits.reshape(-1, NUM_CLASSES), labels.reshape(-1), ignore_index=IGNORE_INDEX, reduction="none"
+        ).reshape(labels.shape)
         labelled = labels != IGNORE_INDEX
         correct = (logits.argmax(-1) == labels) & labelled
         if isinstance(adj, PackedEdges):  # back to (n, Jmax): padding unlabelled, ce 0

@@ -51,11 +51,11 @@ def resolve_precision(precision: str = "auto", device: torch.device | str = "cpu
     return "fp32"
 
 
-
 def aggregate(adj: torch.Tensor | PackedEdges, weight: torch.Tensor | None, h: torch.Tensor) -> torch.Tensor:
     """sum_{j -> i} w_ji h_j: a batched matmul on padded graphs, a weighted index_add over the
     edges of packed ones (`weight`: the edges' weights in h's dtype)."""
     if isinstance(adj, PackedEdges):
+        assert weight is not None, "packed edges carry their weights"
         msg = h.index_select(0, adj.src) * weight[:, None]
         return torch.zeros_like(h).index_add_(0, adj.dst, msg)
     return torch.bmm(adj, h)
@@ -79,9 +79,17 @@ class DenseGraphConv(nn.Module):
         self.lin_rel.reset_parameters()
         self.lin_root.reset_parameters()
 
-    def forward(self, x: torch.Tensor, adj: torch.Tensor | PackedEdges, fused: bool = True,
-                dtype: torch.dtype | None = None, weight: torch.Tensor | None = None) -> torch.Tensor:
-        w_root, w_rel, b = self.lin_root.weight, self.lin_rel.weight, self.lin_rel.bias
+    def forward(
+        self,
+        x: torch.Tensor,
+        adj: torch.Tensor | PackedEdges,
+        fused: bool = True,
+        dtype: torch.dtype | None = None,
+        weight: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        w_root: torch.Tensor = self.lin_root.weight
+        w_rel: torch.Tensor = self.lin_rel.weight
+        b: torch.Tensor = self.lin_rel.bias
         if fused and w_rel.shape[1] >= w_rel.shape[0]:
             # square/narrowing layers: aggregate after transforming, A (x W_rel^T) = (A x) W_rel^T
             # (linearity; only rounding differs), which skips the [x, Ax] concatenation and its
@@ -109,8 +117,15 @@ class GraphClassifier(nn.Module):
 
     kind = "gnn"
 
-    def __init__(self, in_dim: int, hidden: int = 192, layers: int = 3, aggr: str = "add",
-                 precision: str = "fp32", fused: bool = True):
+    def __init__(
+        self,
+        in_dim: int,
+        hidden: int = 192,
+        layers: int = 3,
+        aggr: str = "add",
+        precision: str = "fp32",
+        fused: bool = True,
+    ):
         super().__init__()
         if aggr not in AGGRS:
             raise ValueError(f"aggr: {aggr!r} is not one of {', '.join(AGGRS)}")
@@ -122,7 +137,7 @@ class GraphClassifier(nn.Module):
 
     def reset_parameters(self) -> None:
         for c in self.convs:
-            c.reset_parameters()
+            c.reset_parameters()  # type: ignore[operator]  # ModuleList items are DenseGraphConv
         self.head.reset_parameters()
 
     def forward(self, x: torch.Tensor, adj: torch.Tensor | PackedEdges) -> torch.Tensor:
@@ -144,10 +159,11 @@ class GraphClassifier(nn.Module):
         else:
             if self.aggr == "mean":
                 adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
-            a = adj if dtype is None else adj.to(dtype)
+            a = adj if dtype is None else adj.to(dtype)  # type: ignore[assignment]  # a dense adjacency here
         for conv in self.convs:
             h = F.relu(conv(h, a, self.fused, dtype, weight))
-        w, b = self.head.weight, self.head.bias
+        w: torch.Tensor = self.head.weight
+        b: torch.Tensor = self.head.bias
         if dtype is not None:
             w, b = w.to(dtype), b.to(dtype)
         return F.linear(h, w, b).float()
@@ -168,6 +184,7 @@ class PygGraphClassifier(nn.Module):
 
         self.convs = nn.ModuleList()
         for c in dense.convs:
+            assert isinstance(c, DenseGraphConv)
             g = GraphConv(c.lin_rel.in_features, c.lin_rel.out_features, aggr=dense.aggr)
             g.load_state_dict({k: v.detach().float().clone() for k, v in c.state_dict().items()})
             self.convs.append(g)
@@ -210,8 +227,12 @@ class MLPClassifier(nn.Module):
         return h.float().reshape(x.shape[0], self.num_joints, NUM_CLASSES)
 
 
-def make_model(buffer_or_sc: ClassifierBuffer | Scenario, cfg: ClassifierConfig | None = None,
-               seed: int | None = None, device: torch.device | str = "cpu") -> nn.Module:
+def make_model(
+    buffer_or_sc: ClassifierBuffer | Scenario,
+    cfg: ClassifierConfig | None = None,
+    seed: int | None = None,
+    device: torch.device | str = "cpu",
+) -> nn.Module:
     """A fresh q_phi for a scenario, its weights drawn from `seed` (torch's global generator;
     None: its current state) on the CPU before moving to `device`, so a seed gives the same
     weights on every device."""
@@ -223,6 +244,7 @@ def make_model(buffer_or_sc: ClassifierBuffer | Scenario, cfg: ClassifierConfig 
     precision = resolve_precision(cfg.precision, device)
     if seed is not None:
         torch.manual_seed(seed)
+    model: nn.Module
     if kind == "gnn":
         model = GraphClassifier(feature_dim(sc) + STATE_DIM, cfg.hidden, cfg.layers, cfg.aggr, precision, cfg.fused)
     else:

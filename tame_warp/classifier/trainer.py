@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -39,7 +40,9 @@ class TrainStats:
     last_epoch_accuracy: float = float("nan")
 
 
-def as_generator(gen: torch.Generator | np.random.Generator | int | None, device: torch.device | str = "cpu") -> torch.Generator:
+def as_generator(
+    gen: torch.Generator | np.random.Generator | int | None, device: torch.device | str = "cpu"
+) -> torch.Generator:
     """A torch.Generator from a torch.Generator, a numpy Generator (draws a seed), an int seed or None."""
     if isinstance(gen, torch.Generator):
         return gen
@@ -69,14 +72,20 @@ class StepInputs:
         self.idx.copy_(idx)
         if pad:
             self.keep[: idx.shape[0] - pad].fill_(True)
-            self.keep[idx.shape[0] - pad:].fill_(False)
+            self.keep[idx.shape[0] - pad :].fill_(False)
         elif not self.all_kept:
             self.keep.fill_(True)
         self.all_kept = not pad
 
 
-def train_step(forward: Callable[..., torch.Tensor], optimizer: torch.optim.Optimizer, buffer: ClassifierBuffer,
-               inputs: StepInputs, generator: torch.Generator | None, packed: bool = False) -> None:
+def train_step(
+    forward: Callable[..., torch.Tensor],
+    optimizer: torch.optim.Optimizer,
+    buffer: ClassifierBuffer,
+    inputs: StepInputs,
+    generator: torch.Generator | None,
+    packed: bool = False,
+) -> None:
     """One Adam step on the samples ``inputs.idx``: gather them from the buffer with fresh state
     noise from `generator` (None: the device's default generator, from which a replayed CUDA
     graph draws fresh numbers), cross entropy over the kept rows' labelled joints, backward, Adam.
@@ -101,8 +110,14 @@ def train_step(forward: Callable[..., torch.Tensor], optimizer: torch.optim.Opti
 def graph_key(buffer: ClassifierBuffer, optimizer: torch.optim.Optimizer, batch_size: int, model: nn.Module) -> tuple:
     """Everything a captured step reads or writes by address: buffer storage, parameters, Adam state."""
     state = [v.data_ptr() for st in optimizer.state.values() for v in st.values() if torch.is_tensor(v)]
-    return (id(buffer), id(optimizer), batch_size, *(t.data_ptr() for t in buffer.storage.values()),
-            *(p.data_ptr() for p in model.parameters()), *state)
+    return (
+        id(buffer),
+        id(optimizer),
+        batch_size,
+        *(t.data_ptr() for t in buffer.storage.values()),
+        *(p.data_ptr() for p in model.parameters()),
+        *state,
+    )
 
 
 class GraphedStep:
@@ -117,8 +132,9 @@ class GraphedStep:
         # warm-up steps on a side stream (CUDA graphs need it), then every parameter and Adam
         # state is put back: warm-up must not train
         saved = [p.detach().clone() for p in model.parameters()]
-        saved_state = {k: {n: (v.clone() if torch.is_tensor(v) else v) for n, v in st.items()}
-                       for k, st in optimizer.state.items()}
+        saved_state = {
+            k: {n: (v.clone() if torch.is_tensor(v) else v) for n, v in st.items()} for k, st in optimizer.state.items()
+        }
         side = torch.cuda.Stream(device=dev)
         side.wait_stream(torch.cuda.current_stream(dev))
         with torch.cuda.stream(side):
@@ -161,8 +177,13 @@ class Trainer:
         self.graph: GraphedStep | None = None
 
     @classmethod
-    def fresh(cls, buffer_or_sc: ClassifierBuffer | Scenario, cfg: ClassifierConfig | None = None,
-              seed: int | None = None, device: torch.device | str = "cpu") -> "Trainer":
+    def fresh(
+        cls,
+        buffer_or_sc: ClassifierBuffer | Scenario,
+        cfg: ClassifierConfig | None = None,
+        seed: int | None = None,
+        device: torch.device | str = "cpu",
+    ) -> Trainer:
         """A new q_phi (`make_model`) with a new Adam."""
         return cls(make_model(buffer_or_sc, cfg, seed, device), cfg)
 
@@ -177,7 +198,7 @@ class Trainer:
         if seed is not None:
             torch.manual_seed(seed)
         initial = copy.deepcopy(self.model).cpu()
-        initial.reset_parameters()  # draws in construction order: make_model's numbers
+        initial.reset_parameters()  # type: ignore[operator]  # draws in construction order: make_model's numbers
         self.model.load_state_dict(initial.state_dict())
         self.optimizer = self.new_optimizer()
         self.graph = None
@@ -198,8 +219,12 @@ class Trainer:
             self.graph = GraphedStep(self.model, buffer, self.optimizer, batch_size)
         return self.graph
 
-    def train(self, buffer: ClassifierBuffer, epochs: int,
-              generator: torch.Generator | np.random.Generator | int | None = None) -> TrainStats:
+    def train(
+        self,
+        buffer: ClassifierBuffer,
+        epochs: int,
+        generator: torch.Generator | np.random.Generator | int | None = None,
+    ) -> TrainStats:
         """`epochs` passes over every valid sample of `buffer` in minibatches of ``batch_size``,
         shuffled by `generator`, which also draws the state noise (on CUDA graphs: seeds the
         default CUDA generator the graph draws it from)."""
@@ -224,6 +249,7 @@ class Trainer:
             def run(idx: torch.Tensor, pad: int) -> None:
                 inputs.load(idx, pad)
                 train_step(self.forward, self.optimizer, buffer, inputs, gen, self.packed)
+
         total = torch.zeros(3, dtype=torch.float64, device=self.device)
         last = total
         batches = 0
@@ -231,7 +257,7 @@ class Trainer:
             perm = valid[torch.randperm(n, generator=gen, device=self.device)]
             inputs.sums.zero_()
             for lo in range(0, n, batch_size):
-                idx = perm[lo: lo + batch_size]
+                idx = perm[lo : lo + batch_size]
                 pad = batch_size - idx.shape[0]
                 if pad:
                     idx = torch.cat([idx, idx[:1].expand(pad)])

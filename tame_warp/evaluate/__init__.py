@@ -14,17 +14,19 @@ import dataclasses
 import io
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .. import experiment, runs
+from ..atomic import atomic_write_bytes
 from ..cli import main_guard
 from ..runs import load_body
 from ..scenarios import SCENARIOS, ConfigError, load_scenario
-from ..schema import key, keys_of, pairs_from_words, from_pairs, usage
+from ..schema import from_pairs, key, keys_of, pairs_from_words
 from .ppo import PPOConfig
 from .tasks import Task, resolve
 
@@ -40,21 +42,41 @@ def _task_words(name: str, value: Any) -> Any:
 
 @dataclass
 class EvalConfig:
-    body: str | None = key(None, "a `best.json`, a morphology JSON (docs/morphology.md), a run directory (its "
-                           "`best.json`), `cheetah` or `reacher`", shown="required", text="any")
-    scenario: str | None = key(None, "`cheetah` defaults to the cheetah scenario, `reacher` to `reach` "
-                               "(`scenario=push` for pushing); an evolved body must be evaluated in the scenario it "
-                               "was made for", shown="the body's", text="any", choices=SCENARIOS)
-    tasks: Any = key(None, "`paper` (the paper's tasks), `goals` (appendix C, 2d/3d), or a list of task names "
-                     "(below)", shown="`paper`", convert=_task_words)
-    steps: int | None = key(None, "env steps per task (absolute); give `steps` or `scale`, not both",
-                            shown="the paper's budgets", lo=1, hi=10**9)
-    scale: float | None = key(None, "a factor on the paper's budgets (instead of `steps`)", shown="1", lo=1e-6,
-                              hi=1e3)
+    body: str | None = key(
+        None,
+        "a `best.json`, a morphology JSON (docs/morphology.md), a run directory (its "
+        "`best.json`), `cheetah` or `reacher`",
+        shown="required",
+        text="any",
+    )
+    scenario: str | None = key(
+        None,
+        "`cheetah` defaults to the cheetah scenario, `reacher` to `reach` "
+        "(`scenario=push` for pushing); an evolved body must be evaluated in the scenario it "
+        "was made for",
+        shown="the body's",
+        text="any",
+        choices=SCENARIOS,
+    )
+    tasks: Any = key(
+        None,
+        "`paper` (the paper's tasks), `goals` (appendix C, 2d/3d), or a list of task names (below)",
+        shown="`paper`",
+        convert=_task_words,
+    )
+    steps: int | None = key(
+        None,
+        "env steps per task (absolute); give `steps` or `scale`, not both",
+        shown="the paper's budgets",
+        lo=1,
+        hi=10**9,
+    )
+    scale: float | None = key(None, "a factor on the paper's budgets (instead of `steps`)", shown="1", lo=1e-6, hi=1e3)
     seed: int = key(0, "PPO seed, reset noise and goals derive from it", lo=0, hi=2**31 - 1)
     out: str | None = key(None, "evaluation directory", shown="`evals/<body>-<scenario>-s<seed>`", text="any")
-    device: str | None = key(None, "Warp device of the worlds; torch follows it", shown="`cuda:0` if present, else "
-                             "`cpu`", text="any")
+    device: str | None = key(
+        None, "Warp device of the worlds; torch follows it", shown="`cuda:0` if present, else `cpu`", text="any"
+    )
     video: bool = key(True, "a short MP4 of each trained policy (mean action, world 0), where the renderer works")
     progress: bool = key(True, "a line per task every 10 s with the mean return of the episodes just finished")
     ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)  # its keys are the command's: envs=, lr=, ...
@@ -85,24 +107,43 @@ def budget(task: Task, steps: int | None, scale: float | None) -> int:
     return max(1, int(round(task.steps * (scale if scale is not None else 1.0))))
 
 
-def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *, tasks=None, steps: int | None = None,
-             scale: float | None = None, envs: int = DEFAULT_ENVS, seed: int = 0, device: str | None = None,
-             ppo: PPOConfig | None = None, video: bool = True, progress: bool = False, log=print) -> dict:
+def evaluate(
+    body,
+    scenario: str | None = None,
+    out: str | Path | None = None,
+    *,
+    tasks=None,
+    steps: int | None = None,
+    scale: float | None = None,
+    envs: int = DEFAULT_ENVS,
+    seed: int = 0,
+    device: str | None = None,
+    ppo: PPOConfig | None = None,
+    video: bool = True,
+    progress: bool = False,
+    log=print,
+) -> dict:
     """Evaluate `body` on its scenario's tasks; writes `out`/eval.json (and per-task results,
     policies, TensorBoard) and returns the eval.json dict. Finished tasks found in `out` (same
     settings) are kept, so a killed evaluation resumes where it stopped."""
-    from .env import BodyVecEnv
     from . import ppo as P
+    from .env import BodyVecEnv
 
     morph, sc_name, label = load_body(body, scenario)
     sc = load_scenario(sc_name)
     task_list = resolve(sc_name, tasks)
     cfg = dataclasses.replace(ppo or PPOConfig(), envs=int(envs))
     out = Path(out) if out is not None else Path("evals") / f"{label}-{sc_name}-s{seed}"
-    settings = {"scenario": sc_name, "body": label, "morphology": morph.to_dict(), "seed": int(seed),
-                "tasks": [t.name for t in task_list],
-                "budgets": {t.name: budget(t, steps, scale) for t in task_list}, "ppo": dataclasses.asdict(cfg),
-                "experiment": experiment.environment(sc_name)}
+    settings: dict[str, Any] = {
+        "scenario": sc_name,
+        "body": label,
+        "morphology": morph.to_dict(),
+        "seed": int(seed),
+        "tasks": [t.name for t in task_list],
+        "budgets": {t.name: budget(t, steps, scale) for t in task_list},
+        "ppo": dataclasses.asdict(cfg),
+        "experiment": experiment.environment(sc_name),
+    }
     _prepare_out(out, settings)
     results: dict[str, dict] = {}
     for i, task in enumerate(task_list):
@@ -125,9 +166,17 @@ def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *
 
         saved = alg.save()
         buf = io.BytesIO()
-        torch.save({"algorithm": saved, "obs_dim": env.num_obs, "num_actions": env.num_actions,
-                    "ppo": dataclasses.asdict(cfg), "task": dataclasses.asdict(task)}, buf)
-        runs.atomic_write_bytes(tdir / "policy.pt", buf.getvalue())
+        torch.save(
+            {
+                "algorithm": saved,
+                "obs_dim": env.num_obs,
+                "num_actions": env.num_actions,
+                "ppo": dataclasses.asdict(cfg),
+                "task": dataclasses.asdict(task),
+            },
+            buf,
+        )
+        atomic_write_bytes(tdir / "policy.pt", buf.getvalue())
         np.save(tdir / "returns.npy", np.asarray(res.returns, dtype=np.float32))
         row = {**res.summary(), "setup_seconds": setup, "seconds": res.seconds + setup, "device": env.device}
         if video:
@@ -135,16 +184,33 @@ def evaluate(body, scenario: str | None = None, out: str | Path | None = None, *
         env.close()
         runs.write_json(done, row)
         results[task.name] = row
-        log(f"{task.name}: max MA25 return {row['max_ma25_return']:.1f} over {row['episodes']} episodes, "
-            f"{row['env_steps']} steps in {row['seconds']:.0f} s ({row['env_steps_per_s']:.0f} steps/s)")
+        log(
+            f"{task.name}: max MA25 return {row['max_ma25_return']:.1f} over {row['episodes']} episodes, "
+            f"{row['env_steps']} steps in {row['seconds']:.0f} s ({row['env_steps_per_s']:.0f} steps/s)"
+        )
     scores = [results[t.name]["max_ma25_return"] for t in task_list]
     finite = [s for s in scores if s is not None and np.isfinite(s)]
     report = {
         "scenario": sc_name,
         "body": label,
-        "tasks": {t.name: {k: results[t.name].get(k) for k in (
-            "max_ma25_return", "env_steps", "seconds", "episodes", "final_ma25_return", "env_steps_per_s",
-            "unstable_episodes", "overflow_growths", "device", "video")} for t in task_list},
+        "tasks": {
+            t.name: {
+                k: results[t.name].get(k)
+                for k in (
+                    "max_ma25_return",
+                    "env_steps",
+                    "seconds",
+                    "episodes",
+                    "final_ma25_return",
+                    "env_steps_per_s",
+                    "unstable_episodes",
+                    "overflow_growths",
+                    "device",
+                    "video",
+                )
+            }
+            for t in task_list
+        },
         "score": float(np.mean(finite)) if len(finite) == len(scores) else None,
         "seed": int(seed),
         "budgets": settings["budgets"],
@@ -163,8 +229,9 @@ def _prepare_out(out: Path, settings: dict) -> None:
         new.pop("experiment", None)
         if old != new:
             diff = sorted(k for k in new if old.get(k) != new[k])
-            raise runs.RunDirError(f"out: {str(out)!r} holds an evaluation with other settings ({', '.join(diff)}); "
-                                   "choose another out=")
+            raise runs.RunDirError(
+                f"out: {str(out)!r} holds an evaluation with other settings ({', '.join(diff)}); choose another out="
+            )
         return
     # a kill between creating `out` and writing settings.json leaves only our own folders (or
     # temp files): that is a fresh start, anything else is somebody else's directory
@@ -211,11 +278,19 @@ def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
     every = 2
     try:
         qpos = policy_rollout(env, alg, min(task.episode_length, 400))[::every, 0].astype(np.float64)
-        rec = Recording(pm=env.pm, labels=np.full((1, env.pm.model.nu), -1, dtype=np.int32), qpos=qpos[None],
-                        every=every)
+        rec = Recording(
+            pm=env.pm, labels=np.full((1, env.pm.model.nu), -1, dtype=np.int32), qpos=qpos[None], every=every
+        )
         path = tdir / "policy.mp4"
-        writer = imageio.get_writer(str(path), fps=max(1, round(1.0 / rec.frame_dt)), codec="libx264", quality=7,
-                                    macro_block_size=1, ffmpeg_log_level="error", pixelformat="yuv420p")
+        writer = imageio.get_writer(
+            str(path),
+            fps=max(1, round(1.0 / rec.frame_dt)),
+            codec="libx264",
+            quality=7,
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            pixelformat="yuv420p",
+        )
         try:
             for img in render.render_recording(rec, 0, 480, 360, captions=False):
                 writer.append_data(img)
@@ -229,11 +304,27 @@ def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
 
 def _run(words: list[str]) -> int:
     cfg = config_from_words(words)
-    report = evaluate(cfg.body, cfg.scenario, cfg.out, tasks=cfg.tasks, steps=cfg.steps, scale=cfg.scale,
-                      envs=cfg.ppo.envs, seed=cfg.seed, device=cfg.device, ppo=cfg.ppo, video=cfg.video,
-                      progress=cfg.progress)
-    print(json.dumps(runs.json_safe({"score": report["score"],
-                                     "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}})))
+    report = evaluate(
+        cfg.body,
+        cfg.scenario,
+        cfg.out,
+        tasks=cfg.tasks,
+        steps=cfg.steps,
+        scale=cfg.scale,
+        envs=cfg.ppo.envs,
+        seed=cfg.seed,
+        device=cfg.device,
+        ppo=cfg.ppo,
+        video=cfg.video,
+        progress=cfg.progress,
+    )
+    print(
+        json.dumps(
+            runs.json_safe(
+                {"score": report["score"], "tasks": {k: v["max_ma25_return"] for k, v in report["tasks"].items()}}
+            )
+        )
+    )
     return 0
 
 

@@ -59,9 +59,21 @@ class BodyVecEnv(_VecEnvBase):
     env). ``onehot=True`` appends a one-hot task id to the observation.
     """
 
-    def __init__(self, body: Morphology, sc: Scenario, tasks: list[Task], num_envs: int, *, device: str | None = None,
-                 seed: int = 0, reset_noise: float | None = None, cycle: bool = False, onehot: bool = False,
-                 capture: bool = True, terrain: np.ndarray | None = None):
+    def __init__(
+        self,
+        body: Morphology,
+        sc: Scenario,
+        tasks: list[Task],
+        num_envs: int,
+        *,
+        device: str | None = None,
+        seed: int = 0,
+        reset_noise: float | None = None,
+        cycle: bool = False,
+        onehot: bool = False,
+        capture: bool = True,
+        terrain: np.ndarray | None = None,
+    ):
         if not tasks:
             raise ValueError("tasks: need at least one task")
         if len({t.kind for t in tasks}) != 1:
@@ -70,14 +82,20 @@ class BodyVecEnv(_VecEnvBase):
             raise ValueError(f"envs: {num_envs} is out of range [1, 1000000]")
         wp = init_warp()
         self.wp_device = wp.get_device(device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
-        self.device = "cuda:%d" % self.wp_device.ordinal if self.wp_device.is_cuda else "cpu"
+        self.device = f"cuda:{self.wp_device.ordinal}" if self.wp_device.is_cuda else "cpu"
         self.body, self.scenario, self.tasks = body, sc, list(tasks)
         self.num_envs = int(num_envs)
         self.max_episode_length = max(t.episode_length for t in tasks)
         # SPEC 3: task environments add N(0, rollout.reset_noise^2) (0.001) to hinge qpos and qvel
         reset_noise = sc.rollout.reset_noise if reset_noise is None else float(reset_noise)
-        self.cfg = {"scenario": sc.name, "tasks": [t.name for t in tasks], "num_envs": num_envs, "cycle": cycle,
-                    "onehot": onehot, "reset_noise": reset_noise}
+        self.cfg = {
+            "scenario": sc.name,
+            "tasks": [t.name for t in tasks],
+            "num_envs": num_envs,
+            "cycle": cycle,
+            "onehot": onehot,
+            "reset_noise": reset_noise,
+        }
         self.stats = EnvStats()
         self._seed = stream_seed(seed, SALT_ENV_RESET)
         self._reset_noise = float(reset_noise)
@@ -167,12 +185,14 @@ class BodyVecEnv(_VecEnvBase):
         self.sim.launch(self._step_body)
         self.stats.steps += self.num_envs
         done = self._done_t.clone()
-        extras = {"time_outs": self._timeout_t.clone(),
-                  "episode_return": self._last_return_t.clone(),
-                  "episode_length": self._last_length_t.clone(),
-                  "success": self._success_t.clone(),
-                  "unstable": self._unstable_t.clone(),
-                  "task": self._task_of_t.clone()}
+        extras = {
+            "time_outs": self._timeout_t.clone(),
+            "episode_return": self._last_return_t.clone(),
+            "episode_length": self._last_length_t.clone(),
+            "success": self._success_t.clone(),
+            "unstable": self._unstable_t.clone(),
+            "task": self._task_of_t.clone(),
+        }
         return self.get_observations(), self._rew_t.clone(), done, extras
 
     # ------------------------------------------------------------------ checks and helpers
@@ -201,7 +221,9 @@ class BodyVecEnv(_VecEnvBase):
     def data(self) -> dict[str, np.ndarray]:
         """Host copies of the state and env arrays (tests, debugging)."""
         d = self.sim.data
-        out = {k: getattr(d, k).numpy().copy() for k in ("qpos", "qvel", "xpos", "xipos", "xmat", "subtree_linvel", "ctrl")}
+        out = {
+            k: getattr(d, k).numpy().copy() for k in ("qpos", "qvel", "xpos", "xipos", "xmat", "subtree_linvel", "ctrl")
+        }
         out["xmat"] = out["xmat"].reshape(self.num_envs, -1, 9)
         out.update(self._ep.host())
         return out
@@ -231,9 +253,14 @@ class BodyVecEnv(_VecEnvBase):
         e0 = j0 + 2 * n_j
         m = self.pm.model
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)) for a in self._layout["actuator"]]
-        return {"limb": (0, n_l, 6), "joint": (j0, n_j, 2), "extra": (e0, extra),
-                "onehot": (e0 + extra, len(self.tasks) if self._onehot else 0), "obs_dim": self.num_obs,
-                "joint_nodes": [int(n.rsplit("_a", 1)[1]) for n in names]}
+        return {
+            "limb": (0, n_l, 6),
+            "joint": (j0, n_j, 2),
+            "extra": (e0, extra),
+            "onehot": (e0 + extra, len(self.tasks) if self._onehot else 0),
+            "obs_dim": self.num_obs,
+            "joint_nodes": [int(n.rsplit("_a", 1)[1]) for n in names],
+        }
 
     def close(self) -> None:
         self.sim.graph = None
@@ -245,8 +272,11 @@ def _layout(pm, body: Morphology, sc: Scenario) -> dict:
     limbs = pm.limb_body[0][pm.node_active[0]].astype(np.int32)
     acts = pm.joint_actuator[0][pm.joint_active[0]].astype(np.int32)
     jnt = m.actuator_trnid[acts, 0]
-    hinge = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
-             and int(m.jnt_bodyid[j]) in set(limbs.tolist())]
+    hinge = [
+        j
+        for j in range(m.njnt)
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE and int(m.jnt_bodyid[j]) in set(limbs.tolist())
+    ]
     if sc.kind == "arm":  # the arm is a chain: the tip is the end of its last node
         tip_node = body.num_nodes - 1
         tip_body, tip_local = int(limbs[tip_node]), [float(v) for v in body.nodes[tip_node].extent]

@@ -16,8 +16,9 @@ import contextlib
 import io
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,12 +34,13 @@ class PPOConfig:
     """rsl-rl PPO settings tuned for many parallel worlds (SPEC 6 lists the paper's one-env SB3
     settings: those do not carry over to batches of thousands of steps)."""
 
-    envs: int = key(64, "parallel worlds (see \"How many worlds\" below)", lo=1, hi=65536)
+    envs: int = key(64, 'parallel worlds (see "How many worlds" below)', lo=1, hi=65536)
     steps_per_env: int = key(32, "PPO rollout length per iteration; batch = envs x steps_per_env", lo=1, hi=10000)
     epochs: int = key(5, "PPO learning epochs per iteration", lo=1, hi=100)
     minibatches: int = key(4, "PPO minibatches per epoch", lo=1, hi=1024)
-    lr: float = key(1e-3, "PPO learning rate (adaptive: it follows the KL to desired_kl)", lo=1e-7, hi=1.0,
-                    shown="`1e-3`")
+    lr: float = key(
+        1e-3, "PPO learning rate (adaptive: it follows the KL to desired_kl)", lo=1e-7, hi=1.0, shown="`1e-3`"
+    )
     schedule: str = "adaptive"  # rsl-rl: lr follows the KL to desired_kl
     desired_kl: float = 0.01
     gamma: float = 0.99
@@ -53,16 +55,29 @@ class PPOConfig:
     obs_normalization: bool = True
 
     def rsl_cfg(self) -> dict:
-        mlp = {"class_name": "MLPModel", "hidden_dims": list(self.hidden), "activation": self.activation,
-               "obs_normalization": self.obs_normalization}
+        mlp = {
+            "class_name": "MLPModel",
+            "hidden_dims": list(self.hidden),
+            "activation": self.activation,
+            "obs_normalization": self.obs_normalization,
+        }
         return {
             "num_steps_per_env": self.steps_per_env,
             "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
-            "algorithm": {"class_name": "PPO", "num_learning_epochs": self.epochs, "num_mini_batches": self.minibatches,
-                          "clip_param": self.clip, "gamma": self.gamma, "lam": self.lam,
-                          "value_loss_coef": self.value_coef, "entropy_coef": self.entropy, "learning_rate": self.lr,
-                          "max_grad_norm": self.max_grad_norm, "schedule": self.schedule,
-                          "desired_kl": self.desired_kl},
+            "algorithm": {
+                "class_name": "PPO",
+                "num_learning_epochs": self.epochs,
+                "num_mini_batches": self.minibatches,
+                "clip_param": self.clip,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "value_loss_coef": self.value_coef,
+                "entropy_coef": self.entropy,
+                "learning_rate": self.lr,
+                "max_grad_norm": self.max_grad_norm,
+                "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+            },
             "actor": {**mlp, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
             "critic": dict(mlp),
             "multi_gpu": None,
@@ -127,9 +142,17 @@ class PPORun:
     train_seconds: float  # PPO updates
 
 
-def run_ppo(env: BodyVecEnv, rsl: dict, steps: int, *, seed: int, spread_starts: bool = False,
-            skip_first_episodes: bool = False, start: Callable[[Any], None] | None = None,
-            on_iteration: Callable[[int, int, np.ndarray, dict], None] | None = None) -> tuple[PPORun, Any]:
+def run_ppo(
+    env: BodyVecEnv,
+    rsl: dict,
+    steps: int,
+    *,
+    seed: int,
+    spread_starts: bool = False,
+    skip_first_episodes: bool = False,
+    start: Callable[[Any], None] | None = None,
+    on_iteration: Callable[[int, int, np.ndarray, dict], None] | None = None,
+) -> tuple[PPORun, Any]:
     """The PPO loop of the evaluation (`train`) and of NGE's fine-tuning: rsl-rl's PPO built
     from `rsl` after ``torch.manual_seed(seed)``, then `start(alg)` (a policy to continue from),
     then whole iterations of ``rsl["num_steps_per_env"]`` steps on every world until at least
@@ -193,14 +216,23 @@ def run_ppo(env: BodyVecEnv, rsl: dict, steps: int, *, seed: int, spread_starts:
         if on_iteration is not None:
             on_iteration(it + 1, iterations, fin, loss)
     allr = np.concatenate(returns) if returns else np.zeros(0)
-    run = PPORun(returns=allr, iterations=iterations, env_steps=iterations * per_iter,
-                 unstable_episodes=int(unstable.item()), seconds=time.perf_counter() - t1, setup_seconds=setup,
-                 sim_seconds=sim, policy_seconds=policy, train_seconds=train)
+    run = PPORun(
+        returns=allr,
+        iterations=iterations,
+        env_steps=iterations * per_iter,
+        unstable_episodes=int(unstable.item()),
+        seconds=time.perf_counter() - t1,
+        setup_seconds=setup,
+        sim_seconds=sim,
+        policy_seconds=policy,
+        train_seconds=train,
+    )
     return run, alg
 
 
-def train(env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "",
-          progress=None) -> tuple[TrainResult, object]:
+def train(
+    env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "", progress=None
+) -> tuple[TrainResult, Any]:
     """Train a fresh PPO policy for at least `steps` environment steps (the evaluation: worlds
     spread over the episode, first episodes left out). -> (result, algorithm)."""
     per_iter = env.num_envs * cfg.steps_per_env
@@ -215,15 +247,24 @@ def train(env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=
         if progress is not None:
             progress(it, iterations, fin)
 
-    run, alg = run_ppo(env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=True, skip_first_episodes=True,
-                       on_iteration=report)
+    run, alg = run_ppo(
+        env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=True, skip_first_episodes=True, on_iteration=report
+    )
     secs = run.seconds
     best, last = max_moving_average(run.returns)
-    res = TrainResult(max_ma25_return=best, final_ma25_return=last, episodes=int(run.returns.size),
-                      env_steps=run.env_steps, iterations=run.iterations, seconds=secs,
-                      env_steps_per_s=run.env_steps / secs if secs > 0 else 0.0,
-                      unstable_episodes=run.unstable_episodes, overflow_growths=env.stats.overflow_growths,
-                      graph_captured=env.stats.graph_captured, returns=run.returns.tolist())
+    res = TrainResult(
+        max_ma25_return=best,
+        final_ma25_return=last,
+        episodes=int(run.returns.size),
+        env_steps=run.env_steps,
+        iterations=run.iterations,
+        seconds=secs,
+        env_steps_per_s=run.env_steps / secs if secs > 0 else 0.0,
+        unstable_episodes=run.unstable_episodes,
+        overflow_growths=env.stats.overflow_growths,
+        graph_captured=env.stats.graph_captured,
+        returns=run.returns.tolist(),
+    )
     return res, alg
 
 
@@ -240,5 +281,14 @@ def policy_rollout(env: BodyVecEnv, alg, steps: int) -> np.ndarray:
     return np.stack(out)
 
 
-__all__ = ["MA_WINDOW", "PPOConfig", "PPORun", "TrainResult", "construct_algorithm", "max_moving_average", "policy_rollout",
-           "run_ppo", "train"]
+__all__ = [
+    "MA_WINDOW",
+    "PPOConfig",
+    "PPORun",
+    "TrainResult",
+    "construct_algorithm",
+    "max_moving_average",
+    "policy_rollout",
+    "run_ppo",
+    "train",
+]

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels.env import KIND_GOAL, KIND_PUSH, KIND_REACH, KIND_VELOCITY, KINDS, TaskTable
-from ..scene import ARM_BASE_Z, BOX_HALF
 from ..scenarios import ConfigError
+from ..scene import ARM_BASE_Z, BOX_HALF
 
 
 @dataclass(frozen=True)
@@ -50,10 +50,30 @@ def _push(name, box, x, y):
     return Task(name, "push", ARM_LEN, 200_000, goal_lo=g, goal_hi=g, box=box, radius=0.05, bonus=100.0, terminal=True)
 
 
-_2D = [_vel("forward", (1.0, 0.0, 0.0)), _vel("backward", (-1.0, 0.0, 0.0)), _vel("jump", (0.0, 0.0, 1.0), (-2.0, 10.0))]
-_3D = [_vel("+x", (1.0, 0.0, 0.0)), _vel("-x", (-1.0, 0.0, 0.0)), _vel("+y", (0.0, 1.0, 0.0)), _vel("-y", (0.0, -1.0, 0.0))]
-_REACH = [Task("reach", "reach", ARM_LEN, 1_000_000, goal_lo=(0.5, -0.8, ARM_BASE_Z), goal_hi=(1.5, 0.8, ARM_BASE_Z),
-               radius=0.1, bonus=100.0, terminal=True)]
+_2D = [
+    _vel("forward", (1.0, 0.0, 0.0)),
+    _vel("backward", (-1.0, 0.0, 0.0)),
+    _vel("jump", (0.0, 0.0, 1.0), (-2.0, 10.0)),
+]
+_3D = [
+    _vel("+x", (1.0, 0.0, 0.0)),
+    _vel("-x", (-1.0, 0.0, 0.0)),
+    _vel("+y", (0.0, 1.0, 0.0)),
+    _vel("-y", (0.0, -1.0, 0.0)),
+]
+_REACH = [
+    Task(
+        "reach",
+        "reach",
+        ARM_LEN,
+        1_000_000,
+        goal_lo=(0.5, -0.8, ARM_BASE_Z),
+        goal_hi=(1.5, 0.8, ARM_BASE_Z),
+        radius=0.1,
+        bonus=100.0,
+        terminal=True,
+    )
+]
 _PUSH = [
     _push("box1_to_0_0.65", 0, 0.0, 0.65),
     _push("box1_to_0.9_1.4", 0, 0.9, 1.4),
@@ -119,5 +139,15 @@ def table(tasks: list[Task], cycle: bool = False) -> tuple[TaskTable, np.ndarray
     return tab, nxt
 
 
-__all__ = ["GOAL_TASKS", "KIND_GOAL", "KIND_PUSH", "KIND_REACH", "KIND_VELOCITY", "PAPER_TASKS", "Task", "available",
-           "resolve", "table"]
+__all__ = [
+    "GOAL_TASKS",
+    "KIND_GOAL",
+    "KIND_PUSH",
+    "KIND_REACH",
+    "KIND_VELOCITY",
+    "PAPER_TASKS",
+    "Task",
+    "available",
+    "resolve",
+    "table",
+]

@@ -12,8 +12,10 @@ The package, the twin of `tame_warp.evaluate`:
 
 from __future__ import annotations
 
-from . import tame  # registers tame, tamr, random, varea: the order of config.ALGOS
-from . import nge
+from . import (
+    nge,
+    tame,  # registers tame, tamr, random, varea: the order of config.ALGOS
+)
 from .command import main
 from .loop import Evolution, estimate_run_bytes, make_evolution, run
 from .records import BodyRecord, best_body
@@ -21,6 +23,21 @@ from .resume import RESUME_FREE, resumed_config
 from .strategy import Strategy, algorithms, register
 from .tame import fresh_classifier, select_parents
 
-__all__ = ["RESUME_FREE", "BodyRecord", "Evolution", "Strategy", "algorithms", "best_body", "estimate_run_bytes",
-           "fresh_classifier", "main", "make_evolution", "nge", "register", "resumed_config", "run", "select_parents",
-           "tame"]
+__all__ = [
+    "RESUME_FREE",
+    "BodyRecord",
+    "Evolution",
+    "Strategy",
+    "algorithms",
+    "best_body",
+    "estimate_run_bytes",
+    "fresh_classifier",
+    "main",
+    "make_evolution",
+    "nge",
+    "register",
+    "resumed_config",
+    "run",
+    "select_parents",
+    "tame",
+]

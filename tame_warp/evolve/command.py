@@ -19,8 +19,8 @@ docs/reliability.md lists what is guaranteed.
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from .. import morphology as M
 from .. import runs
@@ -45,8 +45,10 @@ def runs_from_words(argv: Sequence[str]) -> list[tuple[set[str], RunConfig, Scen
         for i, (combo, (cfg, _, _)) in enumerate(zip(combos, configs)):
             tag = ",".join(f"{k}={v}" for k, v in combo if k in swept)
             cfg.out = f"{cfg.out or 'multirun'}/{i}_{tag}".replace(" ", "")
-    return [({k for k, _ in combo} | ({"out"} if multirun else set()), cfg, sc, sc_overrides)
-            for combo, (cfg, sc, sc_overrides) in zip(combos, configs)]
+    return [
+        ({k for k, _ in combo} | ({"out"} if multirun else set()), cfg, sc, sc_overrides)
+        for combo, (cfg, sc, sc_overrides) in zip(combos, configs)
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

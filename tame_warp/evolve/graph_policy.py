@@ -77,7 +77,7 @@ def graph_spec(body: Morphology, sc: Scenario, layout: dict) -> dict:
     gather = []
     for k, node in enumerate(env_nodes):
         parent = body.nodes[node].parent
-        cols = ([l0 + parent * lw + c for c in range(LIMB_OBS)] if parent >= 0 else [zero] * LIMB_OBS)
+        cols = [l0 + parent * lw + c for c in range(LIMB_OBS)] if parent >= 0 else [zero] * LIMB_OBS
         cols += [l0 + node * lw + c for c in range(LIMB_OBS)]
         cols += [j0 + k * jw, j0 + k * jw + 1]
         cols += list(range(e0, e0 + ne))
@@ -102,9 +102,20 @@ class GraphPolicyModel(MLPModel):
 
     is_recurrent = False
 
-    def __init__(self, obs, obs_groups, obs_set: str, output_dim: int, graph: dict, hidden: int = 192,
-                 layers: int = 3, aggr: str = "add", head: str = "node", obs_normalization: bool = True,
-                 distribution_cfg: dict | None = None) -> None:
+    def __init__(
+        self,
+        obs,
+        obs_groups,
+        obs_set: str,
+        output_dim: int,
+        graph: dict,
+        hidden: int = 192,
+        layers: int = 3,
+        aggr: str = "add",
+        head: str = "node",
+        obs_normalization: bool = True,
+        distribution_cfg: dict | None = None,
+    ) -> None:
         nn.Module.__init__(self)
         self.obs_groups, self.obs_dim = self._get_obs_dim(obs, obs_groups, obs_set)
         if self.obs_dim != graph["obs_dim"]:
@@ -121,15 +132,15 @@ class GraphPolicyModel(MLPModel):
             adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
         # body-specific, rebuilt from the graph: not in the state dict, so weights move between bodies
         self.register_buffer("adj", adj, persistent=False)
-        self.register_buffer("static", torch.tensor(graph["static"], dtype=torch.float32).reshape(J, -1),
-                             persistent=False)
-        self.register_buffer("gather", torch.tensor(graph["gather"], dtype=torch.long).reshape(J, -1),
-                             persistent=False)
+        self.register_buffer(
+            "static", torch.tensor(graph["static"], dtype=torch.float32).reshape(J, -1), persistent=False
+        )
+        self.register_buffer("gather", torch.tensor(graph["gather"], dtype=torch.long).reshape(J, -1), persistent=False)
         self.register_buffer("onehot_cols", torch.tensor(graph["onehot"], dtype=torch.long), persistent=False)
         self.head_kind, self.num_nodes = head, J
         d_dyn = self.gather.shape[1]
         self.obs_normalization = obs_normalization
-        self.obs_normalizer = EmpiricalNormalization(d_dyn) if obs_normalization else nn.Identity()
+        self.obs_normalizer: nn.Module = EmpiricalNormalization(d_dyn) if obs_normalization else nn.Identity()
         in_dim = d_dyn + len(graph["onehot"]) + self.static.shape[1]
         dims = [in_dim] + [hidden] * layers
         self.convs = nn.ModuleList([DenseGraphConv(a, b) for a, b in zip(dims[:-1], dims[1:])])
@@ -138,7 +149,9 @@ class GraphPolicyModel(MLPModel):
             dist_class, dist_cfg = resolve_class(distribution_cfg)
             self.distribution = dist_class(output_dim, **dist_cfg)
             if self.distribution.input_dim != output_dim:
-                raise ValueError("the per-joint head needs a distribution whose input is the mean (GaussianDistribution)")
+                raise ValueError(
+                    "the per-joint head needs a distribution whose input is the mean (GaussianDistribution)"
+                )
         else:
             self.distribution = None
         if head == "node":  # small initial means: the std decides the first actions
@@ -188,7 +201,7 @@ class GraphPolicyModel(MLPModel):
         return out
 
     def update_normalization(self, obs) -> None:
-        if self.obs_normalization:
+        if isinstance(self.obs_normalizer, EmpiricalNormalization):  # obs_normalization on
             d = self.dynamic_features(self._flat(obs))
             self.obs_normalizer.update(d.reshape(-1, d.shape[-1]))
 
@@ -202,10 +215,19 @@ class GraphPolicyModel(MLPModel):
 def rsl_cfg(ppo, graph: dict, hidden: int = 192, layers: int = 3, aggr: str = "add") -> dict:
     """rsl-rl's config (`PPOConfig.rsl_cfg` layout) with graph actor and critic for one body."""
     cfg = ppo.rsl_cfg()
-    common = {"class_name": CLASS_NAME, "graph": graph, "hidden": hidden, "layers": layers, "aggr": aggr,
-              "obs_normalization": ppo.obs_normalization}
-    cfg["actor"] = {**common, "head": "node",
-                    "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": ppo.init_std}}
+    common = {
+        "class_name": CLASS_NAME,
+        "graph": graph,
+        "hidden": hidden,
+        "layers": layers,
+        "aggr": aggr,
+        "obs_normalization": ppo.obs_normalization,
+    }
+    cfg["actor"] = {
+        **common,
+        "head": "node",
+        "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": ppo.init_std},
+    }
     cfg["critic"] = {**common, "head": "pool"}
     return cfg
 
@@ -213,8 +235,9 @@ def rsl_cfg(ppo, graph: dict, hidden: int = 192, layers: int = 3, aggr: str = "a
 STD_KEYS = ("distribution.std_param", "distribution.log_std_param")
 
 
-def inherit_state(actor_state: dict, parent_nodes: list[int], child_nodes: list[int], origin: list[int],
-                  init_std: float | None = None) -> dict:
+def inherit_state(
+    actor_state: dict, parent_nodes: list[int], child_nodes: list[int], origin: list[int], init_std: float | None = None
+) -> dict:
     """The actor state dict for a mutated child: every shared weight copied, the per-joint std
     mapped joint by joint. parent_nodes / child_nodes: the graph's ``joint_nodes`` (action order)
     of parent and child; origin: per child node, the parent node it descends from (-1: new).

@@ -168,10 +168,15 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
         runs.check_resumable(out, saved, packages=made is None)
         backend, device = cfg.backend, cfg.device
         cfg, sc, sc_overrides = resumed_config(saved, cfg, sc, sc_overrides, given)
-        if (backend, device) != (saved["run"]["backend"], saved["run"]["device"]) and given is not None and (
-                {"backend", "device"} & set(given)):
-            log(f"note: backend={cfg.backend} device={cfg.device} differ from the run's; the resumed part may not "
-                "match an uninterrupted run exactly")
+        if (
+            (backend, device) != (saved["run"]["backend"], saved["run"]["device"])
+            and given is not None
+            and ({"backend", "device"} & set(given))
+        ):
+            log(
+                f"note: backend={cfg.backend} device={cfg.device} differ from the run's; the resumed part may not "
+                "match an uninterrupted run exactly"
+            )
     check_backend(cfg)
     runs.check_space(out, estimate_run_bytes(cfg, sc))
     runs.check_writable(out)
@@ -194,8 +199,10 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     log(f"best body {best.id} (generation {best.generation}) fitness {best.fitness:.4f}; run directory {out}")
     faults_seen = evo.fault_summary()
     if faults_seen["invalid_episodes"]:
-        log(f"physics faults: {faults_seen['invalid_episodes']} invalid episodes in {len(faults_seen['unstable_bodies'])} "
-            f"bodies over the run (faults.json)")
+        log(
+            f"physics faults: {faults_seen['invalid_episodes']} invalid episodes in {len(faults_seen['unstable_bodies'])} "
+            f"bodies over the run (faults.json)"
+        )
     return out
 
 

@@ -99,9 +99,22 @@ class PPOStats:
     setup_seconds: float = 0.0  # env and algorithm construction
 
 
-def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: int, steps_per_env: int, seed: int,
-             ppo=None, hidden: int = 192, device: str | None = None, last: int = LAST_EPISODES,
-             mixed_precision: bool = False, on_terrain: bool = True) -> tuple[dict, PPOStats]:
+def finetune(
+    body: M.Morphology,
+    sc,
+    state: dict | None,
+    steps: int,
+    *,
+    envs: int,
+    steps_per_env: int,
+    seed: int,
+    ppo=None,
+    hidden: int = 192,
+    device: str | None = None,
+    last: int = LAST_EPISODES,
+    mixed_precision: bool = False,
+    on_terrain: bool = True,
+) -> tuple[dict, PPOStats]:
     """PPO fine-tuning of one body's graph policy for at least `steps` env steps on the
     multi-task env. state: {"actor", "critic", "lr"} to start from (None: a fresh policy).
     mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
@@ -135,14 +148,24 @@ def finetune(body: M.Morphology, sc, state: dict | None, steps: int, *, envs: in
     run, alg = run_ppo(env, cfg, steps, seed=seed, start=start)
     allr = run.returns
     tail = allr[-last:]
-    st = PPOStats(env_steps=run.env_steps, episodes=int(allr.size), returns=allr.tolist(),
-                  fitness=float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf"),
-                  unstable=run.unstable_episodes, overflow_growths=env.stats.overflow_growths,
-                  sim_seconds=run.sim_seconds, policy_seconds=run.policy_seconds, train_seconds=run.train_seconds,
-                  setup_seconds=env_seconds + run.setup_seconds)
-    new_state = {"actor": {k: v.detach().cpu().clone() for k, v in alg.actor.state_dict().items()},
-                 "critic": {k: v.detach().cpu().clone() for k, v in alg.critic.state_dict().items()},
-                 "lr": float(alg.learning_rate), "joint_nodes": body.joint_nodes()}
+    st = PPOStats(
+        env_steps=run.env_steps,
+        episodes=int(allr.size),
+        returns=allr.tolist(),
+        fitness=float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf"),
+        unstable=run.unstable_episodes,
+        overflow_growths=env.stats.overflow_growths,
+        sim_seconds=run.sim_seconds,
+        policy_seconds=run.policy_seconds,
+        train_seconds=run.train_seconds,
+        setup_seconds=env_seconds + run.setup_seconds,
+    )
+    new_state = {
+        "actor": {k: v.detach().cpu().clone() for k, v in alg.actor.state_dict().items()},
+        "critic": {k: v.detach().cpu().clone() for k, v in alg.critic.state_dict().items()},
+        "lr": float(alg.learning_rate),
+        "joint_nodes": body.joint_nodes(),
+    }
     env.close()
     return new_state, st
 
@@ -152,9 +175,12 @@ def child_state(parent_state: dict, child: M.Morphology, origin: list[int]) -> d
     through the node map (`graph_policy.inherit_state`); the critic has no per-joint parameter."""
     from .graph_policy import inherit_state
 
-    return {"actor": inherit_state(parent_state["actor"], parent_state["joint_nodes"], child.joint_nodes(), origin),
-            "critic": {k: v.clone() for k, v in parent_state["critic"].items()},
-            "lr": parent_state["lr"], "joint_nodes": child.joint_nodes()}
+    return {
+        "actor": inherit_state(parent_state["actor"], parent_state["joint_nodes"], child.joint_nodes(), origin),
+        "critic": {k: v.clone() for k, v in parent_state["critic"].items()},
+        "lr": parent_state["lr"],
+        "joint_nodes": child.joint_nodes(),
+    }
 
 
 # ---- NGE-Pruning's value network -------------------------------------------------------------
@@ -215,8 +241,16 @@ def graph_batch(bodies: list[M.Morphology], sc, aggr: str = "add") -> tuple[torc
     return x, adj, mask
 
 
-def train_value(net: ValueNet, opt, bodies: list[M.Morphology], fitness: np.ndarray, sc, gen: torch.Generator,
-                epochs: int = VALUE_EPOCHS, batch: int = VALUE_BATCH) -> float:
+def train_value(
+    net: ValueNet,
+    opt,
+    bodies: list[M.Morphology],
+    fitness: np.ndarray,
+    sc,
+    gen: torch.Generator,
+    epochs: int = VALUE_EPOCHS,
+    batch: int = VALUE_BATCH,
+) -> float:
     """MSE on z-scored fitness; -> the last epoch's mean loss."""
     f = np.asarray(fitness, dtype=np.float64)
     ok = np.isfinite(f)
@@ -265,7 +299,7 @@ class NGE(Strategy):
         self.total_env_steps = 0
         self.value_data: list[tuple[int, float]] = []  # (body id, fitness), the last VALUE_BUFFER
         self.value_net: ValueNet | None = None  # NGE-Pruning's
-        self.value_opt = None
+        self.value_opt: torch.optim.Optimizer | None = None
         self.mixed_precision = False
 
     # ---- settings ----------------------------------------------------------------------------
@@ -288,14 +322,16 @@ class NGE(Strategy):
 
     # ---- state -------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        return {"nge": {
-            "population": list(self.population),
-            "policies": {int(k): v for k, v in self.policies.items()},
-            "total_env_steps": self.total_env_steps,
-            "value_data": [list(p) for p in self.value_data],
-            "value_net": None if self.value_net is None else self.value_net.state_dict(),
-            "value_opt": None if self.value_opt is None else self.value_opt.state_dict(),
-        }}
+        return {
+            "nge": {
+                "population": list(self.population),
+                "policies": {int(k): v for k, v in self.policies.items()},
+                "total_env_steps": self.total_env_steps,
+                "value_data": [list(p) for p in self.value_data],
+                "value_net": None if self.value_net is None else self.value_net.state_dict(),
+                "value_opt": None if self.value_opt is None else self.value_opt.state_dict(),
+            }
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         s = state["nge"]
@@ -303,7 +339,7 @@ class NGE(Strategy):
         self.policies = {int(k): v for k, v in s["policies"].items()}
         self.total_env_steps = int(s["total_env_steps"])
         self.value_data = [(int(i), float(f)) for i, f in s["value_data"]]
-        if self.value_net is not None and s["value_net"] is not None:
+        if self.value_net is not None and self.value_opt is not None and s["value_net"] is not None:
             self.value_net.load_state_dict(s["value_net"])
             self.value_opt.load_state_dict(s["value_opt"])
 
@@ -326,6 +362,7 @@ class NGE(Strategy):
         info: dict[str, Any] = {"pruned": prune, "candidates": 0}
         masks = None
         if prune:
+            assert self.value_net is not None, "NGE-Pruning makes its value net in prepare()"
             gen = torch.Generator().manual_seed(self._seed())
             masks = self.value_net.thompson_masks(gen)
         kids: list[BodyRecord] = []
@@ -335,7 +372,7 @@ class NGE(Strategy):
                 p = pool[int(rng.integers(len(pool)))]
                 child, origin = M.mutate_tracked(bodies[p].morphology, sc, rng)
                 cands.append((p, child, origin))
-            if prune and cands:
+            if prune and cands and self.value_net is not None:
                 scores = value_scores(self.value_net, [c[1] for c in cands], sc, masks)
                 order = np.argsort(-scores, kind="stable")[:n]
                 info["candidates"] += len(cands)
@@ -359,8 +396,14 @@ class NGE(Strategy):
         bodies = self.ctx.records.bodies
         self.value_data = (self.value_data + [(i, bodies[i].fitness) for i in self.population])[-VALUE_BUFFER:]
         gen = torch.Generator().manual_seed(self._seed())
-        return train_value(self.value_net, self.value_opt, [bodies[i].morphology for i, _ in self.value_data],
-                           np.array([f for _, f in self.value_data]), self.ctx.sc, gen)
+        return train_value(
+            self.value_net,
+            self.value_opt,
+            [bodies[i].morphology for i, _ in self.value_data],
+            np.array([f for _, f in self.value_data]),
+            self.ctx.sc,
+            gen,
+        )
 
     def _row(self, g, t0, stats: list[PPOStats], n_children, info, value_loss) -> dict[str, Any]:
         records = self.ctx.records
@@ -428,9 +471,18 @@ class NGE(Strategy):
         for i in self.population:
             rec = records.bodies[i]
             # device None: cuda:0 where there is one, else the Warp CPU device
-            state, st = finetune(rec.morphology, sc, self.policies.get(i), steps, envs=cfg.nge_envs,
-                                 steps_per_env=self.rollout_length(), seed=self._seed(), hidden=cfg.hidden,
-                                 device=cfg.device, mixed_precision=self.mixed_precision)
+            state, st = finetune(
+                rec.morphology,
+                sc,
+                self.policies.get(i),
+                steps,
+                envs=cfg.nge_envs,
+                steps_per_env=self.rollout_length(),
+                seed=self._seed(),
+                hidden=cfg.hidden,
+                device=cfg.device,
+                mixed_precision=self.mixed_precision,
+            )
             self.policies[i] = state
             rec.fitness = st.fitness
             rec.fitness_history.append([g, st.fitness])
@@ -443,9 +495,11 @@ class NGE(Strategy):
         return {"best": _num(row["best_fitness"]), "steps": f"{row['total_env_steps']:,}"}
 
     def summary(self, row: dict[str, Any]) -> str:
-        return (f"gen {row['generation']}: best {_num(row['best_fitness'])} mean {_num(row['mean_fitness'])} "
-                f"env steps {row['total_env_steps']:,} ({row['seconds']:.0f}s: sim {row['sim_seconds']:.0f}s "
-                f"policy {row['policy_seconds']:.0f}s ppo {row['train_seconds']:.0f}s)")
+        return (
+            f"gen {row['generation']}: best {_num(row['best_fitness'])} mean {_num(row['mean_fitness'])} "
+            f"env steps {row['total_env_steps']:,} ({row['seconds']:.0f}s: sim {row['sim_seconds']:.0f}s "
+            f"policy {row['policy_seconds']:.0f}s ppo {row['train_seconds']:.0f}s)"
+        )
 
 
 @register("nge_prune")
@@ -468,5 +522,17 @@ def _num(v) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.2f}"
 
 
-__all__ = ["NGE", "NGEPrune", "PPOStats", "ValueNet", "child_state", "finetune", "graph_batch",
-           "population_split", "rollout_length", "tasks_for", "train_value", "value_scores"]
+__all__ = [
+    "NGE",
+    "NGEPrune",
+    "PPOStats",
+    "ValueNet",
+    "child_state",
+    "finetune",
+    "graph_batch",
+    "population_split",
+    "rollout_length",
+    "tasks_for",
+    "train_value",
+    "value_scores",
+]

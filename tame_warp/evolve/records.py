@@ -6,17 +6,30 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from .. import faults, runs
 from .. import morphology as M
+from ..atomic import atomic_write_bytes
 
-TB_KEYS = ("best_fitness", "mean_fitness", "top5_mean_fitness", "classifier_accuracy", "classifier_loss",
-           "seconds", "sim_seconds", "train_seconds", "n_bodies", "invalid_episodes", "mean_joints")
+TB_KEYS = (
+    "best_fitness",
+    "mean_fitness",
+    "top5_mean_fitness",
+    "classifier_accuracy",
+    "classifier_loss",
+    "seconds",
+    "sim_seconds",
+    "train_seconds",
+    "n_bodies",
+    "invalid_episodes",
+    "mean_joints",
+)
 """generations.jsonl columns every run writes to TensorBoard; a strategy may add its own."""
 
 
@@ -42,10 +55,17 @@ class BodyRecord:
         }
 
     @classmethod
-    def from_row(cls, r: dict[str, Any]) -> "BodyRecord":
+    def from_row(cls, r: dict[str, Any]) -> BodyRecord:
         # bodies.jsonl and checkpoints write a -inf/nan fitness as null
-        return cls(r["id"], r["parent_id"], r["generation"], M.Morphology.from_dict(r["morphology"]),
-                   float("nan") if r["fitness"] is None else r["fitness"], r["fitness_history"], r["valid_episodes"])
+        return cls(
+            r["id"],
+            r["parent_id"],
+            r["generation"],
+            M.Morphology.from_dict(r["morphology"]),
+            float("nan") if r["fitness"] is None else r["fitness"],
+            r["fitness_history"],
+            r["valid_episodes"],
+        )
 
 
 def ranked_fitness(b: BodyRecord) -> float:
@@ -81,7 +101,7 @@ class Records:
         self.generations: list[dict[str, Any]] = []
         self.initial_sim_seconds = 0.0
         self.initial_faults: dict[str, Any] = {}  # the initial population's physics-fault counts
-        self.tb = None
+        self.tb: Any = None  # a SummaryWriter once asked for (torch's tensorboard, imported then)
 
     def new_body(self, body: M.Morphology, parent_id: int | None, generation: int) -> BodyRecord:
         rec = BodyRecord(len(self.bodies), parent_id, generation, body)
@@ -89,8 +109,12 @@ class Records:
         return rec
 
     def state_dict(self) -> dict[str, Any]:
-        return {"initial_sim_seconds": self.initial_sim_seconds, "initial_faults": self.initial_faults,
-                "bodies": [b.to_row() for b in self.bodies], "generations": self.generations}
+        return {
+            "initial_sim_seconds": self.initial_sim_seconds,
+            "initial_faults": self.initial_faults,
+            "bodies": [b.to_row() for b in self.bodies],
+            "generations": self.generations,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.initial_sim_seconds = state.get("initial_sim_seconds", 0.0)
@@ -110,8 +134,15 @@ class Records:
         runs.write_jsonl(out / "bodies.jsonl", [b.to_row() for b in self.bodies])
         runs.write_json(out / "faults.json", self.fault_summary(rolled_out))
         best = best_body(self.bodies)
-        runs.write_json(out / "best.json", {"id": best.id, "generation": best.generation, "fitness": best.fitness,
-                                            "morphology": best.morphology.to_dict()})
+        runs.write_json(
+            out / "best.json",
+            {
+                "id": best.id,
+                "generation": best.generation,
+                "fitness": best.fitness,
+                "morphology": best.morphology.to_dict(),
+            },
+        )
         runs.atomic_write_text(out / "best.xml", body_mjcf(best.morphology, self.sc))
         self.plot()
         self.tensorboard(tb_keys)
@@ -122,12 +153,16 @@ class Records:
         init = self.initial_faults
         simulated = set(rolled_out)
         rolled = [b for b in self.bodies if b.id in simulated]
-        unstable = [{"id": b.id, "generation": b.generation, "invalid_episodes": E - b.valid_episodes}
-                    for b in rolled if b.valid_episodes < E]
+        unstable = [
+            {"id": b.id, "generation": b.generation, "invalid_episodes": E - b.valid_episodes}
+            for b in rolled
+            if b.valid_episodes < E
+        ]
         per_gen: dict[int, dict[str, int]] = {}
         for b in rolled:
-            d = per_gen.setdefault(b.generation, {"generation": b.generation, "bodies": 0, "invalid_episodes": 0,
-                                                  "unstable_bodies": 0})
+            d = per_gen.setdefault(
+                b.generation, {"generation": b.generation, "bodies": 0, "invalid_episodes": 0, "unstable_bodies": 0}
+            )
             d["bodies"] += 1
             d["invalid_episodes"] += E - b.valid_episodes
             d["unstable_bodies"] += int(b.valid_episodes < E)
@@ -159,7 +194,7 @@ class Records:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
         plt.close(fig)
-        runs.atomic_write_bytes(self.out / "fitness.png", buf.getvalue())
+        atomic_write_bytes(self.out / "fitness.png", buf.getvalue())
 
     def tensorboard(self, keys: Sequence[str]) -> None:
         from torch.utils.tensorboard import SummaryWriter

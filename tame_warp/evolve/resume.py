@@ -15,8 +15,9 @@ RESUME_FREE = ("out", "resume", "progress", "threads", "backend", "device", "pre
 """Run keys a resumed command may change; every other key it names must equal the run's."""
 
 
-def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
-                   given: set[str] | None):
+def resumed_config(
+    saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overrides: list[str], given: set[str] | None
+):
     """The resumed run's (cfg, scenario, overrides): the saved config, with the keys of
     `RESUME_FREE` the command names. A key the command names (every key when `given` is None)
     that differs from the run's is refused: ConfigError naming it. `generations` may grow for an
@@ -30,19 +31,23 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
         if key in explicit and key not in RESUME_FREE and key in old and getattr(cfg, key) != old[key]:
             if key == "generations" and extendable(old.get("algo")):
                 if cfg.generations < old["generations"]:
-                    raise ConfigError(f"generations: {cfg.generations} is below the resumed run's {old['generations']} "
-                                      "(a resume may only extend an nge run)")
+                    raise ConfigError(
+                        f"generations: {cfg.generations} is below the resumed run's {old['generations']} "
+                        "(a resume may only extend an nge run)"
+                    )
                 continue
-            raise ConfigError(f"{key}: {getattr(cfg, key)!r} differs from the resumed run's {old[key]!r} "
-                              "(leave it out to keep the run's)")
+            raise ConfigError(
+                f"{key}: {getattr(cfg, key)!r} differs from the resumed run's {old[key]!r} "
+                "(leave it out to keep the run's)"
+            )
     saved_sc = _plain(saved["scenario"])
     overrides = list(saved.get("scenario_overrides", []))
     named = [o for o in sc_overrides if o.split("=", 1)[0] in explicit]  # scenario keys the command sets
     if given is None or named:
         asked = sc if given is None else load_scenario(old["scenario"], overrides + named)
-        key = _first_difference(_plain(asked.to_dict()), saved_sc)
-        if key is not None:
-            raise ConfigError(f"{key}: differs from the resumed run's scenario (leave it out to keep the run's)")
+        diff = _first_difference(_plain(asked.to_dict()), saved_sc)
+        if diff is not None:
+            raise ConfigError(f"{diff}: differs from the resumed run's scenario (leave it out to keep the run's)")
     values = {k: old[k] for k in names if k in old}
     for key in RESUME_FREE + ("generations",):
         if key in explicit:
@@ -50,9 +55,9 @@ def resumed_config(saved: dict[str, Any], cfg: RunConfig, sc: Scenario, sc_overr
     values.update(resume=True, out=cfg.out_dir())
     new = RunConfig(**values)
     new_sc = load_scenario(new.scenario, overrides)
-    key = _first_difference(_plain(new_sc.to_dict()), saved_sc)
-    if key is not None:
-        raise ConfigError(f"{key}: scenarios/{new.scenario}.yaml changed since this run started; restore it to resume")
+    diff = _first_difference(_plain(new_sc.to_dict()), saved_sc)
+    if diff is not None:
+        raise ConfigError(f"{diff}: scenarios/{new.scenario}.yaml changed since this run started; restore it to resume")
     return new, new_sc, overrides
 
 
@@ -70,8 +75,9 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     return None if a == b else (path or "scenario")
 
 
-def write_config(out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str],
-                 made_with: dict[str, Any] | None = None) -> None:
+def write_config(
+    out: Path, cfg: RunConfig, sc: Scenario, sc_overrides: list[str], made_with: dict[str, Any] | None = None
+) -> None:
     import yaml
 
     data = to_dict(cfg, sc, sc_overrides, made_with)
@@ -84,7 +90,9 @@ def read_config(out: Path) -> dict[str, Any]:
         saved = json.loads((out / "config.json").read_text())
         saved["run"], saved["scenario"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise runs.RunDirError(f"out: {out}/config.json is unreadable ({type(exc).__name__}); nothing to resume") from None
+        raise runs.RunDirError(
+            f"out: {out}/config.json is unreadable ({type(exc).__name__}); nothing to resume"
+        ) from None
     return saved
 
 

@@ -10,9 +10,10 @@ checkpoint must restore (`state_dict` / `load_state_dict`, merged into the check
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -60,8 +61,9 @@ class Strategy(ABC):
     def total_generations(self) -> int:
         return self.ctx.cfg.generations
 
-    def begin(self) -> None:
-        """Make the initial population (once per run, before generation 0)."""
+    def begin(self) -> str | None:
+        """Make the initial population (once per run, before generation 0); -> a line to log, if any."""
+        return None
 
     def prepare(self) -> None:
         """Set-up for this process's generations (a fresh start and every resume)."""
@@ -116,7 +118,7 @@ def strategy_class(name: str) -> type[Strategy]:
 
 def extendable(name: str | None) -> bool:
     """Whether a finished run of algorithm `name` may be resumed with more generations."""
-    cls = ALGORITHMS.get(name)
+    cls = ALGORITHMS.get(name) if name is not None else None
     return cls is not None and cls.extendable
 
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from .. import morphology as M
 from ..rollout import Rollouts, collect
 from .records import BodyRecord, Records, fitness_columns
 from .strategy import Context, Strategy, register
+
+if TYPE_CHECKING:  # torch is imported when a run first trains
+    from ..classifier import Trainer
 
 
 def fresh_classifier(generation: int, reset_every: int) -> bool:
@@ -45,8 +49,16 @@ def select_parents(ranking: Sequence[int], population: int, elite: int, top_frac
     return parents
 
 
-def classifier_row(records: Records, generation: int, t0: float, sim: float, stats, acc: float | None,
-                   n_children: int, fault_counts: dict[str, Any]) -> dict[str, Any]:
+def classifier_row(
+    records: Records,
+    generation: int,
+    t0: float,
+    sim: float,
+    stats,
+    acc: float | None,
+    n_children: int,
+    fault_counts: dict[str, Any],
+) -> dict[str, Any]:
     """The generations.jsonl row of a classifier-family generation (over every stored body)."""
     bodies = records.bodies
     row = {
@@ -82,10 +94,16 @@ class TAME(Strategy):
         from ..classifier import ClassifierBuffer, ClassifierConfig
 
         cfg = ctx.cfg
-        self.ccfg = ClassifierConfig(hidden=cfg.hidden, aggr=cfg.aggr, precision=cfg.precision, lr=cfg.lr,
-                                     batch_size=cfg.batch_size, threads=cfg.threads)
+        self.ccfg = ClassifierConfig(
+            hidden=cfg.hidden,
+            aggr=cfg.aggr,
+            precision=cfg.precision,
+            lr=cfg.lr,
+            batch_size=cfg.batch_size,
+            threads=cfg.threads,
+        )
         self.buffer = ClassifierBuffer(ctx.sc, device=ctx.torch_device)
-        self.trainer = None  # q_phi and its Adam, from the first training on
+        self.trainer: Trainer | None = None  # q_phi and its Adam, from the first training on
 
     def initial_bodies(self) -> int:
         return 2 * self.ctx.cfg.population
@@ -113,23 +131,36 @@ class TAME(Strategy):
     # ---- pieces ------------------------------------------------------------------------------
     def collect(self, records: list[BodyRecord], generation: int | str) -> Rollouts:
         ctx, cfg = self.ctx, self.ctx.cfg
-        r = collect([b.morphology for b in records], ctx.sc, cfg.episodes, ctx.rng, backend=cfg.backend,
-                    device=cfg.device, slots=cfg.population, same_primitive=cfg.same_primitive)
+        r = collect(
+            [b.morphology for b in records],
+            ctx.sc,
+            cfg.episodes,
+            ctx.rng,
+            backend=cfg.backend,
+            device=cfg.device,
+            slots=cfg.population,
+            same_primitive=cfg.same_primitive,
+        )
         faults.point("rollout", generation, ctx.out)
         self.buffer.add_rollouts([b.id for b in records], [b.morphology for b in records], r)
         for b, v in zip(records, r.valid):
             b.valid_episodes = int(v.sum())
         bad = [b for b in records if b.valid_episodes < cfg.episodes]
         if bad:
-            ctx.log(f"physics faults: {r.n_invalid} of {len(records) * cfg.episodes} episodes non-finite or exploding "
-                    f"(bodies {', '.join(str(b.id) for b in bad)}); excluded from training, those bodies rank last")
+            ctx.log(
+                f"physics faults: {r.n_invalid} of {len(records) * cfg.episodes} episodes non-finite or exploding "
+                f"(bodies {', '.join(str(b.id) for b in bad)}); excluded from training, those bodies rank last"
+            )
         return r
 
     def fault_counts(self, records: list[BodyRecord], r: Rollouts) -> dict[str, Any]:
         """Physics-fault counts of one rollout for generations.jsonl."""
-        return {"invalid_episodes": r.n_invalid,
-                "unstable_bodies": [b.id for b in records if b.valid_episodes < self.ctx.cfg.episodes],
-                "overflow_retries": r.overflow_retries, "solver_warnings": r.solver_warnings}
+        return {
+            "invalid_episodes": r.n_invalid,
+            "unstable_bodies": [b.id for b in records if b.valid_episodes < self.ctx.cfg.episodes],
+            "overflow_retries": r.overflow_retries,
+            "solver_warnings": r.solver_warnings,
+        }
 
     def score(self, generation: int, epochs: int):
         """-> (fitness of every stored body, the classifier's training stats)."""
@@ -138,15 +169,21 @@ class TAME(Strategy):
 
         ctx, cfg = self.ctx, self.ctx.cfg
         if self.trainer is None:
-            self.trainer = Trainer.fresh(self.buffer, self.ccfg, seed=int(ctx.rng.integers(0, 2**31 - 1)),
-                                         device=ctx.torch_device)
+            self.trainer = Trainer.fresh(
+                self.buffer, self.ccfg, seed=int(ctx.rng.integers(0, 2**31 - 1)), device=ctx.torch_device
+            )
         elif fresh_classifier(generation, cfg.reset_every):
             self.trainer.reset(seed=int(ctx.rng.integers(0, 2**31 - 1)))
         seed = int(ctx.rng.integers(0, 2**62))
         stats = self.trainer.train(self.buffer, epochs, generator=seed)
         faults.point("train", generation, ctx.out)
-        res = fitness(self.trainer.model, self.buffer, ctx.sc, noise_seed=int(ctx.rng.integers(0, 2**62)),
-                      batch_size=self.ccfg.eval_batch_size)
+        res = fitness(
+            self.trainer.model,
+            self.buffer,
+            ctx.sc,
+            noise_seed=int(ctx.rng.integers(0, 2**62)),
+            batch_size=self.ccfg.eval_batch_size,
+        )
         return res, stats
 
     def train_and_score(self, generation: int, epochs: int):
@@ -167,7 +204,7 @@ class TAME(Strategy):
         return res, stats, acc
 
     # ---- the strategy ------------------------------------------------------------------------
-    def begin(self) -> str:
+    def begin(self) -> str | None:
         ctx = self.ctx
         n0 = self.initial_bodies()
         t0 = time.perf_counter()
@@ -175,8 +212,10 @@ class TAME(Strategy):
         r = self.collect(recs, "init")
         ctx.records.initial_sim_seconds = r.sim_seconds + r.setup_seconds
         ctx.records.initial_faults = self.fault_counts(recs, r)
-        return (f"initial population: {n0} bodies, {r.body_steps:,} body-steps in {time.perf_counter() - t0:.1f}s "
-                f"({r.backend} on {r.device})")
+        return (
+            f"initial population: {n0} bodies, {r.body_steps:,} body-steps in {time.perf_counter() - t0:.1f}s "
+            f"({r.backend} on {r.device})"
+        )
 
     def generation(self, g: int, t0: float) -> dict[str, Any]:
         ctx, cfg, sc = self.ctx, self.ctx.cfg, self.ctx.sc
@@ -191,12 +230,17 @@ class TAME(Strategy):
         return classifier_row(ctx.records, g, t0, sim, stats, acc, n_children, fault_counts)
 
     def postfix(self, row: dict[str, Any]) -> dict[str, str]:
-        return {"best": f"{row['best_fitness']:.3f}", "sim": f"{row['sim_seconds']:.1f}s",
-                "train": f"{row['train_seconds']:.1f}s"}
+        return {
+            "best": f"{row['best_fitness']:.3f}",
+            "sim": f"{row['sim_seconds']:.1f}s",
+            "train": f"{row['train_seconds']:.1f}s",
+        }
 
     def summary(self, row: dict[str, Any]) -> str:
-        return (f"gen {row['generation']}: best {row['best_fitness']:.4f} mean {row['mean_fitness']:.4f} "
-                f"bodies {row['n_bodies']} sim {row['sim_seconds']:.1f}s train {row['train_seconds']:.1f}s")
+        return (
+            f"gen {row['generation']}: best {row['best_fitness']:.4f} mean {row['mean_fitness']:.4f} "
+            f"bodies {row['n_bodies']} sim {row['sim_seconds']:.1f}s train {row['train_seconds']:.1f}s"
+        )
 
 
 @register("tamr")
@@ -230,8 +274,9 @@ class Random(Strategy):
     def total_generations(self) -> int:
         return 1
 
-    def begin(self) -> None:
+    def begin(self) -> str | None:
         self.ctx.records.new_body(M.sample(self.ctx.sc, self.ctx.rng), None, 0)
+        return None
 
     def generation(self, g: int, t0: float) -> dict[str, Any]:
         return classifier_row(self.ctx.records, g, t0, 0.0, None, None, 0, {})

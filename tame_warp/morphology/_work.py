@@ -8,8 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenarios import MorphologyConfig, Scenario
-from .tree import Joint, Morphology, MorphologyError, Node
-from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, Node
 from .validity import body_geoms, limb_geom, new_limb_ok
 
 Vec = tuple[float, float, float]
@@ -46,7 +45,7 @@ class Work:
         self.origin.append(-1)
         return len(self.parent) - 1
 
-    def copy(self) -> "Work":
+    def copy(self) -> Work:
         w = Work(self.scenario)
         for name in Work.__slots__[1:]:
             setattr(w, name, list(getattr(self, name)))
@@ -78,12 +77,19 @@ class Work:
         return body_geoms(self.parent, self.ext, self.att, self.rad)
 
     @classmethod
-    def from_body(cls, body: Morphology) -> "Work":
+    def from_body(cls, body: Morphology) -> Work:
         w = cls(body.scenario)
         for n in body.nodes:
             j = n.joint
-            w.add(n.parent, tuple(n.extent), n.radius, n.attachment,
-                  None if j is None else j.type, 0.0 if j is None else j.limit, 0.0 if j is None else j.gear)
+            w.add(
+                n.parent,
+                tuple(n.extent),
+                n.radius,
+                n.attachment,
+                None if j is None else j.type,
+                0.0 if j is None else j.limit,
+                0.0 if j is None else j.gear,
+            )
         w.origin = list(range(w.n))
         return w
 

@@ -58,7 +58,7 @@ def feature_dim(scenario: Scenario) -> int:
     return 2 * limb_dim(scenario) + JOINT_FEATURES
 
 
-def _norm(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+def _norm(v: np.ndarray | np.floating, lo: float, hi: float) -> np.ndarray:
     if hi == lo:
         return np.zeros_like(v)
     return (v - lo) / (hi - lo)
@@ -126,8 +126,13 @@ def line_graph(body: Morphology, scenario: Scenario) -> tuple[np.ndarray, np.nda
     g = _rigid_groups(body)
     bodies = [{g[c]} | ({g[p]} if p >= 0 else set()) for p, c in jb]
     # every directed edge twice (SPEC section 4: the release's doubled edge list)
-    edges = [(a, b) for a in range(len(jb)) for b in range(len(jb)) if a != b and bodies[a] & bodies[b]
-             for _ in range(EDGE_MULTIPLICITY)]
+    edges = [
+        (a, b)
+        for a in range(len(jb))
+        for b in range(len(jb))
+        if a != b and bodies[a] & bodies[b]
+        for _ in range(EDGE_MULTIPLICITY)
+    ]
     edge_index = np.array(edges, dtype=np.int64).reshape(-1, 2).T.copy()
     return feats.astype(np.float32), edge_index
 

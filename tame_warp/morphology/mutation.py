@@ -36,8 +36,8 @@ import numpy as np
 
 from ..scenarios import Scenario
 from ._work import Work, grow_limb
-from .tree import Morphology, MorphologyError
 from .predefined import structural_excludes
+from .tree import Morphology, MorphologyError
 from .validity import body_geoms, redrawn_limb_ok
 
 MAX_PASSES = 10_000  # a pass that changes nothing is repeated; this many means the rates are all 0
@@ -129,7 +129,7 @@ def _remove_leaves(w: Work, sc: Scenario, rng: np.random.Generator) -> bool:
 def _grow(w: Work, sc: Scenario, rng: np.random.Generator) -> bool:
     m, mu = sc.morphology, sc.mutation
     if m.chain:
-        if w.n >= m.max_nodes or rng.random() >= 1.0 - CHAIN_GROW_BASE ** w.n:
+        if w.n >= m.max_nodes or rng.random() >= 1.0 - CHAIN_GROW_BASE**w.n:
             return False
         limb = grow_limb(m, rng, w.geoms(), w.n - 1, mu.grow_retries)
         if limb is None:

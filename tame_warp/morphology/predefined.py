@@ -26,6 +26,7 @@ def cheetah() -> Morphology:
     120/90/60/120/60/30 clipped to the integer range [50, 109]. The fixed head's limit and gear are unused
     placeholders at the range minimum. Radius 0.046 everywhere. 8 nodes, 6 actuated joints.
     """
+
     def hinge(limit: float, gear: float) -> Joint:
         return Joint("hinge_y", limit, gear)
 

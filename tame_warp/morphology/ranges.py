@@ -13,7 +13,6 @@ import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
 from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, MorphologyError, Node, cut_repr, finite_number
-from .predefined import structural_excludes
 
 
 def _range(where: str, v: float, lo: float, hi: float) -> None:
@@ -39,7 +38,9 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
     _check_contract(body)
     m = scenario.morphology
     if body.scenario != scenario.name:
-        raise MorphologyError(f"body.scenario: {cut_repr(body.scenario)} does not match scenario {cut_repr(scenario.name)}")
+        raise MorphologyError(
+            f"body.scenario: {cut_repr(body.scenario)} does not match scenario {cut_repr(scenario.name)}"
+        )
     n = body.num_nodes
     if not m.min_nodes <= n <= m.max_nodes:
         raise MorphologyError(f"body.nodes: {n} nodes, out of range [{m.min_nodes}, {m.max_nodes}]")
@@ -77,11 +78,15 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
         if j is not None:
             allowed = tuple(m.hinge_axes) + (("fixed",) if m.allow_fixed and i > 0 else ())
             if j.type not in allowed:
-                raise MorphologyError(f"{w}.joint.type: {cut_repr(j.type)} is not allowed here; allowed: {', '.join(allowed)}")
+                raise MorphologyError(
+                    f"{w}.joint.type: {cut_repr(j.type)} is not allowed here; allowed: {', '.join(allowed)}"
+                )
             _range(f"{w}.joint.limit", j.limit, *m.limit)
             _range(f"{w}.joint.gear", j.gear, *m.gear)
             if j.gear != int(j.gear):
-                raise MorphologyError(f"{w}.joint.gear: {j.gear:g} must be an integer in [{m.gear[0]:g}, {m.gear[1]:g}]")
+                raise MorphologyError(
+                    f"{w}.joint.gear: {j.gear:g} must be an integer in [{m.gear[0]:g}, {m.gear[1]:g}]"
+                )
     if m.fixed_structure:
         _check_structure(body, scenario)
     else:
@@ -101,7 +106,7 @@ def _contract_fast_ok(body: Morphology) -> bool:
     """Quick pass of `_check_contract` for well-formed bodies (False: run the full check)."""
     if type(body) is not Morphology or body.scenario not in SCENARIOS or not body.nodes:
         return False
-    values = []
+    values: list[Any] = []
     for i, node in enumerate(body.nodes):
         if type(node) is not Node or type(node.parent) is not int:
             return False

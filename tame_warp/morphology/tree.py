@@ -15,7 +15,6 @@ import numpy as np
 
 from ..scenarios import JOINT_TYPES, SCENARIOS
 
-
 # An arm's root node is its base (SPEC 2 "Arm base"): a capsule welded to the world at
 # (0, 0, 0.1), never mutated; link 1 hinges about z at its end.
 ARM_BASE_EXTENT = (0.001, 0.0, 0.0)
@@ -45,7 +44,7 @@ class Node:
     attachment: float  # in [0, 1]: where along the parent's extent this limb starts
     joint: Joint | None  # joint to the parent (or to the world for an arm's root)
 
-    def copy(self) -> "Node":
+    def copy(self) -> Node:
         j = None if self.joint is None else Joint(self.joint.type, self.joint.limit, self.joint.gear)
         return Node(self.parent, np.array(self.extent, dtype=np.float64), float(self.radius), float(self.attachment), j)
 
@@ -82,7 +81,7 @@ class Morphology:
             d[i] = 1 if n.parent < 0 else d[n.parent] + 1
         return max(d) if d else 0
 
-    def copy(self) -> "Morphology":
+    def copy(self) -> Morphology:
         return Morphology(self.scenario, [n.copy() for n in self.nodes])
 
     # ---- geometry --------------------------------------------------------------------------
@@ -134,7 +133,7 @@ class Morphology:
         }
 
     @classmethod
-    def from_dict(cls, data: Any) -> "Morphology":
+    def from_dict(cls, data: Any) -> Morphology:
         """Parse the JSON contract; structural and type errors name the node and field.
 
         Range checks against a scenario are in `tame_warp.morphology.check_ranges`.
@@ -200,7 +199,9 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
     if i == 0 and parent != -1:
         raise MorphologyError(f"{where}.parent: the root must have parent -1, got {cut_repr(parent)}")
     if i > 0 and not 0 <= parent < i:
-        raise MorphologyError(f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {cut_repr(parent)}")
+        raise MorphologyError(
+            f"{where}.parent: must be in [0, {i - 1}] (a parent before its child), got {cut_repr(parent)}"
+        )
     ext = raw["extent"]
     if not isinstance(ext, (list, tuple)) or len(ext) != 3:
         raise MorphologyError(f"{where}.extent: expected 3 numbers, got {cut_repr(ext)}")
@@ -224,8 +225,11 @@ def _parse_node(i: int, raw: Any, count: int) -> Node:
                 raise MorphologyError(f"{where}.joint.{f}: missing field")
         if j["type"] not in JOINT_TYPES:
             raise MorphologyError(f"{where}.joint.type: {cut_repr(j['type'])} is not one of {', '.join(JOINT_TYPES)}")
-        joint = Joint(j["type"], finite_number(f"{where}.joint.limit", j["limit"]),
-                      finite_number(f"{where}.joint.gear", j["gear"]))
+        joint = Joint(
+            j["type"],
+            finite_number(f"{where}.joint.limit", j["limit"]),
+            finite_number(f"{where}.joint.gear", j["gear"]),
+        )
     elif i > 0:
         raise MorphologyError(f"{where}.joint: a non-root node needs a joint (use type fixed for a rigid link)")
     return Node(parent, extent, radius, attachment, joint)

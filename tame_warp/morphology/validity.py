@@ -298,8 +298,21 @@ def limb_geom(sx: float, sy: float, sz: float, ex: float, ey: float, ez: float, 
     if frac < 0.0:
         frac = 0.0
     keep = 1.0 - frac
-    return (sx, sy, sz, ex, ey, ez, sx + frac * ex, sy + frac * ey, sz + frac * ez,
-            keep * ex, keep * ey, keep * ez, r * r)
+    return (
+        sx,
+        sy,
+        sz,
+        ex,
+        ey,
+        ez,
+        sx + frac * ex,
+        sy + frac * ey,
+        sz + frac * ez,
+        keep * ex,
+        keep * ey,
+        keep * ez,
+        r * r,
+    )
 
 
 def body_geoms(parents, ext, att, rad) -> list[tuple]:
