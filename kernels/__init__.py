@@ -8,9 +8,10 @@ numpy, and imports no Warp; `seeds` the per-kernel salts. Importing this package
 initialise Warp; the first launch does.
 """
 
-from .primitives import advance_step, draw_labels, primitive_ctrl
+import importlib
+from typing import Any
+
 from .seeds import stream_seed
-from .state import flag_unstable, flag_unstable_np, gather_body_xyz, gather_body_xyz_np
 from .tables import (
     CONSTANT_LEVELS,
     COSINE_FREQS,
@@ -23,6 +24,25 @@ from .tables import (
     primitive_mode,
     primitive_table,
 )
+
+# the kernels' modules import Warp: loaded when one of their names is first used, so the tables
+# (the number of primitives, the controls' numpy reference) are read without Warp
+_KERNEL_MODULES = {
+    "advance_step": "primitives",
+    "draw_labels": "primitives",
+    "primitive_ctrl": "primitives",
+    "flag_unstable": "state",
+    "flag_unstable_np": "state",
+    "gather_body_xyz": "state",
+    "gather_body_xyz_np": "state",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _KERNEL_MODULES:
+        return getattr(importlib.import_module(f".{_KERNEL_MODULES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CONSTANT_LEVELS",

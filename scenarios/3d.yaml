@@ -20,6 +20,7 @@ morphology:
   fixed_attachment: null
   fixed_structure: false
   sample_retries: 200
+  hinge_frame: parent_limb        # about the parent limb's frame, the root's children the world's (SPEC 2)
 mutation:
   node_prob: 0.35
   geometry_prob: 0.4
@@ -63,3 +64,7 @@ terrain:
   form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.2
+evaluation:                       # SPEC 6: the tasks PPO evaluates a body on (evaluate/tasks.py's TASKS)
+  tasks: ["+x", "-x", "+y", "-y"]
+  goal_tasks: ["goal_+4_+0", "goal_-4_+0", "goal_+0_+4", "goal_+0_-4"]  # the `goals` group
+  human: null                      # no Human body (the paper's -)

@@ -20,6 +20,7 @@ morphology:
   fixed_attachment: null
   fixed_structure: true
   sample_retries: 200
+  hinge_frame: world              # each hinge about its type's world axis (parent_limb: 3d's rule, SPEC 2)
 mutation:
   node_prob: 0.35
   geometry_prob: 0.4
@@ -63,3 +64,7 @@ terrain:
   form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.25
+evaluation:                       # SPEC 6: the tasks PPO evaluates a body on (evaluate/tasks.py's TASKS)
+  tasks: [forward, backward, jump]
+  goal_tasks: ["goal_x-8", "goal_x-4", "goal_x+4", "goal_x+8"]  # the `goals` group
+  human: cheetah                    # Table 1's Human column: a predefined body

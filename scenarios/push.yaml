@@ -20,6 +20,7 @@ morphology:
   fixed_attachment: 1.0
   fixed_structure: false
   sample_retries: 200
+  hinge_frame: world              # each hinge about its type's world axis (parent_limb: 3d's rule, SPEC 2)
 mutation:
   node_prob: 0.35
   geometry_prob: 0.4
@@ -63,3 +64,7 @@ terrain:
   form: boxes                     # the release's box columns (SPEC 3); hfield: a height field, not the paper's experiment
 fitness:
   lam: 0.4
+evaluation:                       # SPEC 6: the tasks PPO evaluates a body on (evaluate/tasks.py's TASKS)
+  tasks: [box1_to_0_0.65, box1_to_0.9_1.4, box1_to_0.15_1.25, "box2_to_0_-0.65", "box2_to_0.9_-1.4", "box2_to_0.15_-1.25"]
+  goal_tasks: []
+  human: reacher                    # Table 1's Human column: a predefined body

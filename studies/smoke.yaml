@@ -4,7 +4,7 @@ out: studies/smoke
 scenarios: [reach, 2d]
 algos: [random, tame]
 seeds: 2
-evolve: {generations: 1, population: 2, episodes: 2, epochs: 1, rollout.steps: 50}
+evolve: {generations: 1, population: 2, episodes: 2, classifier.epochs: 1, rollout.steps: 50}
 eval: {steps: 4096, envs: 2, steps_per_env: 32}
 per_scenario:
   2d: {eval: {tasks: [forward]}}

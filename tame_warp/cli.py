@@ -20,7 +20,7 @@ from pathlib import Path
 from .schema import ConfigError, Spec, key_table, usage
 
 COMMANDS = {
-    "evolve": ("tame_warp.config", "KEYS"),
+    "evolve": ("tame_warp.config", "run_keys"),
     "evaluate": ("tame_warp.evaluate", "KEYS"),
     "study": ("tame_warp.study", "KEYS"),
     "table": ("tame_warp.table", "KEYS"),
@@ -28,15 +28,19 @@ COMMANDS = {
     "report": ("tame_warp.report", "KEYS"),
     "viewer": ("tame_warp.viewer", "KEYS"),
 }
-"""Each command's key schema: (module, name of its `{key: Spec}`)."""
+"""Each command's key schema: (module, name of its `{key: Spec}` or of a function returning it)."""
+
+TABLES = {**COMMANDS, "scenario": ("tame_warp.config", "scenario_keys")}
+"""The docs' key tables: every command's, and the scenario keys (evolve's too; 2d's values)."""
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 MARKED = re.compile(r"(<!-- keys: (\w+) -->)\n?((?:(?!<!-- ).)*?)\n?(<!-- /keys -->)", re.S)
 
 
 def command_keys(command: str) -> dict[str, Spec]:
-    module, name = COMMANDS[command]
-    return getattr(importlib.import_module(module), name)
+    module, name = TABLES[command]
+    keys = getattr(importlib.import_module(module), name)
+    return keys() if callable(keys) else keys
 
 
 def doc_tables(text: str) -> list[tuple[str, str]]:
@@ -85,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 path.write_text(new)
                 print(f"wrote {path}")
         return 0
-    for command in COMMANDS:
+    for command in TABLES:
         print(f"## {command}\n\n{key_table(command_keys(command))}\n")
     return 0
 

@@ -11,17 +11,24 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from .experiment import environment
-from .scenarios import SCENARIOS, Scenario, load_scenario
-from .schema import ConfigError, check, expand_sweeps, key, parse_overrides, specs, to_word
+from .registry import ALGORITHMS
+from .scenarios import SECTIONS, Scenario, load_scenario, scenario_files, scenario_names
+from .schema import ConfigError, Spec, check, expand_sweeps, key, parse_overrides, specs, to_word
 
-ALGOS = ("tame", "tamr", "random", "varea", "nge", "nge_prune")
 PRESETS = ("none", "smoke")
-SCENARIO_SECTIONS = ("morphology", "mutation", "physics", "rollout", "terrain", "fitness")
+SCENARIO_SECTIONS = tuple(SECTIONS)
+
+
+def registered_algorithms() -> tuple[str, ...]:
+    """What `algo=` accepts: the strategy registry (`registry.ALGORITHMS`, filled by
+    `evolve.strategy.register`)."""
+    return ALGORITHMS.names()
 
 
 def _non_empty_out(name: str, value: str | None) -> None:
@@ -35,14 +42,53 @@ def _device_pattern(name: str, value: str | None) -> None:
 
 
 @dataclass
+class ClassifierKeys:
+    """The run keys of q_phi (`classifier.<key>=` on the evolve command; SPEC 4)."""
+
+    epochs: int | None = key(
+        None,
+        "epochs per generation: 15 locomotion, 10 arms (TAMR: `tamr.epochs`)",
+        shown="scenario",
+        lo=0,
+        hi=10000,
+    )
+    batch_size: int = key(128, "batch size (SPEC 4)", lo=1, hi=1 << 20)
+    lr: float = key(1e-3, "Adam's learning rate (SPEC 4)", lo=1e-8, hi=10.0, shown="`1e-3`")
+    hidden: int = key(192, "width: 3 GraphConv layers of this many features (SPEC 4)", lo=1, hi=4096)
+    aggr: str = key(
+        "add",
+        "`add`: GraphConv's sum over the line graph's doubled edges, each neighbour counted "
+        'twice, as the release ran it (SPEC 4, 8); `mean` (the paper\'s "averaged") is an option, '
+        "unchanged by the doubling",
+        choices=("add", "mean"),
+    )
+    reset_every: int = key(
+        12,
+        "re-initialise q_phi (and Adam) right after generation N's (2N's, ...) children are "
+        "made, so generations N+1, 2N+1, ... (13, 25, 37, 49) train from scratch (SPEC 4, the "
+        "release's moment; `evolve.fresh_classifier`); 0 = never (ablation)",
+        lo=0,
+        hi=100000,
+    )
+    layout: str = key(
+        "auto",
+        "`packed`: a batch's graphs end to end, only real joints; `padded`: every graph padded to the "
+        "scenario's joint count; `auto`: packed on the CPU, padded on CUDA (the captured step)",
+        choices=("auto", "packed", "padded"),
+    )
+
+
+@dataclass
 class RunConfig:
-    scenario: str = key("2d", "`2d`, `3d`, `reach`, `push`, `cheetah`", choices=SCENARIOS)
+    scenario: str = key(
+        "2d", "a scenario: a YAML file in `scenarios/` (or in `$TAME_WARP_SCENARIO_PATH`)", choices=scenario_names
+    )
     algo: str = key(
         "tame",
-        "`tame`, `tamr` (random bodies ranked once), `random` (one random body), `varea` "
-        "(fitness = final-state variance), `nge`, `nge_prune` (task-supervised: PPO-trained graph "
-        "policies, [baselines.md](baselines.md))",
-        choices=ALGOS,
+        "a registered algorithm (`evolve.strategy.register`): `tamr` ranks random bodies once, `random` is "
+        "one random body, `varea` scores final-state variance, `nge`/`nge_prune` are task-supervised "
+        "([baselines.md](baselines.md))",
+        choices=registered_algorithms,
     )
     generations: int = key(60, "generations of the loop", lo=0, hi=100000)
     population: int = key(
@@ -75,28 +121,6 @@ class RunConfig:
     preset: str = key(
         "none", "`smoke`: 3 generations, population 8, 8 episodes, 2 epochs (seconds on CPU)", choices=PRESETS
     )
-    # classifier (SPEC 4); None = the scenario's default
-    epochs: int | None = key(
-        None, "classifier epochs per generation: 15 locomotion, 10 arms, 30 TAMR", shown="scenario", lo=0, hi=10000
-    )
-    batch_size: int = key(128, "classifier batch size (SPEC 4)", lo=1, hi=1 << 20)
-    lr: float = key(1e-3, "classifier learning rate (SPEC 4)", lo=1e-8, hi=10.0, shown="`1e-3`")
-    hidden: int = key(192, "classifier width: 3 GraphConv layers of this many features (SPEC 4)", lo=1, hi=4096)
-    aggr: str = key(
-        "add",
-        "`add`: GraphConv's sum over the line graph's doubled edges, each neighbour counted "
-        'twice, as the release ran it (SPEC 4, 8); `mean` (the paper\'s "averaged") is an option, '
-        "unchanged by the doubling",
-        choices=("add", "mean"),
-    )
-    reset_every: int = key(
-        12,
-        "re-initialise q_phi (and Adam) right after generation N's (2N's, ...) children are "
-        "made, so generations N+1, 2N+1, ... (13, 25, 37, 49) train from scratch (SPEC 4, the "
-        "release's moment; `evolve.fresh_classifier`); 0 = never (ablation)",
-        lo=0,
-        hi=100000,
-    )
     precision: str = key(
         "auto",
         "`bf16` on CPUs with native bf16 (shown rank-safe, docs/benchmarks.md), else `fp32`",
@@ -127,47 +151,150 @@ class RunConfig:
         shown="scenario",
         choices=(None, "cosine", "constant"),
     )
-    tamr_bodies: int = key(1440, "TAMR: random bodies ranked once", lo=1, hi=1000000)
-    tamr_epochs: int = key(30, "TAMR: classifier epochs", lo=0, hi=10000)
-    nge_steps: int | None = key(
-        None,
-        "NGE: PPO env steps per body per generation, doubled in generation 0; null = "
-        "episodes x rollout.steps (the same total as TAME)",
-        lo=1,
-        hi=10**9,
-    )
-    nge_envs: int = key(8, "NGE: worlds per body's env", lo=1, hi=65536)
-    nge_steps_per_env: int | None = key(
-        None, "NGE: PPO rollout length (null: about 8 updates per generation)", lo=1, hi=100000
-    )
-    nge_candidates: int = key(4, "NGE-Pruning: candidate mutations per child", lo=1, hi=1000)
-    nge_prune_from: int = key(2, "NGE-Pruning: first pruned generation", lo=1, hi=100000)
     progress: bool = key(True, "tqdm bar per generation with best fitness and timings")
 
-    def resolved_epochs(self, sc: Scenario) -> int:
-        if self.epochs is not None:
-            return self.epochs
-        if self.algo == "tamr":
-            return self.tamr_epochs
-        return 10 if sc.kind == "arm" else 15
+    # the groups: q_phi's keys (`classifier.lr=`) and each algorithm's own (`tamr.bodies=`), filled by `build`
+    classifier: ClassifierKeys = dataclasses.field(default_factory=lambda: ClassifierKeys())
+    groups: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def group(self, name: str) -> Any:
+        """An algorithm's key group (`evolve.strategy.Strategy.keys_group`), e.g. `cfg.group("tamr").bodies`."""
+        if name not in self.groups:
+            self.groups[name] = algorithm_groups()[name]()
+        return self.groups[name]
+
+    def get(self, name: str) -> Any:
+        """A key's value by its command name (`seed`, `classifier.lr`, `nge.steps`)."""
+        section, _, rest = name.partition(".")
+        if not rest:
+            return getattr(self, name)
+        return getattr(self.classifier if section == "classifier" else self.group(section), rest)
 
     def out_dir(self) -> str:
         return self.out or f"runs/{self.scenario}-{self.algo}-s{self.seed}"
 
 
-KEYS = specs(RunConfig)
-"""The evolve command's run keys (scenario keys such as rollout.steps come from the scenario YAML)."""
+def algorithm_groups() -> dict[str, type]:
+    """Each registered algorithm's own key group by its name (`tamr`, `nge`): the strategies
+    declare them (`Strategy.keys_group`), so the registry is their list too."""
+    out: dict[str, type] = {}
+    for name in ALGORITHMS.names():
+        group = getattr(ALGORITHMS.get(name), "keys_group", None)
+        if group is not None:
+            out.setdefault(group[0], group[1])
+    return out
+
+
+def run_keys() -> dict[str, Spec]:
+    """The evolve command's keys by their command name: the run's own, `classifier.*` and every
+    algorithm group's (`tamr.bodies`, `nge.steps`); scenario keys (`rollout.steps`) are the
+    scenario YAML's (`scenario_keys`)."""
+    keys = dict(specs(RunConfig))
+    groups = {"classifier": ClassifierKeys, **algorithm_groups()}
+    for g, cls in groups.items():
+        keys.update({f"{g}.{k}": dataclasses.replace(s, name=f"{g}.{k}") for k, s in specs(cls).items()})
+    return keys
+
+
+def scenario_keys(scenario: str = "2d") -> dict[str, Spec]:
+    """The scenario keys a run may override (`rollout.steps=100`), with `scenario`'s values as
+    their defaults: for -h and the docs (the YAML files are their reference)."""
+    out: dict[str, Spec] = {}
+    data = load_scenario(scenario).to_dict()
+    notes = yaml_comments(scenario_files()[scenario].read_text())
+    for section in SCENARIO_SECTIONS:
+        for k, v in data[section].items():
+            name = f"{section}.{k}"
+            out[name] = Spec(name, "Any", v, notes.get(name) or f"`{name}` of scenarios/{scenario}.yaml")
+    return out
+
+
+def yaml_comments(text: str) -> dict[str, str]:
+    """`section.key` -> the comment on its line of a scenario YAML (what the key means)."""
+    out: dict[str, str] = {}
+    section = ""
+    for line in text.splitlines():
+        m = re.match(r"^(\w+):", line)
+        if m:
+            section = m.group(1)
+            continue
+        m = re.match(r"^  (\w+):[^#]*#\s*(.+)$", line)
+        if m and section:
+            out[f"{section}.{m.group(1)}"] = m.group(2).strip()
+    return out
+
+
+# Spellings of keys before they joined a group: still read (study YAMLs, old words), with a note
+RENAMED = {
+    "epochs": "classifier.epochs",
+    "batch_size": "classifier.batch_size",
+    "lr": "classifier.lr",
+    "hidden": "classifier.hidden",
+    "aggr": "classifier.aggr",
+    "reset_every": "classifier.reset_every",
+    "tamr_bodies": "tamr.bodies",
+    "tamr_epochs": "tamr.epochs",
+    "nge_steps": "nge.steps",
+    "nge_envs": "nge.envs",
+    "nge_steps_per_env": "nge.steps_per_env",
+    "nge_candidates": "nge.candidates",
+    "nge_prune_from": "nge.prune_from",
+}
+
+
+def current_name(name: str, note: Callable[[str], Any] | None = None) -> str:
+    """A key's current name; an old spelling (`RENAMED`) is noted once per call site (stderr)."""
+    if name in RENAMED:
+        if note is not None:
+            note(f"note: {name}= is now {RENAMED[name]}= (the old spelling is still read)")
+        return RENAMED[name]
+    return name
+
+
+_NOTED: set[str] = set()
+
+
+def _stderr(msg: str) -> None:
+    """A note on stderr, once per process (a study checks the same words many times)."""
+    if msg not in _NOTED:
+        _NOTED.add(msg)
+        print(msg, file=sys.stderr)
 
 
 PRESET_VALUES = {
     # a few seconds of everything: small population, few episodes, short training
-    "smoke": {"generations": 3, "population": 8, "episodes": 8, "epochs": 2, "tamr_bodies": 24, "tamr_epochs": 2},
+    "smoke": {
+        "generations": 3,
+        "population": 8,
+        "episodes": 8,
+        "classifier.epochs": 2,
+        "tamr.bodies": 24,
+        "tamr.epochs": 2,
+    },
 }
 
 
-def build(pairs: list[tuple[str, Any]]) -> tuple[RunConfig, Scenario, list[str]]:
-    """(key, value) pairs -> (RunConfig, Scenario, scenario override strings)."""
-    keys = specs(RunConfig)
+def from_values(values: dict[str, Any]) -> RunConfig:
+    """Checked values by command name (`seed`, `classifier.lr`, `tamr.bodies`) -> a RunConfig."""
+    flat = {k: v for k, v in values.items() if "." not in k}
+    cls_keys = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("classifier.")}
+    groups: dict[str, dict[str, Any]] = {}
+    for k, v in values.items():
+        g, _, rest = k.partition(".")
+        if rest and g != "classifier":
+            groups.setdefault(g, {})[rest] = v
+    known = algorithm_groups()
+    cfg = RunConfig(**flat, classifier=ClassifierKeys(**cls_keys))
+    cfg.groups = {g: cls(**groups.get(g, {})) for g, cls in known.items()}
+    return cfg
+
+
+def build(
+    pairs: list[tuple[str, Any]], note: Callable[[str], Any] | None = _stderr
+) -> tuple[RunConfig, Scenario, list[str]]:
+    """(key, value) pairs -> (RunConfig, Scenario, scenario override strings); an old key
+    spelling (`RENAMED`) is read with a one-line note through `note`."""
+    keys = run_keys()
     values: dict[str, Any] = {}
     sc_overrides: list[str] = []
     preset = "none"
@@ -176,20 +303,21 @@ def build(pairs: list[tuple[str, Any]]) -> tuple[RunConfig, Scenario, list[str]]
             preset = check(keys["preset"], value)
     values.update(PRESET_VALUES.get(preset, {}))
     seen: set[str] = set()
-    for name, value in pairs:
+    for given, value in pairs:
+        name = current_name(given, note)
         if name in seen:
-            raise ConfigError(f"{name}: given twice; give each key once")
+            raise ConfigError(f"{given}: given twice; give each key once")
         seen.add(name)
         section = name.split(".")[0]
         if section in SCENARIO_SECTIONS and "." in name:
             sc_overrides.append(f"{name}={to_word(value)}")
             continue
         if name not in keys:
-            raise ConfigError(f"{name}: unknown key; allowed: {', '.join(keys)} or a scenario key like rollout.steps")
+            raise ConfigError(f"{given}: unknown key; allowed: {', '.join(keys)} or a scenario key like rollout.steps")
         values[name] = value
     for name, value in values.items():
         values[name] = check(keys[name], value)
-    cfg = RunConfig(**values)
+    cfg = from_values(values)
     if cfg.terrain is False:
         sc_overrides.append("terrain.kind=none")
     if cfg.primitive is not None:
@@ -213,8 +341,28 @@ def to_dict(
     """config.json: the run keys, the scenario, its overrides and `experiment`, the environment the
     run was made with (`experiment.environment()`: the experiment version, Python, packages)."""
     return {
-        "run": dataclasses.asdict(cfg),
+        "run": run_dict(cfg),
         "scenario": sc.to_dict(),
         "scenario_overrides": list(sc_overrides),
         "experiment": experiment if experiment is not None else environment(sc.name),
     }
+
+
+def run_dict(cfg: RunConfig) -> dict[str, Any]:
+    """config.json's "run": the run's keys, and each group as a mapping (`"tamr": {"bodies": ...}`)."""
+    out = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in ("classifier", "groups")}
+    out["classifier"] = dataclasses.asdict(cfg.classifier)
+    for g, obj in sorted(cfg.groups.items()):
+        out[g] = dataclasses.asdict(obj)
+    return out
+
+
+def flat_run(run: dict[str, Any]) -> dict[str, Any]:
+    """A recorded "run" mapping (this layout or the flat one of older runs) -> values by command name."""
+    out: dict[str, Any] = {}
+    for k, v in run.items():
+        if isinstance(v, dict):
+            out.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            out[current_name(k)] = v
+    return out

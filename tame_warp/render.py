@@ -25,7 +25,7 @@ import numpy as np
 
 from .cli import main_guard
 from .morphology import Morphology
-from .runs import BodyEntry, load_source
+from .runs import BodyEntry, RunDir, load_source
 from .scenarios import ConfigError, Scenario
 from .scene import PopulationModel, body_model
 from .schema import key, parse_words, specs
@@ -412,7 +412,7 @@ SUFFIXES = (".png", ".mp4")
 
 def _out_path(src, out: str | None) -> Path:
     if out is None:
-        return src.run_dir / "gallery.png" if src.is_run else src.path.with_suffix(".png")
+        return RunDir(src.run_dir).gallery if src.run_dir is not None else src.path.with_suffix(".png")
     p = Path(out)
     if p.suffix.lower() not in SUFFIXES:
         raise ConfigError(f"out: {out!r} must end in one of {', '.join(SUFFIXES)}")

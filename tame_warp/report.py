@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .cli import main_guard
-from .runs import load_source, read_json, read_jsonl
+from .runs import RunDir, load_source, read_json, read_jsonl
 from .scenarios import ConfigError
 from .schema import key, parse_words, specs
 
@@ -182,10 +182,11 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
         raise ConfigError(f"run: {run_dir} is not a run directory")
     run = src.run_dir
     assert run is not None  # is_run
-    out = Path(out) if out is not None else run / "report"
+    rd = RunDir(run)
+    out = Path(out) if out is not None else rd.report
     out.mkdir(parents=True, exist_ok=True)
-    gens = read_jsonl(run / "generations.jsonl", tolerant=True)
-    bodies = read_jsonl(run / "bodies.jsonl", tolerant=True)
+    gens = read_jsonl(rd.generations, tolerant=True)
+    bodies = read_jsonl(rd.bodies, tolerant=True)
     plots = {"fitness": plot_fitness(gens, bodies), "sizes": plot_sizes(bodies)}
     if gens:
         plots["accuracy"] = plot_accuracy(gens)
@@ -200,11 +201,12 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
 
         try:
             img = make_gallery(ents, src.scenario)
-            save_png(img, out / "gallery.png")
-            gallery_html = _img_tag((out / "gallery.png").read_bytes(), "gallery of the best bodies")
+            page_gallery = out / RunDir.GALLERY
+            save_png(img, page_gallery)
+            gallery_html = _img_tag(page_gallery.read_bytes(), "gallery of the best bodies")
         except RenderError as exc:
             gallery_html = f"<p>gallery: not rendered ({html.escape(str(exc))})</p>"
-    saved = read_json(run / "config.json") if (run / "config.json").is_file() else {}
+    saved = read_json(rd.config) if rd.config.is_file() else {}
     cfg = saved.get("run", {}) if isinstance(saved, dict) else {}
     split = time_split(gens) if gens else {}
     last = gens[-1] if gens else {}

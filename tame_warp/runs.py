@@ -36,6 +36,122 @@ CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_PREV = "checkpoint.prev.pt"
 
 
+# ---- the layout: the one place the directories' file names are spelled (docs/runs.md) ---------
+class EvalDir:
+    """An evaluation's folder (`evaluate out=`, a study cell's `eval/`)."""
+
+    REPORT, SETTINGS, TASKS, TB = "eval.json", "settings.json", "tasks", "tb"
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.report = self.path / self.REPORT  # the scores: every task's result and the mean
+        self.settings = self.path / self.SETTINGS  # the settings a resumed evaluation must match
+        self.tb = self.path / self.TB
+
+    def task(self, name: str) -> Path:
+        return self.path / self.TASKS / name
+
+    @staticmethod
+    def task_result(task_dir: Path) -> Path:
+        return task_dir / "result.json"
+
+    @staticmethod
+    def task_policy(task_dir: Path) -> Path:
+        return task_dir / "policy.pt"
+
+    @staticmethod
+    def task_returns(task_dir: Path) -> Path:
+        return task_dir / "returns.npy"
+
+    @staticmethod
+    def task_video(task_dir: Path) -> Path:
+        return task_dir / "policy.mp4"
+
+    def is_own(self, name: str) -> bool:
+        """Whether a name in the folder is one an evaluation makes before its settings (a kill
+        may leave only these): its task and TensorBoard folders."""
+        return name in (self.TASKS, self.TB)
+
+    @staticmethod
+    def is_task_policy(rel: Path) -> bool:
+        """Whether a path relative to a run is a trained policy (`eval/tasks/<task>/policy.pt`)."""
+        return rel.name == "policy.pt" and rel.parent.parent.name == EvalDir.TASKS
+
+
+class RunDir:
+    """A run directory (`evolve out=`, a study cell): its files by what they hold."""
+
+    CONFIG, CONFIG_YAML, GENERATIONS, BODIES, BEST = (
+        "config.json",
+        "config.yaml",
+        "generations.jsonl",
+        "bodies.jsonl",
+        "best.json",
+    )
+    FAULTS, FITNESS_PLOT, GALLERY, REPORT, TB = "faults.json", "fitness.png", "gallery.png", "report", "tb"
+    BEST_MJCF = "best.xml"
+    CELL, EVOLVED, EVAL = "study.json", "evolved.json", "eval"  # a study cell's: its spec, its evolution's end
+    CELL_LOG = "study.log"
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.config = self.path / self.CONFIG  # the run keys, scenario and experiment (resume reads it)
+        self.config_yaml = self.path / self.CONFIG_YAML  # the same, for people
+        self.generations = self.path / self.GENERATIONS
+        self.bodies = self.path / self.BODIES
+        self.best = self.path / self.BEST
+        self.best_mjcf = self.path / self.BEST_MJCF
+        self.faults = self.path / self.FAULTS
+        self.fitness_plot = self.path / self.FITNESS_PLOT
+        self.gallery = self.path / self.GALLERY
+        self.report = self.path / self.REPORT
+        self.tb = self.path / self.TB
+        self.checkpoint = self.path / CHECKPOINT
+        self.checkpoint_prev = self.path / CHECKPOINT_PREV
+        self.cell = self.path / self.CELL
+        self.evolved = self.path / self.EVOLVED
+        self.cell_log = self.path / self.CELL_LOG
+        self.eval = EvalDir(self.path / self.EVAL)
+
+    def started(self) -> bool:
+        """Whether a run was begun here (a checkpoint, or the config a run writes before its first)."""
+        return self.checkpoint.exists() or self.checkpoint_prev.exists() or self.config.exists()
+
+    # relative names, for the packers that copy a run's files (shipping)
+    RECORD_FILES = (f"{EVAL}/{EvalDir.REPORT}", f"{EVAL}/{EvalDir.SETTINGS}", BEST, GENERATIONS, CONFIG_YAML, CONFIG,
+                    CELL, EVOLVED)  # fmt: skip
+    """What a finished cell keeps in a committed record."""
+
+
+class StudyDir:
+    """A study folder (`tame_warp.study`): its cells and its own records."""
+
+    RUNS, STATUS, FAILURES, ERRORS, RESOLVED = "runs", "status.json", "failures.jsonl", "errors", "study.resolved.yaml"
+    RESULTS_MD, RESULTS_CSV, RUNS_CSV = "results.md", "results.csv", "runs.csv"
+    RECORD_FILES = (RESOLVED, STATUS, FAILURES)
+    """The study's own files a committed record keeps (besides its table and cells)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.runs = self.path / self.RUNS
+        self.status = self.path / self.STATUS
+        self.failures = self.path / self.FAILURES
+        self.errors = self.path / self.ERRORS
+        self.resolved = self.path / self.RESOLVED
+        self.results_md = self.path / self.RESULTS_MD
+        self.results_csv = self.path / self.RESULTS_CSV
+        self.runs_csv = self.path / self.RUNS_CSV
+
+    def error_file(self, name: str) -> Path:
+        return self.errors / name
+
+    def cell(self, run_id: str) -> RunDir:
+        return RunDir(self.runs / run_id)
+
+    def cells(self) -> list[RunDir]:
+        return [RunDir(p) for p in sorted(self.runs.glob("*")) if p.is_dir()]
+
+
 class RunDirError(RuntimeError):
     """The run directory cannot be used (exists, read-only, full, corrupt); one-line message."""
 
@@ -62,7 +178,7 @@ def check_resumable(
             )
 
 
-RECORDS = ("config.json", "settings.json", "eval/settings.json")
+RECORDS = (RunDir.CONFIG, EvalDir.SETTINGS, f"{RunDir.EVAL}/{EvalDir.SETTINGS}")
 """Where a directory records its experiment: an evolution, an evaluation, a study cell's evaluation."""
 
 
@@ -334,20 +450,20 @@ def predefined_body(name: str, scenario: str | None = None) -> tuple[Morphology,
     if name == "cheetah":
         return cheetah(), scenario or "cheetah"
     sc = scenario or PREDEFINED["reacher"]
-    if sc not in ("reach", "push"):
-        raise ConfigError(f"scenario: the reacher is an arm; use reach or push, not {sc!r}")
+    if load_scenario(sc).kind != "arm":
+        raise ConfigError(f"scenario: the reacher is an arm; use an arm scenario (reach, push), not {sc!r}")
     return reacher(sc), sc
 
 
 def is_finished(cell: Path) -> bool:
     """A study cell is finished when its evaluation wrote a score (`<cell>/eval/eval.json`)."""
-    report = read_json(Path(cell) / "eval" / "eval.json")
+    report = read_json(RunDir(cell).eval.report)
     return isinstance(report, dict) and "score" in report
 
 
 def evolve_seconds(run_dir: Path) -> float | None:
     """The evolution's own time: every generation's seconds plus the initial population's rollouts."""
-    path = Path(run_dir) / "generations.jsonl"
+    path = RunDir(run_dir).generations
     if not path.is_file():
         return None
     rows = read_jsonl(path, tolerant=True)
@@ -399,7 +515,7 @@ def _fitness(v: Any) -> float | None:
 
 def run_scenario(run_dir: Path) -> Scenario | None:
     """The scenario a run used: its name and overrides from config.json, None without one."""
-    cfg = run_dir / "config.json"
+    cfg = RunDir(run_dir).config
     if not cfg.is_file():
         return None
     try:
@@ -438,7 +554,7 @@ def load_source(path: str | None) -> Source:
         raise ConfigError(f"body: no such file or directory: {path}")
     if p.is_dir() or p.suffix == ".jsonl":
         run_dir = p if p.is_dir() else p.parent
-        bodies_file = run_dir / "bodies.jsonl" if p.is_dir() else p
+        bodies_file = RunDir(run_dir).bodies if p.is_dir() else p
         if not bodies_file.is_file():
             raise ConfigError(f"body: {path} is not a run directory (no bodies.jsonl)")
         sc = run_scenario(run_dir)
@@ -483,10 +599,10 @@ def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tup
         return body, sc_name, s
     path = Path(s)
     if path.is_dir():
-        path = path / "best.json"
+        path = RunDir(path).best
     if not path.is_file():
         raise ConfigError(f"body: {s!r} is not a file, a run directory with best.json, cheetah or reacher")
-    made = experiment.read_record(path.parent / "config.json")  # a run's best.json: say if it is an old run's
+    made = experiment.read_record(RunDir(path.parent).config)  # a run's best.json: say if it is an old run's
     if made is not None:
         experiment.note_if_old(path.parent, made)
     try:
@@ -498,5 +614,5 @@ def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tup
     body = parse_body(data)
     if scenario is not None and scenario != body.scenario:
         raise ConfigError(f"scenario: the body was made for {body.scenario!r}, not {scenario!r}")
-    label = path.parent.name if path.name == "best.json" else path.stem
+    label = path.parent.name if path.name == RunDir.BEST else path.stem
     return body, body.scenario, label

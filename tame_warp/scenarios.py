@@ -1,16 +1,23 @@
 """Scenario configs: the YAML files in `scenarios/` loaded into typed, validated dataclasses.
 
 A scenario holds every constant of SPEC sections 2-3 (body ranges, mutation rates, physics,
-episode, primitives, noise, terrain). Overrides are Hydra/OmegaConf dotlist strings such as
-``"rollout.steps=100"``. Unknown keys and out-of-range values raise `ConfigError` naming the key.
+episode, primitives, noise, terrain) and what differs between scenarios elsewhere (the hinge frame
+rule, the evaluation tasks, the "Human" body): code reads these fields, never a scenario's name.
+The scenarios are the YAML files found (`scenario_names`): the package's `scenarios/` folder and
+the folders in ``TAME_WARP_SCENARIO_PATH`` (``os.pathsep``-separated), so adding one is adding a
+file. Overrides are Hydra/OmegaConf dotlist strings such as ``"rollout.steps=100"``. Unknown keys
+and out-of-range values raise `ConfigError` naming the key.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -18,8 +25,33 @@ from omegaconf import OmegaConf
 
 from .schema import ConfigError, coerce
 
-SCENARIOS = ("2d", "3d", "reach", "push", "cheetah")
 JOINT_TYPES = ("fixed", "hinge_y", "hinge_z")
+SCENARIO_PATH_ENV = "TAME_WARP_SCENARIO_PATH"
+
+
+def scenario_files() -> dict[str, Path]:
+    """Every scenario by name -> its YAML: the package's, then those in $TAME_WARP_SCENARIO_PATH's
+    folders (read again only when a folder changed: body checks ask often)."""
+    dirs = [Path(str(resources.files("tame_warp.scenarios_data")))]
+    dirs += [Path(d) for d in os.environ.get(SCENARIO_PATH_ENV, "").split(os.pathsep) if d]
+    stamps = tuple(d.stat().st_mtime_ns if d.is_dir() else -1 for d in dirs)
+    return dict(_scan(tuple(dirs), stamps))
+
+
+@functools.lru_cache(maxsize=8)
+def _scan(dirs: tuple[Path, ...], stamps: tuple[int, ...]) -> tuple[tuple[str, Path], ...]:
+    found: dict[str, Path] = {}
+    for d in dirs:
+        for f in sorted(d.glob("*.yaml")):
+            if f.stem in found:
+                raise ConfigError(f"scenario: {f.stem} is defined twice ({found[f.stem]} and {f})")
+            found[f.stem] = f
+    return tuple(found.items())
+
+
+def scenario_names() -> tuple[str, ...]:
+    """The scenarios there are (one per YAML file), in sorted order."""
+    return tuple(sorted(scenario_files()))
 
 
 @dataclass(frozen=True)
@@ -42,6 +74,9 @@ class MorphologyConfig:
     fixed_attachment: float | None
     fixed_structure: bool
     sample_retries: int
+    # world: every hinge turns about its type's world axis (2d, cheetah, arms); parent_limb: about
+    # the parent limb's frame (SPEC 2's closed form), the root's children about the world's (3d)
+    hinge_frame: str
 
 
 @dataclass(frozen=True)
@@ -103,6 +138,13 @@ class FitnessConfig:
 
 
 @dataclass(frozen=True)
+class EvaluationConfig:
+    tasks: tuple[str, ...]  # the paper's tasks (SPEC 6), names in `evaluate.tasks.TASKS`
+    goal_tasks: tuple[str, ...]  # the `goals` group (appendix C's goal tasks); empty: none
+    human: str | None  # Table 1's "Human" body (a predefined body: cheetah, reacher) or null ("-")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     kind: str  # locomotion | arm
@@ -112,6 +154,7 @@ class Scenario:
     rollout: RolloutConfig
     terrain: TerrainConfig
     fitness: FitnessConfig
+    evaluation: EvaluationConfig
 
     def to_dict(self) -> dict[str, Any]:
         return _plain(dataclasses.asdict(self))
@@ -164,6 +207,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "kind": ("locomotion", "arm"),
     "morphology.extent_sign": ("symmetric", "positive"),
     "morphology.root": ("planar", "free", "fixed_base"),
+    "morphology.hinge_frame": ("world", "parent_limb"),
     "physics.integrator": ("euler", "rk4"),
     "rollout.primitive": ("cosine", "constant"),
     "rollout.state": ("bodies", "boxes"),
@@ -182,10 +226,13 @@ def _plain(obj: Any) -> Any:
 
 
 def _read_yaml(name: str) -> dict[str, Any]:
-    if name not in SCENARIOS:
-        raise ConfigError(f"scenario: unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}")
-    text = resources.files("tame_warp.scenarios_data").joinpath(f"{name}.yaml").read_text()
-    return yaml.safe_load(text)
+    files = scenario_files()
+    if name not in files:
+        raise ConfigError(f"scenario: unknown scenario {name!r}; allowed: {', '.join(sorted(files))}")
+    data = yaml.safe_load(files[name].read_text())
+    if isinstance(data, dict) and data.get("name") != name:
+        raise ConfigError(f"name: {data.get('name')!r} in {files[name]} must be the file's name, {name!r}")
+    return data
 
 
 def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
@@ -217,18 +264,19 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     kwargs = {}
     for name, f in fields.items():
         key = f"{prefix}{name}"
-        sub = _SECTIONS.get(name) if not prefix else None
+        sub = SECTIONS.get(name) if not prefix else None
         kwargs[name] = _build(sub, data[name], f"{name}.") if sub else coerce(key, str(f.type), data[name])
     return cls(**kwargs)
 
 
-_SECTIONS: dict[str, type] = {
+SECTIONS: dict[str, type] = {
     "morphology": MorphologyConfig,
     "mutation": MutationConfig,
     "physics": PhysicsConfig,
     "rollout": RolloutConfig,
     "terrain": TerrainConfig,
     "fitness": FitnessConfig,
+    "evaluation": EvaluationConfig,
 }
 
 
@@ -286,8 +334,58 @@ def validate(sc: Scenario, given: Sequence[str] = ()) -> Scenario:
     return sc
 
 
+@functools.lru_cache(maxsize=32)
+def default_scenario(name: str) -> Scenario:
+    """`load_scenario(name)` without overrides, read once: for the rules a body's scenario name
+    decides where no Scenario is at hand (which limb pairs never collide)."""
+    return load_scenario(name)
+
+
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
-    return validate(_build(Scenario, data, ""))
+    """A saved scenario (a run's config.json) -> a Scenario; older records are `upgrade`d first."""
+    return validate(_build(Scenario, upgrade(data), ""))
+
+
+# What the fields added after runs were recorded held then, when code chose them by name: a record
+# made before them reads as the same scenario (resume and the record readers compare it whole).
+_LEGACY_EVALUATION = {
+    "2d": (["forward", "backward", "jump"], ["goal_x-8", "goal_x-4", "goal_x+4", "goal_x+8"], "cheetah"),
+    "cheetah": (["forward", "backward", "jump"], ["goal_x-8", "goal_x-4", "goal_x+4", "goal_x+8"], "cheetah"),
+    "3d": (["+x", "-x", "+y", "-y"], ["goal_+4_+0", "goal_-4_+0", "goal_+0_+4", "goal_+0_-4"], None),
+    "reach": (["reach"], [], "reacher"),
+    "push": (
+        [
+            "box1_to_0_0.65",
+            "box1_to_0.9_1.4",
+            "box1_to_0.15_1.25",
+            "box2_to_0_-0.65",
+            "box2_to_0.9_-1.4",
+            "box2_to_0.15_-1.25",
+        ],
+        [],
+        "reacher",
+    ),
+}
+
+
+def upgrade(data: dict[str, Any]) -> dict[str, Any]:
+    """A scenario dict recorded before `terrain.form`, `morphology.hinge_frame` and `evaluation`
+    existed -> with the values the code then gave its scenario (height fields; 3d's parent-limb
+    frames; the task tables)."""
+    if not isinstance(data, dict) or not isinstance(data.get("morphology"), dict):
+        return data
+    out = {**data, "morphology": dict(data["morphology"])}
+    name = data.get("name")
+    out["morphology"].setdefault("hinge_frame", "parent_limb" if name == "3d" else "world")
+    terrain = out.get("terrain")
+    if isinstance(terrain, dict) and "form" not in terrain:
+        # before 2026-12-18 every terrain was a height field; without terrain the form does nothing
+        no_terrain = terrain.get("kind") == "none" and name in scenario_files()
+        out["terrain"] = {**terrain, "form": default_scenario(name).terrain.form if no_terrain else "hfield"}
+    if "evaluation" not in out and name in _LEGACY_EVALUATION:
+        tasks, goals, human = _LEGACY_EVALUATION[name]
+        out["evaluation"] = {"tasks": list(tasks), "goal_tasks": list(goals), "human": human}
+    return out
 
 
 def load_scenario(name: str, overrides: Sequence[str] = ()) -> Scenario:

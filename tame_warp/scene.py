@@ -301,7 +301,7 @@ def _add_limbs(root, sc: Scenario, p: str, body: Morphology | None, bit: int) ->
         joint = n.joint
         assert joint is not None  # every node but the root has one (tree.py)
         if joint.actuated:
-            _hinge(b, f"{p}j{i}", body.joint_axis(i), joint.limit, sc)
+            _hinge(b, f"{p}j{i}", body.joint_axis(i, sc.morphology.hinge_frame), joint.limit, sc)
             names.joints.append(f"{p}j{i}")
             names.active.append(True)
         _add_limb_geom(b, n, sc, bit, density, f"{p}g{i}")

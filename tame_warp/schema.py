@@ -39,7 +39,12 @@ class Spec:
     help: str
     lo: float | None = None
     hi: float | None = None
-    choices: tuple | None = None
+    # the allowed values, or a function returning them (a registry, read when a value is checked
+    # or -h is printed, so what registers later is allowed too)
+    choices: tuple | Callable[[], Sequence] | None = None
+    # a list key's allowed items (a tuple or such a function): the value is a non-empty list of
+    # them, a single item a list of one, repeats dropped
+    items: tuple | Callable[[], Sequence] | None = None
     # "number": a number given for a text key is its text (Hydra reads out=123 as an int);
     # "any": every value is taken as text (a path or a name: body=true is the file True);
     # "exact": only a string is text (YAML values, where 123 means a number)
@@ -49,6 +54,36 @@ class Spec:
     refine: Callable[[str, Any], None] | None = None  # an extra rule after the range check (a device pattern)
     refusal: str | None = None  # when set, every refusal of this key is ``<key>: <refusal>``
 
+    @property
+    def allowed(self) -> tuple | None:
+        """The allowed values now (`choices` read through its function)."""
+        return _resolved(self.choices)
+
+    @property
+    def allowed_items(self) -> tuple | None:
+        return _resolved(self.items)
+
+
+def _resolved(values: tuple | Callable[[], Sequence] | None) -> tuple | None:
+    if values is None:
+        return None
+    return tuple(values()) if callable(values) else tuple(values)
+
+
+def str_list(where: str, value: Any, allowed: Sequence[str]) -> list[str]:
+    """A list key's value -> its items in order, repeats dropped; each must be in `allowed`."""
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where}: a non-empty list of {', '.join(allowed)}")
+    out: list[str] = []
+    for v in value:
+        if not isinstance(v, str) or v not in allowed:
+            raise ConfigError(f"{where}: {v!r} is not one of {', '.join(allowed)}")
+        if v not in out:
+            out.append(v)
+    return out
+
 
 def key(
     default: Any = dataclasses.MISSING,
@@ -56,7 +91,8 @@ def key(
     *,
     lo: float | None = None,
     hi: float | None = None,
-    choices: Sequence | None = None,
+    choices: Sequence | Callable[[], Sequence] | None = None,
+    items: Sequence | Callable[[], Sequence] | None = None,
     text: str = "number",
     shown: str | None = None,
     convert: Callable[[str, Any], Any] | None = None,
@@ -68,7 +104,8 @@ def key(
         "help": help,
         "lo": lo,
         "hi": hi,
-        "choices": None if choices is None else tuple(choices),
+        "choices": choices if choices is None or callable(choices) else tuple(choices),
+        "items": items if items is None or callable(items) else tuple(items),
         "text": text,
         "shown": shown,
         "convert": convert,
@@ -156,6 +193,8 @@ def check(spec: Spec, value: Any, where: str | None = None) -> Any:
 def _check(spec: Spec, value: Any, name: str) -> Any:
     if spec.convert is not None:
         value = spec.convert(name, value)
+    elif spec.items is not None:
+        return None if value is None and spec.default is None else str_list(name, value, spec.allowed_items or ())
     else:
         if (
             spec.type.replace("| None", "").strip() == "str"
@@ -172,8 +211,9 @@ def _check(spec: Spec, value: Any, name: str) -> Any:
         return None
     if (spec.lo is not None and value < spec.lo) or (spec.hi is not None and value > spec.hi):
         raise ConfigError(f"{name}: {value} is out of range [{spec.lo}, {spec.hi}]")
-    if spec.choices is not None and value not in spec.choices:
-        raise ConfigError(f"{name}: {value!r} is not one of {', '.join(map(_shown, spec.choices))}")
+    allowed = spec.allowed
+    if allowed is not None and value not in allowed:
+        raise ConfigError(f"{name}: {value!r} is not one of {', '.join(map(_shown, allowed))}")
     return value
 
 
@@ -313,7 +353,8 @@ def usage(doc: str, keys: dict[str, Spec], extra: str = "") -> str:
     """-h: the command's docstring, then one line per key (default, choices, help)."""
     lines = [doc.strip(), "", "keys:"]
     for k, s in keys.items():
-        allowed = f" ({', '.join(map(_shown, s.choices))})" if s.choices else ""
+        values = s.allowed or s.allowed_items
+        allowed = f" ({', '.join(map(_shown, values))})" if values else ""
         lines.append(f"  {k}={shown_default(s)}{allowed}  {s.help}".replace("`", ""))
     if extra:
         lines.append(extra)
@@ -325,7 +366,10 @@ def key_table(keys: dict[str, Spec]) -> str:
     ``<!-- keys: <command> -->`` markers (tests/test_schema.py checks they agree)."""
     rows = ["| key | default | meaning |", "|---|---|---|"]
     for k, s in keys.items():
-        rows.append(f"| `{k}` | {_md_default(s)} | {s.help} |")
+        listed = ""  # a registry's names (static choices are in the help text)
+        if callable(s.choices) or callable(s.items):
+            listed = " One of: " + ", ".join(f"`{_shown(v)}`" for v in (s.allowed or s.allowed_items or ())) + "."
+        rows.append(f"| `{k}` | {_md_default(s)} | {s.help}{listed} |")
     return "\n".join(rows)
 
 

@@ -49,7 +49,7 @@ from typing import Any, BinaryIO
 
 from .atomic import atomic_write_text
 from .experiment import EXPERIMENT_VERSION
-from .runs import is_finished
+from .runs import CHECKPOINT, CHECKPOINT_PREV, EvalDir, RunDir, StudyDir, is_finished
 from .scenarios import ConfigError
 
 FORMAT = "tame_warp.shipping/1"
@@ -70,17 +70,8 @@ LEFT_OUT_RULES = (
 )
 
 # what a later session needs of a finished cell (the table reads these; nothing resumes from them)
-RECORD_CELL_FILES = (
-    "eval/eval.json",
-    "eval/settings.json",
-    "best.json",
-    "generations.jsonl",
-    "config.yaml",
-    "config.json",
-    "study.json",
-    "evolved.json",
-)
-RECORD_STUDY_FILES = ("study.resolved.yaml", "status.json", "failures.jsonl")
+RECORD_CELL_FILES = RunDir.RECORD_FILES
+RECORD_STUDY_FILES = StudyDir.RECORD_FILES
 
 
 class ShippingError(RuntimeError):
@@ -130,23 +121,23 @@ class Manifest:
 def _left_out(rel: Path, evolved: bool) -> bool:
     """Whether a study-relative file path is left out of the pack (LEFT_OUT_RULES)."""
     name = rel.name
-    if "tb" in rel.parts[:-1] or name.endswith(".mp4") or name == "checkpoint.prev.pt":
+    if RunDir.TB in rel.parts[:-1] or name.endswith(".mp4") or name == CHECKPOINT_PREV:
         return True
     if name.startswith(".") and (name.endswith(".tmp") or name == ".write-probe"):
         return True
-    if name == "policy.pt" and rel.parent.parent.name == "tasks":
+    if EvalDir.is_task_policy(rel):
         return True
-    return name == "checkpoint.pt" and evolved
+    return name == CHECKPOINT and evolved
 
 
 def cell_of(rel: Path) -> str | None:
     """The cell id of a study-relative path under runs/<id>/ (None for the study's own files)."""
-    return rel.parts[1] if len(rel.parts) > 2 and rel.parts[0] == "runs" else None
+    return rel.parts[1] if len(rel.parts) > 2 and rel.parts[0] == StudyDir.RUNS else None
 
 
 def state_files(study: Path) -> list[Path]:
     """The study-relative paths of every file the pack holds, sorted (a deterministic archive)."""
-    evolved = {p.name for p in (study / "runs").glob("*") if (p / "evolved.json").is_file()}
+    evolved = {c.path.name for c in StudyDir(study).cells() if c.evolved.is_file()}
     out = []
     for path in sorted(study.rglob("*")):
         if path.is_file() and not path.is_symlink():
@@ -159,13 +150,13 @@ def state_files(study: Path) -> list[Path]:
 def in_evolution(study: Path) -> list[str]:
     """Cells whose evolution is under way (a checkpoint, no evolved.json), least advanced first."""
     cells = []
-    for rd in sorted((study / "runs").glob("*")):
-        if (rd / "checkpoint.pt").is_file() and not (rd / "evolved.json").is_file():
+    for rd in StudyDir(study).cells():
+        if rd.checkpoint.is_file() and not rd.evolved.is_file():
             try:
-                gens = sum(1 for line in (rd / "generations.jsonl").read_text().splitlines() if line.strip())
+                gens = sum(1 for line in rd.generations.read_text().splitlines() if line.strip())
             except OSError:
                 gens = 0
-            cells.append((gens, rd.name))
+            cells.append((gens, rd.path.name))
     return [name for _, name in sorted(cells)]
 
 
@@ -177,7 +168,7 @@ def fit_order(study: Path, cost: dict[Path, int]) -> list[tuple[str, str]]:
         (
             p
             for p in cost
-            if p.name == "bodies.jsonl" and len(p.parts) == 3 and (study / p.parent / "evolved.json").is_file()
+            if p.name == RunDir.BODIES and len(p.parts) == 3 and RunDir(study / p.parent).evolved.is_file()
         ),
         key=lambda p: -cost[p],
     )
@@ -263,7 +254,7 @@ def _write_archive(study: Path, files: list[Path], sink: PartWriter) -> dict[Pat
 
 def _status_counts(study: Path) -> dict[str, int]:
     try:
-        status = json.loads((study / "status.json").read_text())
+        status = json.loads(StudyDir(study).status.read_text())
     except (OSError, ValueError):
         return {}
     counts: dict[str, int] = {}
@@ -287,8 +278,8 @@ def pack(
 ) -> Manifest:
     """Pack the study folder `study` into `out` (state.partNN + state.manifest.json); see the module doc."""
     study, out = Path(study), Path(out)
-    if not (study / "study.resolved.yaml").is_file():
-        raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no study.resolved.yaml)")
+    if not StudyDir(study).resolved.is_file():
+        raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no {StudyDir.RESOLVED})")
     part_bytes, limit = int(part_mib * MIB), int(total_mib * MIB)
     if part_bytes < 1 or -(-limit // part_bytes) > MAX_FILES_BACK - 1:
         raise ShippingError(
@@ -459,7 +450,7 @@ def unpack(src: str | Path, study: str | Path) -> Manifest:
 
 def _spec(rd: Path) -> dict[str, Any] | None:
     try:
-        spec = json.loads((rd / "study.json").read_text()).get("spec")
+        spec = json.loads(RunDir(rd).cell.read_text()).get("spec")
     except (OSError, ValueError, AttributeError):
         return None
     return spec if isinstance(spec, dict) else None
@@ -476,11 +467,11 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
     from . import table
 
     study, dest = Path(study), Path(dest)
-    if not (study / "study.resolved.yaml").is_file():
-        raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no study.resolved.yaml)")
-    cells = [rd for rd in sorted((study / "runs").glob("*")) if is_finished(rd)]
+    if not StudyDir(study).resolved.is_file():
+        raise ShippingError(f"study_dir: {str(study)!r} is not a study folder (no {StudyDir.RESOLVED})")
+    cells = [c.path for c in StudyDir(study).cells() if is_finished(c.path)]
     for rd in cells:  # a cell recorded under other settings is not overwritten
-        old, new = _spec(dest / "runs" / rd.name), _spec(rd)
+        old, new = _spec(StudyDir(dest).cell(rd.name).path), _spec(rd)
         if old is not None and new is not None and json.dumps(old, sort_keys=True) != json.dumps(new, sort_keys=True):
             raise ShippingError(
                 f"record_dir: runs/{rd.name} in {str(dest)!r} was recorded with another "
@@ -488,10 +479,11 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
             )
     dest.mkdir(parents=True, exist_ok=True)  # a record before any cell finished holds the study's files
     for rd in cells:
+        kept = StudyDir(dest).cell(rd.name).path
         for rel in RECORD_CELL_FILES:
             if (rd / rel).is_file():
-                (dest / "runs" / rd.name / rel).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(rd / rel, dest / "runs" / rd.name / rel)
+                (kept / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(rd / rel, kept / rel)
     for rel in RECORD_STUDY_FILES:
         if (study / rel).is_file():
             shutil.copy2(study / rel, dest / rel)
@@ -506,13 +498,13 @@ def _mark_recorded_finished(dest: Path) -> None:
     from .runs import write_json
 
     try:
-        status = json.loads((dest / "status.json").read_text())
+        status = json.loads(StudyDir(dest).status.read_text())
     except (OSError, ValueError):
         return
     for rid, v in status.items():
-        if isinstance(v, dict) and is_finished(dest / "runs" / rid) and v.get("state") != "finished":
+        if isinstance(v, dict) and is_finished(StudyDir(dest).cell(rid).path) and v.get("state") != "finished":
             v.update(state="finished", recorded=True)
-    write_json(dest / "status.json", status)
+    write_json(StudyDir(dest).status, status)
 
 
 def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = ()) -> list[str]:
@@ -522,29 +514,29 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
     from .study import load_study, plan
 
     src = Path(src)
-    if not (src / "runs").is_dir():
-        raise ShippingError(f"record_dir: {str(src)!r} is not a record (no runs/ folder)")
+    if not StudyDir(src).runs.is_dir():
+        raise ShippingError(f"record_dir: {str(src)!r} is not a record (no {StudyDir.RUNS}/ folder)")
     cfg = load_study(yaml_path, overrides)
     specs = {s.id: s.to_dict() for s in plan(cfg)}
     out = Path(cfg.out)
     todo = []
-    for rd in sorted((src / "runs").glob("*")):
+    for rd in (c.path for c in StudyDir(src).cells()):
         if not is_finished(rd) or rd.name not in specs:
             continue
         spec = _spec(rd)
         if spec is None or json.dumps(spec, sort_keys=True) != json.dumps(
             json.loads(json.dumps(specs[rd.name])), sort_keys=True
         ):
-            what = "no study.json" if spec is None else f"another {_first_difference(spec, specs[rd.name])!r}"
+            what = f"no {RunDir.CELL}" if spec is None else f"another {_first_difference(spec, specs[rd.name])!r}"
             raise ShippingError(
                 f"record_dir: runs/{rd.name} was made with {what} than this study plans; "
                 "restore it into a study with the record's settings"
             )
-        if not is_finished(out / "runs" / rd.name):
+        if not is_finished(StudyDir(out).cell(rd.name).path):
             todo.append(rd)
     for rd in todo:
-        target = out / "runs" / rd.name
-        tmp = out / "runs" / f".{rd.name}.restore"
+        target = StudyDir(out).cell(rd.name).path
+        tmp = StudyDir(out).runs / f".{rd.name}.restore"
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.copytree(rd, tmp)
         if target.exists():  # an unfinished attempt there is superseded by the finished record

@@ -35,16 +35,15 @@ import yaml
 
 from . import runs, table
 from .cli import main_guard
-from .config import ALGOS, build
+from .config import build, registered_algorithms
 from .evaluate import KEYS as EVAL_SCHEMA
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
 from .runs import RunDirError, check_run_dir, is_finished
-from .scenarios import SCENARIOS, ConfigError, load_scenario
-from .schema import MISSING, Sweep, check, key, parse_overrides, specs, to_word, usage
+from .scenarios import ConfigError, load_scenario, scenario_names
+from .schema import MISSING, Sweep, check, key, parse_overrides, specs, str_list, to_word, usage
 
-HUMAN = "human"
-HUMAN_BODY = {"2d": "cheetah", "cheetah": "cheetah", "reach": "reacher", "push": "reacher"}  # 3d: none (paper: -)
+HUMAN = "human"  # the method that evaluates a scenario's predefined body (its `evaluation.human`)
 
 # The paper's ablations of TAME (the evolve keys that make them). "swapped_primitive" is the other
 # primitive than the scenario's own; it is resolved per scenario.
@@ -52,7 +51,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "swapped_primitive": {"primitive": "swapped"},
     "same_primitive": {"same_primitive": True},
     "no_terrain": {"terrain": False},
-    "no_resets": {"reset_every": 0},
+    "no_resets": {"classifier.reset_every": 0},
     "lambda_1": {"lam": 1.0},
     "varea": {"algo": "varea"},
 }
@@ -63,21 +62,9 @@ DEVICES = ("auto", "cpu", "cuda")
 DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.md)
 
 
-def _str_list(allowed: Sequence[str]):
-    def convert(where: str, value: Any) -> list[str]:
-        if isinstance(value, str):
-            value = [value]
-        if not isinstance(value, list) or not value:
-            raise ConfigError(f"{where}: a non-empty list of {', '.join(allowed)}")
-        out = []
-        for v in value:
-            if not isinstance(v, str) or v not in allowed:
-                raise ConfigError(f"{where}: {v!r} is not one of {', '.join(allowed)}")
-            if v not in out:
-                out.append(v)
-        return out
-
-    return convert
+def study_methods() -> tuple[str, ...]:
+    """What `algos=` accepts: every registered algorithm and `human`."""
+    return (*registered_algorithms(), HUMAN)
 
 
 def _mapping(where: str, value: Any) -> dict[str, Any]:
@@ -118,14 +105,13 @@ class StudyConfig:
         refine=_non_empty,
         refusal="a non-empty path",
     )
-    scenarios: list[str] = key(MISSING, "any of `2d`, `3d`, `reach`, `push`, `cheetah`", convert=_str_list(SCENARIOS))
+    scenarios: list[str] = key(MISSING, "any scenarios (YAML files in `scenarios/`)", items=scenario_names)
     algos: list[str] = key(
         MISSING,
-        "any `evolve` algo (`tame`, `tamr`, `random`, `varea`, `nge`, `nge_prune`) and "
-        "`human`: the predefined body evaluated (the cheetah for 2d/cheetah, the reacher for "
-        'reach/push; none for 3d, the paper\'s "-")',
+        "any registered `evolve` algo and `human`: the scenario's predefined body evaluated (its "
+        '`evaluation.human`: the cheetah for 2d/cheetah, the reacher for reach/push; none for 3d, the paper\'s "-")',
         shown="`[tame]`",
-        convert=_str_list(ALGOS + (HUMAN,)),
+        items=study_methods,
     )
     seeds: list[int] = key(
         MISSING, "a count n (seeds 0..n-1) or a list; the seed of the evolution and of PPO", shown="1", convert=_seeds
@@ -135,9 +121,9 @@ class StudyConfig:
         "TAME variants, each a set of evolve keys: `swapped_primitive` (`primitive=` "
         "the other one than the scenario's), `same_primitive` (`same_primitive=true`), "
         "`no_terrain` (`terrain=false`; skipped for arms, which have none), `no_resets` "
-        "(`reset_every=0`), `lambda_1` (`lam=1.0`), `varea` (`algo=varea`)",
+        "(`classifier.reset_every=0`), `lambda_1` (`lam=1.0`), `varea` (`algo=varea`)",
         shown="none",
-        convert=lambda where, v: [] if v is None else _str_list(tuple(ABLATIONS))(where, v),
+        convert=lambda where, v: [] if v is None else str_list(where, v, tuple(ABLATIONS)),
     )
     ablation_scenarios: list[str] | None = key(
         None, "the scenarios that get the ablations (some of `scenarios`)", shown="all", convert=lambda where, v: v
@@ -145,7 +131,7 @@ class StudyConfig:
     evolve: dict[str, Any] = key(
         None,
         "evolve keys for every run (docs/runs.md), e.g. `{generations: 16, "
-        "tamr_bodies: 408}`; `scenario`, `algo`, `seed`, `out` are the study's",
+        "tamr.bodies: 408}`; `scenario`, `algo`, `seed`, `out` are the study's",
         shown="`{}`",
         convert=_mapping,
     )
@@ -290,7 +276,7 @@ def parse_study(raw: dict[str, Any], default_out: str = "studies/study") -> Stud
     }
     scenarios = values["scenarios"]
     if values.get("ablation_scenarios") is not None:
-        values["ablation_scenarios"] = _str_list(scenarios)("ablation_scenarios", values["ablation_scenarios"])
+        values["ablation_scenarios"] = str_list("ablation_scenarios", values["ablation_scenarios"], scenarios)
     per_sc: dict[str, dict[str, dict[str, Any]]] = {}
     for s, v in values.get("per_scenario", {}).items():
         if s not in scenarios:
@@ -350,10 +336,9 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
             sc = load_scenario(s)
             for name in cfg.ablations:
                 keys = dict(ABLATIONS[name])
-                if name == "varea":
-                    if "varea" in cfg.algos:
-                        continue  # the same runs as the varea column
-                    methods.append(("varea", "varea", None, {}))
+                if "algo" in keys:  # another algorithm (VarEA): its own column, once
+                    if keys["algo"] not in cfg.algos:
+                        methods.append((keys["algo"], keys["algo"], None, {}))
                     continue
                 if keys.get("primitive") == "swapped":
                     keys["primitive"] = "constant" if sc.rollout.primitive == "cosine" else "cosine"
@@ -362,9 +347,10 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
                 if name == "lambda_1" and sc.fitness.lam == 1.0:
                     continue
                 methods.append((f"tame+{name}", "tame", name, keys))
+        human_body = load_scenario(s).evaluation.human
         for method, algo, abl, keys in methods:
-            if algo == HUMAN and s not in HUMAN_BODY:
-                continue  # no human design for 3d (the paper's '-')
+            if algo == HUMAN and human_body is None:
+                continue  # no human design (3d: the paper's '-')
             if algo != HUMAN:  # the whole run's keys together (the study's, the scenario's, the ablation's)
                 _check_evolve(
                     f"ablations.{abl}" if abl else ("evolve" if not per["evolve"] else f"per_scenario.{s}.evolve"),
@@ -374,7 +360,7 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
             for seed in cfg.seeds:
                 rid = f"{s}-{method.replace('+', '-')}-s{seed}"
                 if algo == HUMAN:
-                    specs.append(RunSpec(rid, s, method, algo, None, seed, None, HUMAN_BODY[s], ev))
+                    specs.append(RunSpec(rid, s, method, algo, None, seed, None, human_body, ev))
                     continue
                 run_keys = {**base, **keys, "scenario": s, "algo": algo, "seed": seed, "progress": False}
                 specs.append(RunSpec(rid, s, method, algo, abl, seed, run_keys, None, ev))
@@ -388,11 +374,12 @@ def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video
     """Evolve (resuming a killed evolution) then evaluate one grid cell; never raises: returns
     {"ok", "stage", "error", "traceback", "seconds", "score"}. Logs go to <run_dir>/study.log."""
     rd = Path(run_dir)
+    cell = runs.RunDir(rd)
     rd.mkdir(parents=True, exist_ok=True)
     stage, t_start = "setup", time.time()
     info: dict[str, Any] = {"id": spec.id, "ok": False, "stage": stage, "host": os.uname().nodename, "device": device}
     with (
-        open(rd / "study.log", "a", buffering=1) as logf,
+        open(cell.cell_log, "a", buffering=1) as logf,
         contextlib.redirect_stdout(logf),
         contextlib.redirect_stderr(logf),
     ):
@@ -407,15 +394,15 @@ def run_one(spec: RunSpec, run_dir: str, device: str, threads: int | None, video
 
                 torch.set_num_threads(max(1, threads))
             meta = {"spec": spec.to_dict(), "device": device}
-            runs.write_json(rd / "study.json", meta)
+            runs.write_json(cell.cell, meta)
             t_evo = 0.0
             if spec.evolve is not None:
                 stage = "evolve"
-                if not (rd / "evolved.json").is_file():
+                if not cell.evolved.is_file():
                     t0 = time.perf_counter()
                     _evolve(spec.evolve, rd, device, threads, log)
                     t_evo = time.perf_counter() - t0
-                    runs.write_json(rd / "evolved.json", {"seconds": t_evo, "device": device})
+                    runs.write_json(cell.evolved, {"seconds": t_evo, "device": device})
                 else:
                     log("evolution finished earlier")
             stage = "eval"
@@ -443,8 +430,7 @@ def _evolve(keys: dict[str, Any], rd: Path, device: str, threads: int | None, lo
         pairs += [("backend", "mjwarp"), ("device", "cuda:0")]
     if threads and "threads" not in keys:
         pairs.append(("threads", threads))
-    resume = (rd / runs.CHECKPOINT).exists() or (rd / runs.CHECKPOINT_PREV).exists() or (rd / "config.json").exists()
-    if resume:
+    if runs.RunDir(rd).started():
         pairs.append(("resume", True))
         log("resuming the evolution from its checkpoint")
     cfg, sc, sc_overrides = build(pairs)
@@ -457,7 +443,7 @@ def _evaluate(spec: RunSpec, rd: Path, device: str, video: bool, log) -> dict[st
     return evaluate(
         cfg.body,
         spec.scenario,
-        rd / "eval",
+        runs.RunDir(rd).eval.path,
         tasks=cfg.tasks,
         steps=cfg.steps,
         scale=cfg.scale,
@@ -479,7 +465,8 @@ class Recorder:
 
     def __init__(self, out: Path, specs: list[RunSpec]):
         self.out = out
-        (out / "errors").mkdir(parents=True, exist_ok=True)
+        self.dir = runs.StudyDir(out)
+        self.dir.errors.mkdir(parents=True, exist_ok=True)
         self.status: dict[str, dict[str, Any]] = {
             s.id: {"method": s.method, "scenario": s.scenario, "seed": s.seed, "state": "pending", "attempts": 0}
             for s in specs
@@ -487,11 +474,12 @@ class Recorder:
 
     def set(self, rid: str, **kw) -> None:
         self.status[rid].update(kw)
-        runs.write_json(self.out / "status.json", self.status)
+        runs.write_json(self.dir.status, self.status)
 
     def failure(self, rid: str, attempt: int, stage: str, error: str, tb: str) -> None:
-        name = f"errors/{rid}.attempt{attempt}.{time.strftime('%Y%m%d-%H%M%S')}.txt"
-        runs.atomic_write_text(self.out / name, tb)
+        path = self.dir.error_file(f"{rid}.attempt{attempt}.{time.strftime('%Y%m%d-%H%M%S')}.txt")
+        runs.atomic_write_text(path, tb)
+        name = str(path.relative_to(self.out))
         row = {
             "run": rid,
             "attempt": attempt,
@@ -500,7 +488,7 @@ class Recorder:
             "traceback": name,
             "time": time.strftime("%Y-%m-%d %H:%M:%S"),
         }
-        with open(self.out / "failures.jsonl", "a") as f:
+        with open(self.dir.failures, "a") as f:
             f.write(json.dumps(row) + "\n")
 
 
@@ -540,17 +528,17 @@ def execute(cfg: StudyConfig, log=print) -> int:
     specs = plan(cfg)
     out = Path(cfg.out)
     for s in specs:  # a cell made under other rules is neither skipped as finished nor resumed
-        check_run_dir(out / "runs" / s.id)
+        check_run_dir(runs.StudyDir(out).cell(s.id).path)
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
     runs.atomic_write_text(
-        out / "study.resolved.yaml",
+        runs.StudyDir(out).resolved,
         yaml.safe_dump({"config": dataclasses.asdict(cfg), "runs": [s.to_dict() for s in specs]}, sort_keys=False),
     )
     rec = Recorder(out, specs)
     todo = []
     for s in specs:
-        if is_finished(out / "runs" / s.id):
+        if is_finished(runs.StudyDir(out).cell(s.id).path):
             rec.set(s.id, state="finished", skipped=True)
         else:
             todo.append(s)
@@ -572,7 +560,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
         pending: dict[Any, tuple[RunSpec, int]] = {}
 
         def submit(s: RunSpec, attempt: int) -> None:
-            ref = task.remote(s, str(out / "runs" / s.id), device, threads, cfg.video)
+            ref = task.remote(s, str(runs.StudyDir(out).cell(s.id).path), device, threads, cfg.video)
             pending[ref] = (s, attempt)
             rec.set(s.id, state="running", attempts=attempt)
 
@@ -591,7 +579,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
                     "error": f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}",
                     "traceback": str(exc),
                 }
-            if info.get("ok") and is_finished(out / "runs" / s.id):
+            if info.get("ok") and is_finished(runs.StudyDir(out).cell(s.id).path):
                 done_n += 1
                 rec.set(
                     s.id,
@@ -614,7 +602,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
                 submit(s, attempt + 1)
             else:
                 rec.set(s.id, state="failed", error=err, stage=info.get("stage"))
-                log(f"{s.id}: failed in {info.get('stage')} ({err}); recorded in {out / 'failures.jsonl'}")
+                log(f"{s.id}: failed in {info.get('stage')} ({err}); recorded in {runs.StudyDir(out).failures}")
     failed = [k for k, v in rec.status.items() if v["state"] != "finished"]
     try:
         paths = table.write(out)

@@ -23,8 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from .cli import main_guard
+from .config import flat_run
 from .experiment import EXPERIMENT_VERSION, is_old, read_record
-from .runs import atomic_write_text, evolve_seconds, read_json, read_yaml
+from .morphology.predefined import PREDEFINED_BODIES
+from .runs import RunDir, StudyDir, atomic_write_text, evolve_seconds, read_json, read_yaml
 from .scenarios import ConfigError, load_scenario
 from .schema import key, parse_words, specs
 
@@ -139,7 +141,7 @@ class Run:
 
 def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
     """The paper's ablations a run's config.yaml shows, compared with its scenario's defaults."""
-    run, sc = config.get("run", {}), config.get("scenario", {})
+    run, sc = flat_run(config.get("run", {})), config.get("scenario", {})
     try:
         default = load_scenario(run["scenario"])
     except Exception:  # noqa: BLE001 - an unknown scenario has no defaults to compare with
@@ -155,7 +157,7 @@ def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
         run.get("terrain") is False and default.terrain.kind != "none"
     ):
         found.append("no_terrain")
-    if run.get("reset_every") == 0:
+    if run.get("classifier.reset_every") == 0:
         found.append("no_resets")
     lam = (sc.get("fitness") or {}).get("lam", run.get("lam"))
     if lam is not None and float(lam) == 1.0 and default.fitness.lam != 1.0:
@@ -165,14 +167,15 @@ def ablations_of(config: dict[str, Any]) -> tuple[str, ...]:
 
 def read_run(rd: Path) -> Run | None:
     """One run directory -> Run (None when it is not a run of any kind)."""
-    config = read_yaml(rd / "config.yaml")
-    ev = read_json(rd / "eval" / "eval.json")
-    meta = read_json(rd / "study.json") or {}
+    d = RunDir(rd)
+    config = read_yaml(d.config_yaml)
+    ev = read_json(d.eval.report)
+    meta = read_json(d.cell) or {}
     spec = meta.get("spec") or {}
     if isinstance(config, dict) and isinstance(config.get("run"), dict):
         run = config["run"]
         r = Run(rd, str(run.get("scenario")), str(run.get("algo")), ablations_of(config), run.get("seed"))
-    elif isinstance(ev, dict) and ev.get("body") in ("cheetah", "reacher"):
+    elif isinstance(ev, dict) and ev.get("body") in PREDEFINED_BODIES:
         r = Run(rd, str(ev.get("scenario")), "human", (), ev.get("seed"))
     elif spec.get("algo") == "human":
         r = Run(rd, str(spec.get("scenario")), "human", (), spec.get("seed"))
@@ -190,7 +193,7 @@ def read_run(rd: Path) -> Run | None:
         secs = [(v or {}).get("seconds") for v in tasks.values()]
         r.eval_seconds = float(sum(x for x in secs if x is not None)) if secs else None
     r.evolve_seconds = evolve_seconds(rd)
-    best = read_json(rd / "best.json")
+    best = read_json(d.best)
     if isinstance(best, dict) and best.get("fitness") is not None:
         r.best_fitness = float(best["fitness"])
     return r
@@ -198,7 +201,7 @@ def read_run(rd: Path) -> Run | None:
 
 def collect(study: str | Path) -> list[Run]:
     study = Path(study)
-    root = study / "runs" if (study / "runs").is_dir() else study
+    root = StudyDir(study).runs if StudyDir(study).runs.is_dir() else study
     out = []
     old = []
     for rd in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
@@ -218,7 +221,7 @@ def collect(study: str | Path) -> list[Run]:
 
 def _old_run(rd: Path) -> bool:
     """Whether a run's config.json or its evaluation's settings.json records another experiment version."""
-    records = [read_record(rd / name) for name in ("config.json", "eval/settings.json")]
+    records = [read_record(RunDir(rd).config), read_record(RunDir(rd).eval.settings)]
     return any(is_old(r) for r in records if r is not None)
 
 
@@ -425,11 +428,10 @@ def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     runs = collect(study)
     rows = cells(runs)
-    md = out / "results.md"
-    atomic_write_text(md, markdown(study, runs, rows))
-    paths = [md]
-    for name, data in (("results.csv", rows), ("runs.csv", [_run_row(r) for r in runs])):
-        path = out / name
+    where = StudyDir(out)
+    atomic_write_text(where.results_md, markdown(study, runs, rows))
+    paths = [where.results_md]
+    for path, data in ((where.results_csv, rows), (where.runs_csv, [_run_row(r) for r in runs])):
         atomic_write_text(path, _csv(data))
         paths.append(path)
     return paths

@@ -72,8 +72,8 @@ KEYS = [
     "population",
     "episodes",
     "seed",
-    "lr",
-    "epochs",
+    "classifier.lr",
+    "classifier.epochs",
     "rollout.steps",
     "physics.timestep",
     "morphology.max_nodes",
@@ -232,6 +232,7 @@ def random_geometry(draw):
     return {"scenario": scen, "nodes": nodes}
 
 
+@pytest.mark.slow
 @settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=random_geometry())
 def test_crossing_limbs_are_accepted(data):

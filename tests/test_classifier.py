@@ -238,8 +238,8 @@ def test_default_aggregation_is_sum_and_mean_is_a_key():
         ClassifierConfig.from_dict({"aggr": "max"})
     from tame_warp.config import RunConfig, build
 
-    assert RunConfig().aggr == "add"
-    assert build([("aggr", "mean")])[0].aggr == "mean"
+    assert RunConfig().classifier.aggr == "add"
+    assert build([("classifier.aggr", "mean")])[0].classifier.aggr == "mean"
 
 
 def _arm_with_base(n_links=3):
@@ -400,6 +400,7 @@ def test_noise_shared_offset_statistics(name):
 
 
 # ---- training ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_learns_separable_toy_problem():
     buf = _buffer(SC2D, _bodies(SC2D, 16, seed=5), episodes=32)
     trainer = Trainer.fresh(buf, ClassifierConfig(precision="fp32"), seed=0)
@@ -754,8 +755,8 @@ def test_tiny_run_trains_from_a_fresh_model_at_the_releases_generations(tmp_path
             ("generations", 10),
             ("population", 2),
             ("episodes", 2),
-            ("epochs", 1),
-            ("reset_every", 4),
+            ("classifier.epochs", 1),
+            ("classifier.reset_every", 4),
             ("precision", "fp32"),
             ("rollout.steps", 5),
             ("out", str(tmp_path / "run")),

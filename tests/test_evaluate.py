@@ -71,6 +71,7 @@ def _step_and_check(env: BodyVecEnv, rng: np.random.Generator, steps: int = 5) -
         assert (extras["time_outs"] == 0).all()
 
 
+@pytest.mark.slow
 def test_vecenv_contract_and_time_limit():
     env = make_env(cheetah(), "cheetah", ["forward"], n=4)
     obs = env.reset()
@@ -143,6 +144,7 @@ def test_reach_kernels_and_goals():
     env.close()
 
 
+@pytest.mark.slow
 def test_push_kernels():
     env = make_env(reacher("push"), "push", ["box1_to_0_0.65", "box2_to_0.9_-1.4"])
     assert env.num_obs == 6 * 4 + 2 * 3 + 9

@@ -39,11 +39,11 @@ def test_selection_rule_picks_the_spec_parents():
 
 
 def test_every_algo_the_config_accepts_is_a_registered_strategy():
-    from tame_warp.config import ALGOS, ConfigError
+    from tame_warp.config import ConfigError, registered_algorithms
     from tame_warp.evolve.strategy import strategy_class
 
-    assert evolve.algorithms() == ALGOS
-    for name in ALGOS:
+    assert evolve.algorithms() == registered_algorithms() == ("tame", "tamr", "random", "varea", "nge", "nge_prune")
+    for name in registered_algorithms():
         assert strategy_class(name).name == name
     with pytest.raises(ConfigError, match=r"^algo: 'nope' is not one of tame, tamr, random, varea, nge, nge_prune$"):
         strategy_class("nope")
@@ -93,7 +93,10 @@ def _check_run_dir(out: Path, scenario: str, algo: str = "tame"):
     return gens, bodies, best
 
 
-@pytest.mark.parametrize("scenario", ["2d", "3d", "reach", "push", "cheetah"])
+# 2d (the main job) in the quick set; the other scenarios' whole runs with the slow tests
+@pytest.mark.parametrize(
+    "scenario", ["2d", *(pytest.param(s, marks=pytest.mark.slow) for s in ("3d", "reach", "push", "cheetah"))]
+)
 def test_smoke_run_directory_for_each_scenario(tmp_path, scenario):
     out = tmp_path / scenario
     p = _cli(f"scenario={scenario}", f"out={out}", *SMOKE)
@@ -118,6 +121,7 @@ def test_baseline_algos(tmp_path, algo):
         assert len(bodies) == 24 and len(gens) == 1
 
 
+@pytest.mark.slow
 def test_kill_and_resume_gives_the_same_bodies(tmp_path):
     words = ["scenario=reach", "generations=4", *SMOKE]
     ref = tmp_path / "ref"
@@ -144,6 +148,7 @@ def test_kill_and_resume_gives_the_same_bodies(tmp_path):
     assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
 
 
+@pytest.mark.slow
 def test_corrupt_checkpoint_falls_back_to_the_previous(tmp_path):
     words = ["scenario=reach", *SMOKE]
     out = tmp_path / "run"
@@ -176,6 +181,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, words, needle):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_existing_run_is_not_overwritten(tmp_path):
     out = tmp_path / "run"
     assert _cli("scenario=reach", f"out={out}", "generations=1", *SMOKE).returncode == 0
@@ -185,6 +191,7 @@ def test_existing_run_is_not_overwritten(tmp_path):
     assert (out / "bodies.jsonl").read_text() == before
 
 
+@pytest.mark.slow
 def test_multirun_sweep_makes_one_run_per_value(tmp_path):
     p = _cli("-m", "seed=0,1", "scenario=reach", "generations=1", f"out={tmp_path / 'sweep'}", *SMOKE)
     assert p.returncode == 0, p.stderr[-2000:]

@@ -94,6 +94,7 @@ def _same_as_reference(out: Path, ref: Path) -> None:
 KILLS = ["rollout:init", "train:1", "checkpoint:1", "rollout:2", "outputs:3"]
 
 
+@pytest.mark.slow
 def test_killed_in_every_phase_resumes_to_the_same_bodies(tmp_path, reference):
     out = tmp_path / "run"
     for i, point in enumerate(KILLS):
@@ -121,6 +122,7 @@ def _points(generations: int) -> list[str]:
     return pts
 
 
+@pytest.mark.slow
 def test_killed_at_random_points_of_a_locomotion_run(tmp_path_factory):
     """The 2d scenario (terrain, one body per world): three kill points drawn (seeded) from all
     of the run's, in order, then a resume to the end."""
@@ -188,8 +190,8 @@ def test_fault_spec_is_checked():
 REFUSED = [
     (["scenario=reach"], "out"),  # the run exists and resume=true is missing
     (["resume=true", "seed=1"], "seed"),
-    (["resume=true", "hidden=64"], "hidden"),
-    (["resume=true", "lr=0.5"], "lr"),
+    (["resume=true", "classifier.hidden=64"], "classifier.hidden"),
+    (["resume=true", "classifier.lr=0.5"], "classifier.lr"),
     (["resume=true", "rollout.steps=10"], "rollout.steps"),
     (["resume=true", "generations=abc"], "generations"),
     (["resume=true", "bogus=1"], "bogus"),
@@ -273,6 +275,7 @@ def test_exploding_body_is_excluded_and_ranked_last(tmp_path, monkeypatch):
     assert int(buf["valid"].sum()) == len(bodies) * 8 - 9
 
 
+@pytest.mark.slow
 def test_physics_overflow_mid_run_is_one_line_and_resumable(tmp_path, monkeypatch, reference):
     """Buffers that overflow beyond growth (rollout.PhysicsOverflowError; its detection is
     tests/test_rollout.py::test_overflow_is_detected_and_grown) stop the run with one line and
@@ -300,6 +303,7 @@ def test_physics_overflow_mid_run_is_one_line_and_resumable(tmp_path, monkeypatc
 
 
 # ---- 4. disks: full and read-only -----------------------------------------------------------
+@pytest.mark.slow
 def test_enospc_mid_write_keeps_the_checkpoints_and_resumes(tmp_path, reference):
     """A full disk (simulated: ENOSPC raised half-way through the checkpoint write) fails the run
     with one line and exit 1; the checkpoints stay readable, no temporary file is left; after
@@ -347,6 +351,7 @@ def _in_namespace(script: str, timeout=600):
     )
 
 
+@pytest.mark.slow
 def test_real_full_disk(tmp_path, reference):
     """A real 24 MiB tmpfs. (a) a run that needs more than the disk holds is refused before it
     writes anything; (b) the disk really fills up during a checkpoint write (the kernel's own

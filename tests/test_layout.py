@@ -4,7 +4,11 @@ them fails here instead of in review:
 - no private name (one leading underscore) crosses a module line, neither imported
   (`from .rollout import _capture`) nor reached through a module (`K._observe`, `runs._clean`);
 - no import circle among the package's modules, counting every import (function-level ones too);
-- data flows one way: no module imports a later stage (docs/architecture.md draws the stages).
+- data flows one way: no module imports a later stage (docs/architecture.md draws the stages);
+- names are listed once (issue 26): a run directory's file names are spelled in `runs` only (its
+  `RunDir`, `EvalDir`, `StudyDir`), and no module compares a scenario's or an algorithm's name
+  with a literal one (what differs between scenarios is a field of the scenario, what differs
+  between algorithms a method of the strategy).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ PACKAGE_DIRS = {"tame_warp": ROOT / "tame_warp", "tame_warp.kernels": ROOT / "ke
 # not listed here fails the test, so a new module gets a stage when it is added.
 STAGES: list[tuple[str, ...]] = [
     # plumbing every stage uses: files, the key schema, the experiment's record
-    ("tame_warp.atomic", "tame_warp.schema", "tame_warp.experiment", "tame_warp.faults"),
+    ("tame_warp.atomic", "tame_warp.schema", "tame_warp.experiment", "tame_warp.faults", "tame_warp.registry"),
     # scenario config -> bodies; the command guard (it turns their errors into one line)
     ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli"),
     ("tame_warp.kernels", "tame_warp.scene", "tame_warp.runs"),  # -> one model; run directories, body sources
@@ -201,3 +205,80 @@ def test_the_checks_see_what_they_claim(tmp_path):
     found = list(imports_of("tame_warp.probe", probe, known))
     assert ("tame_warp.rollout", ["_x"], {}) in found
     assert any(b.get("R") == "tame_warp.rollout" for _, _, b in found)
+
+
+# ---- names listed once -------------------------------------------------------------------------
+RUN_FILES = {
+    "config.json", "config.yaml", "generations.jsonl", "bodies.jsonl", "best.json", "best.xml", "faults.json",
+    "fitness.png", "gallery.png", "checkpoint.pt", "checkpoint.prev.pt", "study.json", "evolved.json", "study.log",
+    "eval.json", "settings.json", "result.json", "policy.pt", "policy.mp4", "returns.npy", "status.json",
+    "failures.jsonl", "study.resolved.yaml", "results.md", "results.csv", "runs.csv",
+}  # fmt: skip
+SCENARIO_NAMES = {"2d", "3d", "reach", "push", "cheetah"}
+ALGO_NAMES = {"tame", "tamr", "random", "varea", "nge", "nge_prune"}
+
+
+def code_strings(tree: ast.AST):
+    """(line, text) of every string constant that is not a docstring."""
+    docs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docs.add(id(first.value))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+            yield node.lineno, node.value
+
+
+def run_file_uses(path: Path) -> list[str]:
+    """Strings that are a run file's name or a path ending in one (prose that mentions one is fine)."""
+    tree = ast.parse(path.read_text())
+    return [
+        f"{path.name}:{line}: {text!r}" for line, text in code_strings(tree) if text.rsplit("/", 1)[-1] in RUN_FILES
+    ]
+
+
+def test_run_file_names_are_spelled_in_runs_only():
+    bad = []
+    for module, path in modules().items():
+        if module != "tame_warp.runs":
+            bad += run_file_uses(path)
+    assert not bad, "run file names outside tame_warp.runs (use RunDir / EvalDir / StudyDir):\n" + "\n".join(bad)
+
+
+def name_comparisons(path: Path, names: set[str]) -> list[str]:
+    """`x == "2d"`, `x in ("reach", "push")`, `"3d" != x`: comparisons of a value with these names."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        sides = [node.left, *node.comparators]
+        for side in sides:
+            values = side.elts if isinstance(side, (ast.Tuple, ast.List, ast.Set)) else [side]
+            hits = [v.value for v in values if isinstance(v, ast.Constant) and v.value in names]
+            if hits:
+                out.append(f"{path.name}:{node.lineno}: compares with {', '.join(map(repr, hits))}")
+    return out
+
+
+# the places allowed to know a name: the record upgrade (what old records meant), the table of the
+# paper's own numbers (its columns), the predefined bodies' own defaults
+NAME_KNOWERS = {"tame_warp.scenarios", "tame_warp.table", "tame_warp.runs"}
+
+
+def test_no_module_compares_a_scenario_or_algorithm_name():
+    bad = []
+    for module, path in modules().items():
+        if module not in NAME_KNOWERS:
+            bad += name_comparisons(path, SCENARIO_NAMES | ALGO_NAMES)
+    assert not bad, "choose by a scenario field or a strategy method, not by name:\n" + "\n".join(bad)
+
+
+def test_the_name_rules_can_fail(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        '"""A doc naming best.json is fine."""\nx = out / "best.json"\nif sc.name in ("reach", "push"):\n    y = "see best.json"\n'
+    )
+    assert run_file_uses(probe) == ["probe.py:2: 'best.json'"]
+    assert name_comparisons(probe, SCENARIO_NAMES) == ["probe.py:3: compares with 'reach', 'push'"]

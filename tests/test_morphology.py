@@ -41,7 +41,10 @@ from tame_warp.morphology import (
     validity,
 )
 from tame_warp.morphology._work import Work
-from tame_warp.scenarios import SCENARIOS, load_scenario
+from tame_warp.scenarios import load_scenario
+
+# the built-in scenarios, in the order these tests draw their seeds by
+SCENARIOS = ("2d", "3d", "reach", "push", "cheetah")
 
 N_SAMPLES = 10_000
 
@@ -231,6 +234,7 @@ def test_validity_of_short_limbs_and_far_limbs():
     assert limb_is_valid(apart, 2) and limb_is_valid(apart, 1)
 
 
+@pytest.mark.slow
 def test_float_checks_agree_with_numpy_checks(samples):
     """The float implementation used by sampling/mutation gives the same verdicts as the numpy one."""
     rng = np.random.default_rng(2)

@@ -141,6 +141,7 @@ def test_node_inputs_gather_the_right_observations(scenario, body):
     assert alg.critic(env.get_observations()).shape == (env.num_envs, 1)
 
 
+@pytest.mark.slow
 def test_weight_inheritance_maps_joints_when_a_limb_is_removed_or_added():
     parent = walker()
     env, sc = _env(parent, "2d")
@@ -257,7 +258,8 @@ def _check(out: Path, scenario: str, algo: str):
     return gens, bodies
 
 
-@pytest.mark.parametrize("scenario,algo,extra", [("2d", "nge", []), ("reach", "nge_prune", ["nge_prune_from=1"])])
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario,algo,extra", [("2d", "nge", []), ("reach", "nge_prune", ["nge.prune_from=1"])])
 def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra):
     out = tmp_path / algo
     p = _cli(f"scenario={scenario}", f"algo={algo}", f"out={out}", *SMOKE, *extra)
@@ -270,16 +272,17 @@ def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra)
         assert not gens[1]["pruned"]
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_same_bodies(tmp_path):
     words = [
         "scenario=reach",
         "algo=nge_prune",
-        "nge_prune_from=1",
+        "nge.prune_from=1",
         "population=4",
         "episodes=4",
         *SMOKE[1:],
         "preset=smoke",
-        "nge_envs=4",
+        "nge.envs=4",
     ]
     ref = tmp_path / "ref"
     assert _cli(*words, f"out={ref}").returncode == 0
@@ -291,17 +294,18 @@ def test_killed_run_resumes_to_the_same_bodies(tmp_path):
     assert (out / "bodies.jsonl").read_text() == (ref / "bodies.jsonl").read_text()
 
 
+@pytest.mark.slow
 def test_extended_run_equals_the_longer_run(tmp_path):
     """resume=true generations=G' continues a finished nge run as if it had been started with G'."""
     words = [
         "scenario=reach",
         "algo=nge_prune",
-        "nge_prune_from=1",
+        "nge.prune_from=1",
         "population=4",
         "episodes=4",
         "progress=false",
         "preset=smoke",
-        "nge_envs=4",
+        "nge.envs=4",
     ]
     ref = tmp_path / "ref"
     assert _cli(*words, "generations=3", f"out={ref}").returncode == 0
@@ -324,6 +328,7 @@ def test_extended_run_equals_the_longer_run(tmp_path):
     assert gens[0]["planned_env_steps"] == ref_gens[0]["planned_env_steps"] == gens[-1]["total_env_steps"]
 
 
+@pytest.mark.slow
 def test_tame_run_cannot_be_extended(tmp_path):
     """TAME's last generation makes no children, so a longer resume would not be the longer run."""
     out = tmp_path / "tame"
@@ -337,9 +342,9 @@ def test_tame_run_cannot_be_extended(tmp_path):
 @pytest.mark.parametrize(
     "words,needle",
     [
-        (["algo=nge", "nge_envs=0"], "nge_envs"),
-        (["algo=nge", "nge_steps=-5"], "nge_steps"),
-        (["algo=nge_prune", "nge_candidates=x"], "nge_candidates"),
+        (["algo=nge", "nge.envs=0"], "nge.envs"),
+        (["algo=nge", "nge.steps=-5"], "nge.steps"),
+        (["algo=nge_prune", "nge.candidates=x"], "nge.candidates"),
         (["algo=nge2"], "nge_prune"),
     ],
 )

@@ -370,11 +370,13 @@ def test_root_children_hinge_about_world_axes():
             (1, (0.3, 0.0, 0.0), 0.05, 0.5, "hinge_y", 40, 60),
         ],
     )
-    assert b.joint_axis(1).tolist() == [0.0, 1.0, 0.0]
-    assert b.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
+    frame = load_scenario("3d").morphology.hinge_frame
+    assert frame == "parent_limb"
+    assert b.joint_axis(1, frame).tolist() == [0.0, 1.0, 0.0]
+    assert b.joint_axis(2, frame).tolist() == [0.0, 0.0, 1.0]
     # a root child hinge_z is world z, parallel to the root limb (the release does this)
-    assert b.joint_axis(3).tolist() == [0.0, 0.0, 1.0]
-    assert b.joint_axis(4).tolist() == [-1.0, 0.0, 0.0]
+    assert b.joint_axis(3, frame).tolist() == [0.0, 0.0, 1.0]
+    assert b.joint_axis(4, frame).tolist() == [-1.0, 0.0, 0.0]
 
 
 # The release's 3d frame (SPEC 2), worked out by hand for a parent limb along e: rows
@@ -411,8 +413,8 @@ def test_3d_hinges_turn_about_the_release_frame(extent, want_y, want_z):
             (1, (0.0, -0.3, 0.0), 0.05, 1.0, "hinge_z", 40, 60),
         ],
     )
-    np.testing.assert_allclose(b.joint_axis(2), want_y, atol=1e-15)
-    np.testing.assert_allclose(b.joint_axis(3), want_z, atol=1e-15)
+    np.testing.assert_allclose(b.joint_axis(2, "parent_limb"), want_y, atol=1e-15)
+    np.testing.assert_allclose(b.joint_axis(3, "parent_limb"), want_z, atol=1e-15)
     m = scene.body_model(b, load_scenario("3d")).model
     axes = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j): m.jnt_axis[j] for j in range(m.njnt)}
     np.testing.assert_allclose(axes["s0_j2"], want_y, atol=1e-12)
@@ -422,7 +424,8 @@ def test_3d_hinges_turn_about_the_release_frame(extent, want_y, want_z):
 def test_2d_and_arm_hinges_ignore_the_3d_frame():
     # 2d hinges are world y at every depth, arms' world z (SPEC 2), whatever the parent's extent
     b2 = body("2d", [ROOT, limb(0, (0.3, 0.0, -0.4)), limb(1, (0.2, 0.0, 0.3))])
-    assert b2.joint_axis(2).tolist() == [0.0, 1.0, 0.0]
+    assert {load_scenario(n).morphology.hinge_frame for n in ("2d", "cheetah", "reach", "push")} == {"world"}
+    assert b2.joint_axis(2, "world").tolist() == [0.0, 1.0, 0.0]
     arm = body(
         "reach",
         [
@@ -431,7 +434,7 @@ def test_2d_and_arm_hinges_ignore_the_3d_frame():
             (1, (0.3, 0.0, 0.0), 0.05, 1.0, "hinge_z", 120, 75),
         ],
     )
-    assert arm.joint_axis(2).tolist() == [0.0, 0.0, 1.0]
+    assert arm.joint_axis(2, "world").tolist() == [0.0, 0.0, 1.0]
 
 
 # ---- (c) mutation ---------------------------------------------------------------------------------

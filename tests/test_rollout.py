@@ -32,6 +32,7 @@ def test_native_shapes_and_determinism():
     assert np.abs(r1.states[0] - r1.states[0].mean(0)).max() > 1e-3
 
 
+@pytest.mark.slow
 def test_batches():
     sc = load_scenario("reach")
     bodies = [arm() for _ in range(5)]
@@ -131,6 +132,7 @@ def test_mjwarp_device_labels_and_graph():
     assert lab.min() >= 0 and lab.max() <= 3 and len(np.unique(lab)) > 1
 
 
+@pytest.mark.slow
 def test_overflow_is_detected_and_grown():
     sc = load_scenario("2d", ["terrain.kind=none"])
     bodies = [walker()]
@@ -179,6 +181,7 @@ def test_same_primitive_ablation(backend):
         assert len(np.unique(lab[:, 0])) > 1  # but it varies between episodes
 
 
+@pytest.mark.slow
 def test_sampled_bodies_stay_within_the_measured_parity_envelope():
     """Sampled bodies, not a hand-made one (docs/rollouts.md "Parity"): over 200 bodies the median
     mjwarp-vs-native error was 0.041 of the motion on flat 2d ground and 3e-5 for reach, and over
@@ -220,6 +223,7 @@ def _step_agreements(name, over, n=6):
     return [step_agreement(b, sc, lab, terrain=t) for b, lab, t in zip(bodies, _labels(bodies, seed=3), terrains)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name,over",
     [("2d", ["terrain.kind=none"]), ("3d", ["terrain.kind=none"]), ("reach", []), ("2d", []), ("3d", [])],

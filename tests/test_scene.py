@@ -18,7 +18,7 @@ def _population(name, seed, n=24):
     return sc, bodies, scene.build_population(bodies, sc, slots=n, terrains=terr)
 
 
-@pytest.mark.parametrize("name", ["2d", "3d", "reach", "push", "cheetah"])
+@pytest.mark.parametrize("name", ["2d", pytest.param("3d", marks=pytest.mark.slow), "reach", "push", "cheetah"])
 def test_two_populations_have_identical_sizes(name):
     _, b1, p1 = _population(name, 0)
     _, b2, p2 = _population(name, 1)

@@ -15,6 +15,7 @@ from tame_warp.schema import MISSING, ConfigError, check, from_pairs, key, key_t
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 DOCUMENTED = {
     "evolve": "runs.md",
+    "scenario": "runs.md",
     "evaluate": "evaluation.md",
     "study": "results.md",
     "render": "viewing.md",
@@ -36,12 +37,13 @@ def test_doc_key_table_is_the_schema(command):
 def test_every_marked_table_names_a_command():
     for path in DOCS.glob("*.md"):
         for command, _ in cli.doc_tables(path.read_text()):
-            assert command in cli.COMMANDS, (path.name, command)
+            assert command in cli.TABLES, (path.name, command)
 
 
-@pytest.mark.parametrize("command", sorted(cli.COMMANDS))
+@pytest.mark.parametrize("command", sorted(cli.TABLES))
 def test_dash_h_lists_every_key_of_the_schema(command):
-    module = "tame_warp.evolve" if command == "evolve" else cli.COMMANDS[command][0]
+    # the scenario keys are the evolve command's too (its -h lists them, 2d's values as defaults)
+    module = "tame_warp.evolve" if command in ("evolve", "scenario") else cli.COMMANDS[command][0]
     main = __import__(module, fromlist=["main"]).main
     out = io.StringIO()
     with contextlib.redirect_stdout(out):

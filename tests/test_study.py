@@ -98,6 +98,7 @@ def grid(tmp_path_factory):
     return {"out": out, "before": before, "stamps": stamps, "second": second, "third": third}
 
 
+@pytest.mark.slow
 def test_killed_study_resumes_without_redoing_finished_runs(grid):
     out, before = grid["out"], grid["before"]
     assert 1 <= len(before) < len(GRID), "the kill came after the first finished run and before the last"
@@ -110,6 +111,7 @@ def test_killed_study_resumes_without_redoing_finished_runs(grid):
     assert set(status) == GRID and all(v["state"] == "finished" for v in status.values())
 
 
+@pytest.mark.slow
 def test_failed_run_is_retried_once_and_recorded(grid):
     out, second, third = grid["out"], grid["second"], grid["third"]
     assert second.returncode == 1, second.stdout + second.stderr
@@ -124,6 +126,7 @@ def test_failed_run_is_retried_once_and_recorded(grid):
     assert (out / "runs" / POISONED / "evolved.json").is_file()
 
 
+@pytest.mark.slow
 def test_grid_table_has_the_right_cells(grid):
     out = grid["out"]
     assert (out / "results.md").is_file()
@@ -174,7 +177,7 @@ def test_table_cells_means_standard_errors_and_ablations(tmp_path):
     _fake_run(tmp_path, "2d-swap-s0", ["scenario=2d", "primitive=constant"], 1.0)
     _fake_run(tmp_path, "reach-swap-s0", ["scenario=reach", "primitive=cosine"], 2.0)
     _fake_run(tmp_path, "reach-same-s0", ["scenario=reach", "primitive=constant"], 3.0)  # its own: not swapped
-    _fake_run(tmp_path, "2d-both-s0", ["scenario=2d", "terrain=false", "reset_every=0"], 4.0)
+    _fake_run(tmp_path, "2d-both-s0", ["scenario=2d", "terrain=false", "classifier.reset_every=0"], 4.0)
     _fake_run(tmp_path, "2d-lam-s0", ["scenario=2d", "lam=1.0", "same_primitive=true"], 5.0)
     _fake_run(tmp_path, "2d-noscore-s0", ["scenario=2d", "algo=random"], None)
     human = tmp_path / "runs" / "2d-human-s0" / "eval"
@@ -264,6 +267,7 @@ def test_bad_study_yaml_is_one_line_and_exit_2(tmp_path, capsys, body, field):
     assert len(err) == 1 and err[0].startswith(f"error: {field}: "), err
 
 
+@pytest.mark.slow
 def test_bad_input_on_the_command_line(tmp_path):
     r = _study(tmp_path / "missing.yaml", timeout=120)
     assert (

@@ -196,6 +196,7 @@ def test_image_of_a_body_json(tmp_path):
     assert Image.open(tmp_path / "w.png").size == (200, 150)
 
 
+@pytest.mark.slow
 def test_predefined_bodies_by_name(tmp_path):
     """body=cheetah / body=reacher mean what they mean to evaluate (runs.load_source)."""
     from PIL import Image
@@ -317,6 +318,7 @@ def test_viser_replay_file_and_usd_export(tmp_path, run_dir):
 
 
 # ---- notebook -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_notebook_runs_top_to_bottom():
     import nbformat
     from nbclient import NotebookClient

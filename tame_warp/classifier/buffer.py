@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..morphology import Morphology, feature_dim, flat_dim, flat_features, joint_bodies, line_graph
+from ..morphology import Morphology, adjacency, feature_dim, flat_dim, flat_features, joint_bodies, line_graph
 from ..scenarios import Scenario, max_joints
 from .config import IGNORE_INDEX, NUM_CLASSES, STATE_DIM, resolve_model_kind
 
@@ -220,11 +220,7 @@ class ClassifierBuffer:
             if feats.shape != (J, self.feat_dim):
                 raise ValueError(f"body {body_id}: line graph features {feats.shape}, expected {(J, self.feat_dim)}")
             t["node_feats"][b, :J] = torch.from_numpy(feats)
-            adj = torch.zeros(self.jmax, self.jmax)
-            if edge_index.size:
-                ei = torch.from_numpy(np.asarray(edge_index, dtype=np.int64))
-                adj.index_put_((ei[1], ei[0]), torch.ones(ei.shape[1]), accumulate=True)
-            t["adj"][b] = adj
+            t["adj"][b] = torch.from_numpy(adjacency(edge_index, self.jmax))
         else:
             t["flat"][b] = torch.from_numpy(flat_features(body, sc))
         src = np.full((self.jmax, 2), self.kmax, dtype=np.int64)

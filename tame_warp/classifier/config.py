@@ -6,9 +6,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from ..kernels.tables import NUM_PRIMITIVES
 from ..scenarios import Scenario
 
-NUM_CLASSES = 4
+NUM_CLASSES = NUM_PRIMITIVES  # q_phi names which primitive a joint executed
 IGNORE_INDEX = -100
 STATE_DIM = 6  # per joint: two xyz
 MODELS = ("auto", "gnn", "mlp")

@@ -25,7 +25,7 @@ from .. import experiment, runs
 from ..atomic import atomic_write_bytes
 from ..cli import main_guard
 from ..runs import load_body
-from ..scenarios import SCENARIOS, ConfigError, load_scenario
+from ..scenarios import ConfigError, load_scenario, scenario_names
 from ..schema import from_pairs, key, keys_of, pairs_from_words
 from .ppo import PPOConfig
 from .tasks import Task, resolve
@@ -56,7 +56,7 @@ class EvalConfig:
         "was made for",
         shown="the body's",
         text="any",
-        choices=SCENARIOS,
+        choices=scenario_names,
     )
     tasks: Any = key(
         None,
@@ -131,7 +131,7 @@ def evaluate(
 
     morph, sc_name, label = load_body(body, scenario)
     sc = load_scenario(sc_name)
-    task_list = resolve(sc_name, tasks)
+    task_list = resolve(sc, tasks)
     cfg = dataclasses.replace(ppo or PPOConfig(), envs=int(envs))
     out = Path(out) if out is not None else Path("evals") / f"{label}-{sc_name}-s{seed}"
     settings: dict[str, Any] = {
@@ -144,11 +144,12 @@ def evaluate(
         "ppo": dataclasses.asdict(cfg),
         "experiment": experiment.environment(sc_name),
     }
+    ed = runs.EvalDir(out)
     _prepare_out(out, settings)
     results: dict[str, dict] = {}
     for i, task in enumerate(task_list):
-        tdir = out / "tasks" / task.name
-        done = tdir / "result.json"
+        tdir = ed.task(task.name)
+        done = ed.task_result(tdir)
         if done.is_file():
             results[task.name] = json.loads(done.read_text())
             log(f"{task.name}: finished earlier, max MA25 return {results[task.name]['max_ma25_return']}")
@@ -157,7 +158,7 @@ def evaluate(
         t0 = time.perf_counter()
         env = BodyVecEnv(morph, sc, [task], cfg.envs, device=device, seed=seed * 1000 + i)
         setup = time.perf_counter() - t0
-        writer = _writer(out / "tb" / task.name)
+        writer = _writer(ed.tb / task.name)
         bar = _progress(task.name) if progress else None
         res, alg = P.train(env, settings["budgets"][task.name], cfg, seed=seed * 1000 + i, writer=writer, progress=bar)
         if writer is not None:
@@ -176,8 +177,8 @@ def evaluate(
             },
             buf,
         )
-        atomic_write_bytes(tdir / "policy.pt", buf.getvalue())
-        np.save(tdir / "returns.npy", np.asarray(res.returns, dtype=np.float32))
+        atomic_write_bytes(ed.task_policy(tdir), buf.getvalue())
+        np.save(ed.task_returns(tdir), np.asarray(res.returns, dtype=np.float32))
         row = {**res.summary(), "setup_seconds": setup, "seconds": res.seconds + setup, "device": env.device}
         if video:
             row["video"] = _video(morph, sc, env, alg, tdir, task, log)
@@ -215,12 +216,13 @@ def evaluate(
         "seed": int(seed),
         "budgets": settings["budgets"],
     }
-    runs.write_json(out / "eval.json", report)
+    runs.write_json(ed.report, report)
     return report
 
 
 def _prepare_out(out: Path, settings: dict) -> None:
-    spath = out / "settings.json"
+    ed = runs.EvalDir(out)
+    spath = ed.settings
     if spath.is_file():
         old = json.loads(spath.read_text())
         runs.check_resumable(out, old)  # another experiment version: refused; other packages: a warning
@@ -235,7 +237,7 @@ def _prepare_out(out: Path, settings: dict) -> None:
         return
     # a kill between creating `out` and writing settings.json leaves only our own folders (or
     # temp files): that is a fresh start, anything else is somebody else's directory
-    if out.exists() and any(p.name not in ("tasks", "tb") and not p.name.startswith(".") for p in out.iterdir()):
+    if out.exists() and any(not ed.is_own(p.name) and not p.name.startswith(".") for p in out.iterdir()):
         raise runs.RunDirError(f"out: {str(out)!r} exists and is not an evaluation directory; choose another out=")
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
@@ -281,7 +283,7 @@ def _video(morph, sc, env, alg, tdir: Path, task: Task, log) -> str | None:
         rec = Recording(
             pm=env.pm, labels=np.full((1, env.pm.model.nu), -1, dtype=np.int32), qpos=qpos[None], every=every
         )
-        path = tdir / "policy.mp4"
+        path = runs.EvalDir.task_video(tdir)
         writer = imageio.get_writer(
             str(path),
             fps=max(1, round(1.0 / rec.frame_dt)),

@@ -1,4 +1,6 @@
-"""Evaluation tasks (SPEC section 6, paper appendix C) as data: one `Task` row each.
+"""Evaluation tasks (SPEC section 6, paper appendix C) as data: one `Task` row each, by name in
+`TASKS` (the registry). A scenario names its tasks (`evaluation.tasks`, `evaluation.goal_tasks` in
+its YAML).
 
 A task is a reward kind plus its parameters; the environment's Warp kernels read them from a
 table, so adding a task is adding a row here, not a new class.
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels.env import KIND_GOAL, KIND_PUSH, KIND_REACH, KIND_VELOCITY, KINDS, TaskTable
-from ..scenarios import ConfigError
+from ..scenarios import ConfigError, Scenario, load_scenario
 from ..scene import ARM_BASE_Z, BOX_HALF
 
 
@@ -85,35 +87,50 @@ _PUSH = [
 _GOALS_2D = [_goal(f"goal_x{x:+g}", x, 0.0) for x in (-8, -4, 4, 8)]
 _GOALS_3D = [_goal(f"goal_{x:+g}_{y:+g}", x, y) for x, y in ((4, 0), (-4, 0), (0, 4), (0, -4))]
 
-PAPER_TASKS = {"2d": _2D, "cheetah": _2D, "3d": _3D, "reach": _REACH, "push": _PUSH}
-GOAL_TASKS = {"2d": _GOALS_2D, "cheetah": _GOALS_2D, "3d": _GOALS_3D}
+TASKS: dict[str, Task] = {t.name: t for t in _2D + _3D + _REACH + _PUSH + _GOALS_2D + _GOALS_3D}
+"""Every task by name: what a scenario's `evaluation.tasks` and `evaluation.goal_tasks` may name."""
 
 
-def available(scenario: str) -> list[Task]:
-    return PAPER_TASKS[scenario] + GOAL_TASKS.get(scenario, [])
+def _named(sc: Scenario, field: str) -> list[Task]:
+    names = getattr(sc.evaluation, field)
+    unknown = [n for n in names if n not in TASKS]
+    if unknown:
+        raise ConfigError(
+            f"evaluation.{field}: {unknown[0]!r} (scenario {sc.name}) is not a task; known: {', '.join(TASKS)}"
+        )
+    return [TASKS[n] for n in names]
 
 
-def resolve(scenario: str, names: list[str] | str | None) -> list[Task]:
+def paper_tasks(sc: Scenario) -> list[Task]:
+    """The scenario's paper tasks (SPEC 6), in its YAML's order."""
+    return _named(sc, "tasks")
+
+
+def available(sc: Scenario) -> list[Task]:
+    return paper_tasks(sc) + _named(sc, "goal_tasks")
+
+
+def resolve(scenario: str | Scenario, names: list[str] | str | None) -> list[Task]:
     """Task names (or the groups ``paper``, the default, and ``goals``) -> Task rows."""
-    if scenario not in PAPER_TASKS:
-        raise ConfigError(f"scenario: {scenario!r} is not one of {', '.join(PAPER_TASKS)}")
+    sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     if names is None or names == "paper":
-        return list(PAPER_TASKS[scenario])
+        return paper_tasks(sc)
     if isinstance(names, str):
         names = [names]
-    by_name = {t.name: t for t in available(scenario)}
+    by_name = {t.name: t for t in available(sc)}
+    goals = _named(sc, "goal_tasks")
     out: list[Task] = []
     for n in names:
         n = str(n)
         if n == "paper":
-            out += PAPER_TASKS[scenario]
-        elif n == "goals" and scenario in GOAL_TASKS:
-            out += GOAL_TASKS[scenario]
+            out += paper_tasks(sc)
+        elif n == "goals" and goals:
+            out += goals
         elif n in by_name:
             out.append(by_name[n])
         else:
-            allowed = ["paper"] + (["goals"] if scenario in GOAL_TASKS else []) + list(by_name)
-            raise ConfigError(f"tasks: {n!r} is not a {scenario} task; allowed: {', '.join(allowed)}")
+            allowed = ["paper"] + (["goals"] if goals else []) + list(by_name)
+            raise ConfigError(f"tasks: {n!r} is not a {sc.name} task; allowed: {', '.join(allowed)}")
     if len({t.kind for t in out}) > 1:
         raise ConfigError(f"tasks: {', '.join(t.name for t in out)} mix reward kinds; evaluate them separately")
     return out
@@ -140,14 +157,14 @@ def table(tasks: list[Task], cycle: bool = False) -> tuple[TaskTable, np.ndarray
 
 
 __all__ = [
-    "GOAL_TASKS",
     "KIND_GOAL",
     "KIND_PUSH",
     "KIND_REACH",
     "KIND_VELOCITY",
-    "PAPER_TASKS",
+    "TASKS",
     "Task",
     "available",
+    "paper_tasks",
     "resolve",
     "table",
 ]

@@ -12,10 +12,12 @@ The package, the twin of `tame_warp.evaluate`:
 
 from __future__ import annotations
 
-from . import (
-    nge,
-    tame,  # registers tame, tamr, random, varea: the order of config.ALGOS
-)
+# isort: off
+# registration order is the order -h, the docs and the registry list: TAME and its kin, then NGE
+from . import tame  # registers tame, tamr, random, varea
+from . import nge  # registers nge, nge_prune
+
+# isort: on
 from .command import main
 from .loop import Evolution, estimate_run_bytes, make_evolution, run
 from .records import BodyRecord, best_body

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .. import morphology as M
 from .. import runs
-from ..config import KEYS, RunConfig, build
+from ..config import RunConfig, build, run_keys, scenario_keys
 from ..rollout import PhysicsOverflowError
 from ..scenarios import Scenario
 from ..schema import ConfigError, Sweep, expand_sweeps, parse_overrides, usage
@@ -54,7 +54,12 @@ def runs_from_words(argv: Sequence[str]) -> list[tuple[set[str], RunConfig, Scen
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
-        print(usage(__doc__, KEYS, "  and scenario keys such as rollout.steps=100 (scenarios/<name>.yaml)"))
+        keys = {**run_keys(), **scenario_keys()}
+        print(
+            usage(
+                __doc__, keys, "  (scenario keys: defaults shown for 2d; each scenario's are in scenarios/<name>.yaml)"
+            )
+        )
         return 0
     try:
         planned = runs_from_words(argv)

@@ -43,7 +43,7 @@ from rsl_rl.modules import EmpiricalNormalization
 from rsl_rl.utils import resolve_class
 
 from ..classifier import DenseGraphConv
-from ..morphology import Morphology, line_graph
+from ..morphology import Morphology, adjacency, line_graph
 from ..scenarios import Scenario
 
 CLASS_NAME = "tame_warp.evolve.graph_policy:GraphPolicyModel"
@@ -64,11 +64,8 @@ def graph_spec(body: Morphology, sc: Scenario, layout: dict) -> dict:
         raise ValueError(f"obs layout joints {env_nodes} are not the body's actuated joints {order}")
     row = {n: i for i, n in enumerate(order)}
     perm = [row[n] for n in env_nodes]  # env joint k = line-graph row perm[k]
-    inv = {r: k for k, r in enumerate(perm)}
     J = len(env_nodes)
-    adj = np.zeros((J, J), dtype=np.float32)
-    for s, t in edges.T.tolist():
-        adj[inv[t], inv[s]] += 1.0  # message s -> t: row t aggregates column s (PyG's flow); doubled edges count 2
+    adj = adjacency(edges, J)[np.ix_(perm, perm)]  # in the env's joint order
     l0, n_limbs, lw = layout["limb"]
     j0, n_joints, jw = layout["joint"]
     e0, ne = layout["extra"]

@@ -118,7 +118,7 @@ def estimate_run_bytes(cfg: RunConfig, sc: Scenario) -> int:
     k, j, n, f = state_slots(sc), max_joints(sc), sc.morphology.max_nodes, feature_dim(sc)
     per_sample = 12 * k + 8 * j + 9
     per_body = 1200 + 4 * n * (f + n) + 16 * n + 48 + 4 * flat_dim(sc)
-    h, d = cfg.hidden, max(f, flat_dim(sc)) + 3
+    h, d = cfg.classifier.hidden, max(f, flat_dim(sc)) + 3
     model = 3 * 4 * (2 * d * h + 4 * h * h + 16 * h)  # weights and Adam's two moments
     checkpoint = bodies * episodes * per_sample + bodies * per_body + model + (64 << 10)
     jsonl = bodies * 2500 + cfg.generations * 600
@@ -145,11 +145,12 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     if cfg.out is None and not cfg.resume:
         # no out= given: never reuse a directory, take the next free runs/<name>-N
         base, n = out, 1
-        while (out / runs.CHECKPOINT).exists() or (out / runs.CHECKPOINT_PREV).exists():
+        while runs.RunDir(out).checkpoint.exists() or runs.RunDir(out).checkpoint_prev.exists():
             out, n = Path(f"{base}-{n}"), n + 1
         cfg.out = str(out)
-    exists = (out / runs.CHECKPOINT).exists() or (out / runs.CHECKPOINT_PREV).exists()
-    started = (out / "config.json").exists()  # a run killed before its first checkpoint has only this
+    rd = runs.RunDir(out)
+    exists = rd.checkpoint.exists() or rd.checkpoint_prev.exists()
+    started = rd.config.exists()  # a run killed before its first checkpoint has only this
     if exists and not cfg.resume:
         raise runs.RunDirError(f"out: {out} already holds a run; pass resume=true to continue it or choose another out")
     if cfg.resume and not exists and not started:
@@ -157,7 +158,7 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     state = None
     if cfg.resume:
         # a run made under other rules (or before they were versioned) is never continued
-        made = experiment.read_record(out / "config.json")
+        made = experiment.read_record(rd.config)
         if made is not None:
             runs.check_resumable(out, made)
         if exists:

@@ -11,23 +11,23 @@ NGE-like, per generation g (population P = 24):
   the other 10 (the split of the paper's 9 scaled to P - K - 1), and 1 random body. A child
   starts from a copy of its parent's policy (actor and critic), the per-joint action std mapped
   joint by joint through `mutate_tracked`'s node map; the random body starts fresh;
-- every member of the population then fine-tunes its policy with rsl-rl PPO for `nge_steps`
+- every member of the population then fine-tunes its policy with rsl-rl PPO for `nge.steps`
   environment steps (default episodes x rollout.steps = 32 x 350 = 11,200 for locomotion; twice
   that in generation 0) on the multi-task `BodyVecEnv` (every world moves to the next of the
   scenario's tasks at each reset; a one-hot task id in the observation where there are several);
 - fitness = mean return of the last 9 episodes finished in that fine-tuning.
 
-So a run of G generations takes P x nge_steps x (G + 1) environment steps, TAME's
+So a run of G generations takes P x nge.steps x (G + 1) environment steps, TAME's
 (2P + (G - 1) P) x episodes x rollout.steps for the same scenario: the paper's fairness rule.
 
-Episodes: ``nge_envs`` (8) worlds, each running episodes of the scenario's *evolution* length
+Episodes: ``nge.envs`` (8) worlds, each running episodes of the scenario's *evolution* length
 (rollout.steps: 350 locomotion, 100 reach, 125 push), so a generation's 11,200 steps are 8 worlds
 x 4 episodes = 32 episodes, as many as a TAME child's, and the last 9 come from the final quarter
 of the fine-tuning. (The evaluation's 1000-step episodes would give 11 per generation, most
 started by an earlier policy.)
 
-NGE-Pruning (``nge_prune``): the same, except that from generation ``nge_prune_from`` (2) each of
-the 9 mutated children is the best of ``nge_candidates`` (4) candidate mutations of parents drawn
+NGE-Pruning (``nge_prune``): the same, except that from generation ``nge.prune_from`` (2) each of
+the 9 mutated children is the best of ``nge.candidates`` (4) candidate mutations of parents drawn
 by the same rule, ranked by a GraphConv value network on the body's line graph (static features,
 3 x GraphConv 192 summing over the doubled line-graph edges like the policy's, mean pool, Linear): one dropout mask (p 0.5) is drawn per generation and kept
 for every candidate, a Thompson sample of the value function. The network is trained after each
@@ -48,13 +48,14 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .. import morphology as M
+from ..schema import key
 from .records import TB_KEYS, BodyRecord, fitness_columns
 from .strategy import Context, Strategy, register
 
 KEEP_FRACTION = 14 / 24
 TOP_SHARE = 5 / 9  # of the mutated children, the share whose parents come from the kept ones
 LAST_EPISODES = 9
-UPDATES_PER_GENERATION = 8  # PPO iterations per generation when nge_steps_per_env is null
+UPDATES_PER_GENERATION = 8  # PPO iterations per generation when nge.steps_per_env is null
 # value network of NGE-Pruning (SPEC 5)
 VALUE_BUFFER, VALUE_BATCH, VALUE_EPOCHS, VALUE_LR, VALUE_DROPOUT = 72, 36, 2, 0.025, 0.5
 
@@ -70,7 +71,7 @@ def population_split(population: int) -> tuple[int, int, int, int]:
 
 
 def rollout_length(steps_per_world: int, updates: int = UPDATES_PER_GENERATION) -> int:
-    """PPO rollout length T for `nge_steps_per_env=null`: the divisor of the steps each world
+    """PPO rollout length T for `nge.steps_per_env=null`: the divisor of the steps each world
     runs per generation closest to steps_per_world / updates (1400 -> 175 for 2d, 400 -> 50 for
     reach, 500 -> 50 for push), so a generation is a whole number of PPO iterations."""
     target = steps_per_world / updates
@@ -82,7 +83,7 @@ def tasks_for(sc):
     """The scenario's paper tasks with the evolution's episode length (module docstring)."""
     from ..evaluate.tasks import resolve
 
-    return [replace(t, episode_length=int(sc.rollout.steps)) for t in resolve(sc.name, None)]
+    return [replace(t, episode_length=int(sc.rollout.steps)) for t in resolve(sc, None)]
 
 
 @dataclass
@@ -231,9 +232,7 @@ def graph_batch(bodies: list[M.Morphology], sc, aggr: str = "add") -> tuple[torc
         n = f.shape[0]
         x[i, :n] = torch.from_numpy(f)
         mask[i, :n] = True
-        if e.size:
-            ei = torch.from_numpy(e)
-            adj[i].index_put_((ei[1], ei[0]), torch.ones(ei.shape[1]), accumulate=True)
+        adj[i] = torch.from_numpy(M.adjacency(e, J))
     if aggr == "mean":
         adj = adj / adj.sum(-1, keepdim=True).clamp_min(1.0)
     elif aggr != "add":
@@ -285,10 +284,29 @@ def value_scores(net: ValueNet, bodies: list[M.Morphology], sc, masks) -> np.nda
 
 
 # ---- the strategies ------------------------------------------------------------------------------
+@dataclass
+class NGEKeys:
+    """NGE-like's and NGE-Pruning's keys (`nge.<key>=`)."""
+
+    steps: int | None = key(
+        None,
+        "PPO env steps per body per generation, doubled in generation 0; null = "
+        "episodes x rollout.steps (the same total as TAME)",
+        lo=1,
+        hi=10**9,
+    )
+    envs: int = key(8, "worlds per body's env", lo=1, hi=65536)
+    steps_per_env: int | None = key(None, "PPO rollout length (null: about 8 updates per generation)", lo=1, hi=100000)
+    hidden: int = key(192, "width of the graph policy's and the value network's GraphConv layers", lo=1, hi=4096)
+    candidates: int = key(4, "NGE-Pruning: candidate mutations per child", lo=1, hi=1000)
+    prune_from: int = key(2, "NGE-Pruning: first pruned generation", lo=1, hi=100000)
+
+
 @register("nge")
 class NGE(Strategy):
     """NGE-like with TAME's run directory, checkpoint and resume (docs/baselines.md)."""
 
+    keys_group = ("nge", NGEKeys)
     extendable = True  # a generation makes its children at its start
     tb_keys = TB_KEYS + ("total_env_steps", "value_loss", "policy_seconds")
 
@@ -304,14 +322,14 @@ class NGE(Strategy):
 
     # ---- settings ----------------------------------------------------------------------------
     def steps_per_generation(self) -> int:
-        c = self.ctx.cfg
-        return int(c.nge_steps) if c.nge_steps is not None else c.episodes * int(self.ctx.sc.rollout.steps)
+        c, g = self.ctx.cfg, self.ctx.cfg.group("nge")
+        return int(g.steps) if g.steps is not None else c.episodes * int(self.ctx.sc.rollout.steps)
 
     def rollout_length(self) -> int:
-        c = self.ctx.cfg
-        if c.nge_steps_per_env is not None:
-            return int(c.nge_steps_per_env)
-        return rollout_length(math.ceil(self.steps_per_generation() / c.nge_envs))
+        g = self.ctx.cfg.group("nge")
+        if g.steps_per_env is not None:
+            return int(g.steps_per_env)
+        return rollout_length(math.ceil(self.steps_per_generation() / g.envs))
 
     def planned_env_steps(self) -> int:
         return self.ctx.cfg.population * self.steps_per_generation() * (self.ctx.cfg.generations + 1)
@@ -358,7 +376,7 @@ class NGE(Strategy):
         keep_n, n_top, n_rest, n_rand = population_split(len(ranked))
         keep, rest = ranked[:keep_n], ranked[keep_n:] or ranked[:keep_n]
         prune = self.prunes(g)
-        k = cfg.nge_candidates if prune else 1
+        k = cfg.group("nge").candidates if prune else 1
         info: dict[str, Any] = {"pruned": prune, "candidates": 0}
         masks = None
         if prune:
@@ -476,10 +494,10 @@ class NGE(Strategy):
                 sc,
                 self.policies.get(i),
                 steps,
-                envs=cfg.nge_envs,
+                envs=cfg.group("nge").envs,
                 steps_per_env=self.rollout_length(),
                 seed=self._seed(),
-                hidden=cfg.hidden,
+                hidden=cfg.group("nge").hidden,
                 device=cfg.device,
                 mixed_precision=self.mixed_precision,
             )
@@ -505,17 +523,17 @@ class NGE(Strategy):
 @register("nge_prune")
 class NGEPrune(NGE):
     """NGE-Pruning: NGE-like whose mutated children are the value network's pick of
-    `nge_candidates` candidates each, from generation `nge_prune_from`."""
+    `nge.candidates` candidates each, from generation `nge.prune_from`."""
 
     def __init__(self, ctx: Context):
         super().__init__(ctx)
         cfg = ctx.cfg
         torch.manual_seed(int(np.random.default_rng([cfg.seed, 7]).integers(2**31)))
-        self.value_net = ValueNet(M.feature_dim(ctx.sc), hidden=cfg.hidden)
+        self.value_net = ValueNet(M.feature_dim(ctx.sc), hidden=cfg.group("nge").hidden)
         self.value_opt = torch.optim.Adam(self.value_net.parameters(), lr=VALUE_LR)
 
     def prunes(self, g: int) -> bool:
-        return g >= self.ctx.cfg.nge_prune_from and len(self.value_data) >= 2
+        return g >= self.ctx.cfg.group("nge").prune_from and len(self.value_data) >= 2
 
 
 def _num(v) -> str:

@@ -128,14 +128,14 @@ class Records:
         episodes faults.json counts."""
         from ..scene import body_mjcf
 
-        out = self.out
-        runs.write_jsonl(out / "generations.jsonl", self.generations)
-        faults.point("outputs", self.generations[-1]["generation"], out)
-        runs.write_jsonl(out / "bodies.jsonl", [b.to_row() for b in self.bodies])
-        runs.write_json(out / "faults.json", self.fault_summary(rolled_out))
+        rd = runs.RunDir(self.out)
+        runs.write_jsonl(rd.generations, self.generations)
+        faults.point("outputs", self.generations[-1]["generation"], rd.path)
+        runs.write_jsonl(rd.bodies, [b.to_row() for b in self.bodies])
+        runs.write_json(rd.faults, self.fault_summary(rolled_out))
         best = best_body(self.bodies)
         runs.write_json(
-            out / "best.json",
+            rd.best,
             {
                 "id": best.id,
                 "generation": best.generation,
@@ -143,7 +143,7 @@ class Records:
                 "morphology": best.morphology.to_dict(),
             },
         )
-        runs.atomic_write_text(out / "best.xml", body_mjcf(best.morphology, self.sc))
+        runs.atomic_write_text(rd.best_mjcf, body_mjcf(best.morphology, self.sc))
         self.plot()
         self.tensorboard(tb_keys)
 
@@ -194,7 +194,7 @@ class Records:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
         plt.close(fig)
-        atomic_write_bytes(self.out / "fitness.png", buf.getvalue())
+        atomic_write_bytes(runs.RunDir(self.out).fitness_plot, buf.getvalue())
 
     def tensorboard(self, keys: Sequence[str]) -> None:
         from torch.utils.tensorboard import SummaryWriter
@@ -202,7 +202,7 @@ class Records:
         if self.tb is None:
             # purge_step drops events a killed run wrote past the checkpoint it resumes from
             first = self.generations[-1]["generation"] if self.generations else 0
-            self.tb = SummaryWriter(str(self.out / "tb"), purge_step=first)
+            self.tb = SummaryWriter(str(runs.RunDir(self.out).tb), purge_step=first)
         r = self.generations[-1]
         for key in keys:
             if r.get(key) is not None:

@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import runs
-from ..config import KEYS, PRESET_VALUES, ConfigError, RunConfig, to_dict
-from ..scenarios import Scenario, load_scenario
+from ..config import PRESET_VALUES, ConfigError, RunConfig, current_name, flat_run, from_values, run_keys, to_dict
+from ..scenarios import Scenario, load_scenario, upgrade
 from .strategy import extendable
 
 RESUME_FREE = ("out", "resume", "progress", "threads", "backend", "device", "precision", "preset")
@@ -22,13 +22,13 @@ def resumed_config(
     `RESUME_FREE` the command names. A key the command names (every key when `given` is None)
     that differs from the run's is refused: ConfigError naming it. `generations` may grow for an
     algorithm whose strategy is `extendable`."""
-    names = list(KEYS)
-    old = saved["run"]
-    explicit = set(names) if given is None else set(given)
+    names = list(run_keys())
+    old = flat_run(saved["run"])  # by command name, whichever layout the run was recorded in
+    explicit = set(names) if given is None else {current_name(k) for k in given}
     if "preset" in explicit:
         explicit |= set(PRESET_VALUES.get(cfg.preset, {}))
     for key in names:
-        if key in explicit and key not in RESUME_FREE and key in old and getattr(cfg, key) != old[key]:
+        if key in explicit and key not in RESUME_FREE and key in old and cfg.get(key) != old[key]:
             if key == "generations" and extendable(old.get("algo")):
                 if cfg.generations < old["generations"]:
                     raise ConfigError(
@@ -37,10 +37,9 @@ def resumed_config(
                     )
                 continue
             raise ConfigError(
-                f"{key}: {getattr(cfg, key)!r} differs from the resumed run's {old[key]!r} "
-                "(leave it out to keep the run's)"
+                f"{key}: {cfg.get(key)!r} differs from the resumed run's {old[key]!r} (leave it out to keep the run's)"
             )
-    saved_sc = _plain(saved["scenario"])
+    saved_sc = _plain(upgrade(saved["scenario"]))  # a record from before a scenario field existed
     overrides = list(saved.get("scenario_overrides", []))
     named = [o for o in sc_overrides if o.split("=", 1)[0] in explicit]  # scenario keys the command sets
     if given is None or named:
@@ -51,9 +50,9 @@ def resumed_config(
     values = {k: old[k] for k in names if k in old}
     for key in RESUME_FREE + ("generations",):
         if key in explicit:
-            values[key] = getattr(cfg, key)
+            values[key] = cfg.get(key)
     values.update(resume=True, out=cfg.out_dir())
-    new = RunConfig(**values)
+    new = from_values(values)
     new_sc = load_scenario(new.scenario, overrides)
     diff = _first_difference(_plain(new_sc.to_dict()), saved_sc)
     if diff is not None:
@@ -81,17 +80,18 @@ def write_config(
     import yaml
 
     data = to_dict(cfg, sc, sc_overrides, made_with)
-    runs.write_json(out / "config.json", data)
-    runs.atomic_write_text(out / "config.yaml", yaml.safe_dump(runs.json_safe(data), sort_keys=False))
+    rd = runs.RunDir(out)
+    runs.write_json(rd.config, data)
+    runs.atomic_write_text(rd.config_yaml, yaml.safe_dump(runs.json_safe(data), sort_keys=False))
 
 
 def read_config(out: Path) -> dict[str, Any]:
     try:
-        saved = json.loads((out / "config.json").read_text())
+        saved = json.loads(runs.RunDir(out).config.read_text())
         saved["run"], saved["scenario"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise runs.RunDirError(
-            f"out: {out}/config.json is unreadable ({type(exc).__name__}); nothing to resume"
+            f"out: {runs.RunDir(out).config} is unreadable ({type(exc).__name__}); nothing to resume"
         ) from None
     return saved
 

@@ -17,7 +17,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..config import ConfigError, RunConfig
+from ..config import RunConfig
+from ..registry import ALGORITHMS
 from ..scenarios import Scenario
 from .records import TB_KEYS, Records
 
@@ -48,6 +49,9 @@ class Strategy(ABC):
     children, so it is not extendable."""
     reports_progress: ClassVar[bool] = True
     tb_keys: ClassVar[tuple[str, ...]] = TB_KEYS
+    keys_group: ClassVar[tuple[str, type] | None] = None
+    """(name, dataclass of `schema.key` fields): the algorithm's own keys, `<name>.<key>=` on the
+    command (`cfg.group(name)`); subclasses share their parent's group unless they set another."""
 
     def __init__(self, ctx: Context):
         self.ctx = ctx
@@ -91,34 +95,28 @@ class Strategy(ABC):
         return f"gen {row['generation']}"
 
 
-ALGORITHMS: dict[str, type[Strategy]] = {}
-
-
 def register(name: str):
-    """Class decorator: the strategy `algo=name` runs."""
+    """Class decorator: the strategy `algo=name` runs (`registry.ALGORITHMS` is the list)."""
 
     def add(cls: type[Strategy]) -> type[Strategy]:
         cls.name = name
-        ALGORITHMS[name] = cls
+        ALGORITHMS.register(name)(cls)
         return cls
 
     return add
 
 
 def algorithms() -> tuple[str, ...]:
-    return tuple(ALGORITHMS)
+    return ALGORITHMS.names()
 
 
 def strategy_class(name: str) -> type[Strategy]:
-    try:
-        return ALGORITHMS[name]
-    except KeyError:
-        raise ConfigError(f"algo: {name!r} is not one of {', '.join(ALGORITHMS)}") from None
+    return ALGORITHMS.get(name)
 
 
 def extendable(name: str | None) -> bool:
     """Whether a finished run of algorithm `name` may be resumed with more generations."""
-    cls = ALGORITHMS.get(name) if name is not None else None
+    cls = ALGORITHMS.members.get(name) if name is not None else None
     return cls is not None and cls.extendable
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from .. import faults
 from .. import morphology as M
 from ..rollout import Rollouts, collect
+from ..schema import key
 from .records import BodyRecord, Records, fitness_columns
 from .strategy import Context, Strategy, register
 
@@ -79,8 +81,8 @@ def classifier_row(
     }
     if generation == 0:
         row["initial_sim_seconds"] = records.initial_sim_seconds  # the 2 x population start
-        for key, value in records.initial_faults.items():
-            row[f"initial_{key}"] = value
+        for name, value in records.initial_faults.items():
+            row[f"initial_{name}"] = value
     return row
 
 
@@ -93,13 +95,14 @@ class TAME(Strategy):
         super().__init__(ctx)
         from ..classifier import ClassifierBuffer, ClassifierConfig
 
-        cfg = ctx.cfg
+        cfg, keys = ctx.cfg, ctx.cfg.classifier
         self.ccfg = ClassifierConfig(
-            hidden=cfg.hidden,
-            aggr=cfg.aggr,
+            hidden=keys.hidden,
+            aggr=keys.aggr,
             precision=cfg.precision,
-            lr=cfg.lr,
-            batch_size=cfg.batch_size,
+            lr=keys.lr,
+            batch_size=keys.batch_size,
+            layout=keys.layout,
             threads=cfg.threads,
         )
         self.buffer = ClassifierBuffer(ctx.sc, device=ctx.torch_device)
@@ -172,7 +175,7 @@ class TAME(Strategy):
             self.trainer = Trainer.fresh(
                 self.buffer, self.ccfg, seed=int(ctx.rng.integers(0, 2**31 - 1)), device=ctx.torch_device
             )
-        elif fresh_classifier(generation, cfg.reset_every):
+        elif fresh_classifier(generation, cfg.classifier.reset_every):
             self.trainer.reset(seed=int(ctx.rng.integers(0, 2**31 - 1)))
         seed = int(ctx.rng.integers(0, 2**62))
         stats = self.trainer.train(self.buffer, epochs, generator=seed)
@@ -217,9 +220,14 @@ class TAME(Strategy):
             f"({r.backend} on {r.device})"
         )
 
+    def epochs(self) -> int:
+        """q_phi's epochs per generation: `classifier.epochs`, else SPEC 4's for the scenario's kind."""
+        given = self.ctx.cfg.classifier.epochs
+        return given if given is not None else (10 if self.ctx.sc.kind == "arm" else 15)
+
     def generation(self, g: int, t0: float) -> dict[str, Any]:
         ctx, cfg, sc = self.ctx, self.ctx.cfg, self.ctx.sc
-        res, stats, acc = self.train_and_score(g, cfg.resolved_epochs(sc))
+        res, stats, acc = self.train_and_score(g, self.epochs())
         n_children, sim, fault_counts = 0, 0.0, {}
         if self.makes_children(g):
             bodies = ctx.records.bodies
@@ -243,16 +251,30 @@ class TAME(Strategy):
         )
 
 
+@dataclass
+class TAMRKeys:
+    """TAMR's keys (`tamr.<key>=`)."""
+
+    bodies: int = key(1440, "random bodies ranked once", lo=1, hi=1000000)
+    epochs: int = key(30, "q_phi's epochs over them (`classifier.epochs` wins when given)", lo=0, hi=10000)
+
+
 @register("tamr")
 class TAMR(TAME):
-    """TAME-Random: one generation over `tamr_bodies` random bodies, no children."""
+    """TAME-Random: one generation over `tamr.bodies` random bodies, no children."""
+
+    keys_group = ("tamr", TAMRKeys)
 
     @classmethod
     def planned_bodies(cls, cfg) -> tuple[int, int]:
-        return cfg.tamr_bodies, cfg.episodes
+        return cfg.group("tamr").bodies, cfg.episodes
 
     def initial_bodies(self) -> int:
-        return self.ctx.cfg.tamr_bodies
+        return self.ctx.cfg.group("tamr").bodies
+
+    def epochs(self) -> int:
+        given = self.ctx.cfg.classifier.epochs
+        return given if given is not None else self.ctx.cfg.group("tamr").epochs
 
     def total_generations(self) -> int:
         return 1

@@ -3,7 +3,7 @@
 See docs/morphology.md for the JSON contract and the rules.
 """
 
-from .features import feature_dim, flat_dim, flat_features, joint_bodies, limb_dim, line_graph
+from .features import adjacency, feature_dim, flat_dim, flat_features, joint_bodies, limb_dim, line_graph
 from .io import load_json, save_json
 from .mutation import mutate, mutate_tracked
 from .predefined import cheetah, reacher
@@ -13,6 +13,7 @@ from .tree import Joint, Morphology, MorphologyError, Node, limb_basis
 from .validity import are_valid, first_violation, is_valid, limb_is_valid, segment_distance
 
 __all__ = [
+    "adjacency",
     "Joint",
     "Morphology",
     "MorphologyError",

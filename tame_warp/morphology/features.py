@@ -137,6 +137,16 @@ def line_graph(body: Morphology, scenario: Scenario) -> tuple[np.ndarray, np.nda
     return feats.astype(np.float32), edge_index
 
 
+def adjacency(edge_index: np.ndarray, size: int) -> np.ndarray:
+    """(size, size) float32 edge counts of a line graph's `edge_index`: ``adj[i, j]`` = edges
+    j -> i (row i sums over its sources, PyG's flow), 2 for a neighbour since every edge is listed
+    twice; rows past the graph's joints stay zero (padding)."""
+    adj = np.zeros((size, size), dtype=np.float32)
+    if edge_index.size:
+        np.add.at(adj, (edge_index[1], edge_index[0]), 1.0)
+    return adj
+
+
 def flat_dim(scenario: Scenario) -> int:
     """Length of `flat_features`: max_nodes slots of (present flag, limb features, joint features)."""
     return scenario.morphology.max_nodes * (1 + limb_dim(scenario) + JOINT_FEATURES)

@@ -6,9 +6,12 @@ Both are the paper's "Human" baselines (SPEC sections 5 and 7) and pass `check_r
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, Node
+from ..scenarios import Scenario, default_scenario
+from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, MorphologyError, Node
 
 _R = 0.046  # DM Control cheetah capsule radius
 
@@ -64,20 +67,37 @@ def reacher(scenario: str = "reach") -> Morphology:
     return Morphology(scenario, [base] + [Node(p, np.array([x, 0.0, 0.0]), 0.05, 1.0, j) for p, x, j in spec])
 
 
-def fixed_structure_body(scenario: str) -> Morphology:
-    """The predefined body whose structure a fixed-structure scenario keeps."""
-    if scenario == "cheetah":
-        return cheetah()
-    raise ValueError(f"scenario {scenario!r}: no predefined fixed structure")
+PREDEFINED_BODIES: dict[str, Callable[[str], Morphology]] = {
+    "cheetah": lambda scenario: cheetah(),
+    "reacher": reacher,
+}
+"""The hand-designed bodies by name (a scenario's `evaluation.human` names one): name -> a
+function of the scenario name the body is made for."""
+
+
+def predefined(name: str, scenario: str) -> Morphology:
+    if name not in PREDEFINED_BODIES:
+        raise MorphologyError(f"body: {name!r} is not a predefined body; allowed: {', '.join(PREDEFINED_BODIES)}")
+    return PREDEFINED_BODIES[name](scenario)
+
+
+def fixed_structure_body(sc: Scenario) -> Morphology:
+    """The body whose structure a fixed-structure scenario keeps: its Human body (the cheetah)."""
+    if not sc.morphology.fixed_structure or sc.evaluation.human is None:
+        raise ValueError(f"scenario {sc.name!r}: no fixed structure (morphology.fixed_structure and evaluation.human)")
+    return predefined(sc.evaluation.human, sc.name)
 
 
 # Limb pairs of a fixed structure that start at the same point by design (the cheetah's head and
 # front thigh both hang on the torso's front end). Their centre lines touch for every parameter
 # set, which is a degenerate capsule contact (SPEC 2 Decision), so the scene excludes these pairs
-# from collision and the crossing check skips them.
+# from collision and the crossing check skips them. By predefined body.
 STRUCTURAL_EXCLUDES: dict[str, tuple[tuple[int, int], ...]] = {"cheetah": ((1, 5),)}
 
 
 def structural_excludes(scenario: str) -> tuple[tuple[int, int], ...]:
-    """Node pairs that never collide in `scenario` (empty for evolved structures)."""
-    return STRUCTURAL_EXCLUDES.get(scenario, ())
+    """Node pairs that never collide in `scenario`: its fixed structure's (empty for evolved ones)."""
+    sc = default_scenario(scenario)
+    if not sc.morphology.fixed_structure or sc.evaluation.human is None:
+        return ()
+    return STRUCTURAL_EXCLUDES.get(sc.evaluation.human, ())

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenarios import JOINT_TYPES, SCENARIOS, Scenario, load_scenario
+from ..scenarios import JOINT_TYPES, Scenario, load_scenario, scenario_names
 from .tree import ARM_BASE_EXTENT, ARM_BASE_RADIUS, Joint, Morphology, MorphologyError, Node, cut_repr, finite_number
 
 
@@ -104,7 +104,7 @@ def check_ranges(body: Morphology, scenario: Scenario) -> None:
 
 def _contract_fast_ok(body: Morphology) -> bool:
     """Quick pass of `_check_contract` for well-formed bodies (False: run the full check)."""
-    if type(body) is not Morphology or body.scenario not in SCENARIOS or not body.nodes:
+    if type(body) is not Morphology or body.scenario not in scenario_names() or not body.nodes:
         return False
     values: list[Any] = []
     for i, node in enumerate(body.nodes):
@@ -141,8 +141,8 @@ def _check_contract(body: Morphology) -> None:
         return
     if not isinstance(body, Morphology):
         raise MorphologyError(f"body: expected a Morphology, got {type(body).__name__}")
-    if body.scenario not in SCENARIOS:
-        raise MorphologyError(f"body.scenario: {cut_repr(body.scenario)} is not one of {', '.join(SCENARIOS)}")
+    if body.scenario not in scenario_names():
+        raise MorphologyError(f"body.scenario: {cut_repr(body.scenario)} is not one of {', '.join(scenario_names())}")
     if not body.nodes:
         raise MorphologyError("body.nodes: expected a non-empty list")
     for i, node in enumerate(body.nodes):
@@ -181,7 +181,7 @@ def _check_contract(body: Morphology) -> None:
 def _check_structure(body: Morphology, scenario: Scenario) -> None:
     from .predefined import fixed_structure_body
 
-    ref = fixed_structure_body(scenario.name)
+    ref = fixed_structure_body(scenario)
     if body.num_nodes != ref.num_nodes:
         raise MorphologyError(
             f"body.nodes: {body.num_nodes} nodes; the {scenario.name} structure is fixed at {ref.num_nodes}"

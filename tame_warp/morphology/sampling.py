@@ -93,7 +93,7 @@ def _sample_fixed(sc: Scenario, rng: np.random.Generator) -> Morphology:
     from .predefined import fixed_structure_body
 
     m = sc.morphology
-    base = Work.from_body(fixed_structure_body(sc.name))
+    base = Work.from_body(fixed_structure_body(sc))
     emax = [float(v) for v in m.extent_max]
     n = base.n
     w = base.copy()

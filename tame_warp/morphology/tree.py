@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenarios import JOINT_TYPES, SCENARIOS
+from ..scenarios import JOINT_TYPES, scenario_names
 
 # An arm's root node is its base (SPEC 2 "Arm base"): a capsule welded to the world at
 # (0, 0, 0.1), never mutated; link 1 hinges about z at its end.
@@ -97,19 +97,21 @@ class Morphology:
     def ends(self) -> np.ndarray:
         return self.starts() + np.array([n.extent for n in self.nodes]).reshape(-1, 3)
 
-    def joint_axis(self, i: int) -> np.ndarray:
-        """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint).
+    def joint_axis(self, i: int, frame: str) -> np.ndarray:
+        """World-frame unit axis of node i's hinge (zeros for a fixed joint or no joint), by the
+        scenario's `morphology.hinge_frame` rule `frame` (SPEC 2).
 
-        2d and the cheetah hinge about world y and arms about world z everywhere (SPEC 2). In 3d,
-        `hinge_y` / `hinge_z` are rows y / z of the parent limb's frame (`limb_basis`), except for
-        the root's children, which use the identity basis: world y / world z (the release does
-        this, whether or not the axis is perpendicular to the root limb).
+        world (2d, the cheetah, arms): `hinge_y` turns about world y, `hinge_z` about world z.
+        parent_limb (3d): rows y / z of the parent limb's frame (`limb_basis`), except for the
+        root's children, which use the identity basis: world y / world z (the release does this,
+        whether or not the axis is perpendicular to the root limb).
         """
+        if frame not in ("world", "parent_limb"):
+            raise MorphologyError(f"morphology.hinge_frame: {frame!r} is not one of world, parent_limb")
         n = self.nodes[i]
         if n.joint is None or not n.joint.actuated:
             return np.zeros(3)
-        planar_or_arm = self.scenario in ("2d", "cheetah", "reach", "push")
-        if n.parent <= 0 or planar_or_arm:
+        if n.parent <= 0 or frame == "world":
             return np.array([0.0, 1.0, 0.0]) if n.joint.type == "hinge_y" else np.array([0.0, 0.0, 1.0])
         _, y, z = limb_basis(self.nodes[n.parent].extent)
         return y if n.joint.type == "hinge_y" else z
@@ -144,8 +146,8 @@ class Morphology:
         if extra:
             raise MorphologyError(f"body.{extra[0]}: unknown field; allowed: scenario, nodes")
         scenario = data.get("scenario")
-        if scenario not in SCENARIOS:
-            raise MorphologyError(f"body.scenario: {cut_repr(scenario)} is not one of {', '.join(SCENARIOS)}")
+        if scenario not in scenario_names():
+            raise MorphologyError(f"body.scenario: {cut_repr(scenario)} is not one of {', '.join(scenario_names())}")
         raw_nodes = data.get("nodes")
         if not isinstance(raw_nodes, list) or not raw_nodes:
             raise MorphologyError("body.nodes: expected a non-empty list")
