@@ -27,6 +27,7 @@ COMMANDS = {
     "render": ("tame_warp.render", "KEYS"),
     "report": ("tame_warp.report", "KEYS"),
     "viewer": ("tame_warp.viewer", "KEYS"),
+    "shipping": ("tame_warp.shipping", "KEYS"),
 }
 """Each command's key schema: (module, name of its `{key: Spec}` or of a function returning it)."""
 

@@ -113,9 +113,13 @@ class RunDir:
         self.cell_log = self.path / self.CELL_LOG
         self.eval = EvalDir(self.path / self.EVAL)
 
+    def has_checkpoint(self) -> bool:
+        """Whether a run holds a checkpoint here (then `resume=true` continues it)."""
+        return self.checkpoint.exists() or self.checkpoint_prev.exists()
+
     def started(self) -> bool:
-        """Whether a run was begun here (a checkpoint, or the config a run writes before its first)."""
-        return self.checkpoint.exists() or self.checkpoint_prev.exists() or self.config.exists()
+        """Whether a run was begun here: a checkpoint, or the config a run writes before its first."""
+        return self.has_checkpoint() or self.config.exists()
 
     # relative names, for the packers that copy a run's files (shipping)
     RECORD_FILES = (f"{EVAL}/{EvalDir.REPORT}", f"{EVAL}/{EvalDir.SETTINGS}", BEST, GENERATIONS, CONFIG_YAML, CONFIG,

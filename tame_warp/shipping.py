@@ -51,6 +51,7 @@ from .atomic import atomic_write_text
 from .experiment import EXPERIMENT_VERSION
 from .runs import CHECKPOINT, CHECKPOINT_PREV, EvalDir, RunDir, StudyDir, is_finished
 from .scenarios import ConfigError
+from .schema import key, parse_words, specs, usage
 
 FORMAT = "tame_warp.shipping/1"
 MANIFEST = "state.manifest.json"
@@ -550,39 +551,26 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
 USAGE = "usage: python -m tame_warp.shipping {pack,unpack,record,restore} ... (see --help)"
 
 
-def _number(word: str, key: str, lo: float, hi: float) -> float:
-    try:
-        value = float(word)
-    except ValueError:
-        value = float("nan")
-    if not lo <= value <= hi:
-        raise ShippingError(f"{key}: {word!r} is not a number in [{lo:g}, {hi:g}]")
-    return value
+@dataclass
+class PackArgs:
+    """`pack`'s options (after its two folders), on the one key schema."""
+
+    total_mib: float = key(
+        DEFAULT_TOTAL_MIB, "the pack's size limit in MiB (a device call carries 64 with the tree)", lo=0.001, hi=64
+    )
+    part_mib: float = key(
+        DEFAULT_PART_MIB, "the largest part in MiB (the largest file a call brings back)", lo=0.001, hi=16
+    )
+    fit: bool = key(False, "leave out what the table and resume can do without until the pack fits (module doc)")
 
 
-def _pack_options(words: Sequence[str]) -> dict[str, Any]:
-    opts: dict[str, Any] = {}
-    for w in words:
-        key, _, value = w.partition("=")
-        if key == "total_mib" and value:
-            opts[key] = _number(value, key, 0.001, 64)
-        elif key == "part_mib" and value:
-            opts[key] = _number(value, key, 0.001, 16)
-        elif key == "fit" and value in ("true", "false"):
-            opts[key] = value == "true"
-        elif key == "fit":
-            raise ShippingError(f"fit: {value!r}; allowed: true, false")
-        else:
-            raise ShippingError(
-                f"{key}: unknown argument; allowed: total_mib=<MiB <= 64>, part_mib=<MiB <= 16>, fit=true|false"
-            )
-    return opts
+KEYS = specs(PackArgs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
-        print(__doc__)
+        print(usage(__doc__, KEYS, "  (pack's options; restore takes the study's key=value overrides)"))
         return 0 if argv else 2
     verb, args = argv[0], argv[1:]
     try:
@@ -591,7 +579,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if len(args) < 2 or (verb in ("unpack", "record") and len(args) != 2):
             raise ShippingError(f"{verb}: expected two folders ({USAGE})")
         if verb == "pack":
-            m = pack(args[0], args[1], **_pack_options(args[2:]))
+            m = pack(args[0], args[1], **dataclasses.asdict(parse_words(PackArgs, args[2:])))
             dropped = (
                 f"; fit=true left out {len(m.dropped_files)} finished cells' bodies.jsonl" if m.dropped_files else ""
             ) + (f"; left out unfinished: {', '.join(m.dropped_cells)}" if m.dropped_cells else "")

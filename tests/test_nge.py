@@ -180,7 +180,8 @@ def test_finetune_runs_ppo_and_reports_the_last_episodes():
     sc = load_scenario("reach")
     state, st = nge.finetune(arm(), sc, None, 400, envs=4, steps_per_env=20, seed=0, device="cpu")
     assert st.env_steps == 400 and st.episodes >= 4  # 100-step episodes (or earlier successes)
-    assert math.isfinite(st.fitness) and st.fitness == pytest.approx(np.mean(st.returns[-9:]), rel=1e-6)
+    fit = st.tail_mean(nge.LAST_EPISODES)
+    assert math.isfinite(fit) and fit == pytest.approx(np.mean(st.returns[-9:]), rel=1e-6)
     state2, st2 = nge.finetune(arm(), sc, state, 400, envs=4, steps_per_env=20, seed=1, device="cpu")
     assert any(not torch.equal(state["actor"][k], state2["actor"][k]) for k in state["actor"])
 

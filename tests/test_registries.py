@@ -20,9 +20,9 @@ from tame_warp.config import (
     run_from_words,
     run_keys,
 )
+from tame_warp.evolve.records import generation_row
 from tame_warp.evolve.resume import resumed_config
 from tame_warp.evolve.strategy import Strategy, register
-from tame_warp.evolve.tame import classifier_row
 from tame_warp.registry import ALGORITHMS
 from tame_warp.scenarios import SCENARIO_PATH_ENV, load_scenario, scenario_from_dict, scenario_names
 from tame_warp.schema import usage
@@ -70,7 +70,7 @@ def shortest_strategy():
         def generation(self, g: int, t0: float) -> dict[str, Any]:
             for r in self.ctx.records.bodies:
                 r.fitness = -float(r.morphology.num_joints)
-            return classifier_row(self.ctx.records, g, t0, 0.0, None, None, 0, {})
+            return generation_row(self.ctx.records, g, t0, self.ctx.records.bodies, children=0, sim_seconds=0.0)
 
     yield "shortest"
     ALGORITHMS.unregister("shortest")

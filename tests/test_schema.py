@@ -21,6 +21,7 @@ DOCUMENTED = {
     "render": "viewing.md",
     "report": "viewing.md",
     "viewer": "viewing.md",
+    "shipping": "results.md",
 }
 
 

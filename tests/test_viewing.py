@@ -318,6 +318,19 @@ def test_viser_replay_file_and_usd_export(tmp_path, run_dir):
 
 
 # ---- notebook -----------------------------------------------------------------------------------
+def _outputs(nb) -> tuple[str, int]:
+    outs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    return "".join(o.get("text", "") for o in outs), sum("image/png" in o.get("data", {}) for o in outs)
+
+
+def test_the_committed_notebook_carries_its_outputs():
+    """It reads without being run (python notebooks/regenerate.py writes them)."""
+    import nbformat
+
+    text, images = _outputs(nbformat.read(ROOT / "notebooks" / "batched_rollouts.ipynb", as_version=4))
+    assert "rank 1: body" in text and "OpenGL backend:" in text and images == 3
+
+
 @pytest.mark.slow
 def test_notebook_runs_top_to_bottom():
     import nbformat
@@ -327,9 +340,6 @@ def test_notebook_runs_top_to_bottom():
     NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}
     ).execute()
-    out = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    out, images = _outputs(nb)
     assert "rank 1: body" in out and "OpenGL backend:" in out
-    images = sum(
-        "image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
-    )
     assert images == 3  # final states, confusion matrix, best and worst body

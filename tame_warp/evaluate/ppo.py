@@ -17,7 +17,7 @@ import io
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -84,26 +84,6 @@ class PPOConfig:
         }
 
 
-@dataclass
-class TrainResult:
-    max_ma25_return: float
-    final_ma25_return: float
-    episodes: int
-    env_steps: int
-    iterations: int
-    seconds: float
-    env_steps_per_s: float
-    unstable_episodes: int
-    overflow_growths: int
-    graph_captured: bool
-    returns: list[float] = field(default_factory=list, repr=False)
-
-    def summary(self) -> dict:
-        d = asdict(self)
-        d.pop("returns")
-        return d
-
-
 def max_moving_average(returns: np.ndarray, window: int = MA_WINDOW) -> tuple[float, float]:
     """(max, last) of the `window`-episode moving average; with fewer episodes, their mean;
     nan with none."""
@@ -128,8 +108,8 @@ def construct_algorithm(env: BodyVecEnv, rsl: dict):
 
 @dataclass
 class PPORun:
-    """One PPO training: the counted episodes' returns in the order they finished (step, then
-    world) and what it cost."""
+    """One PPO training (the evaluation's per task, NGE's fine-tuning per body): the counted
+    episodes' returns in the order they finished (step, then world) and what it cost."""
 
     returns: np.ndarray
     iterations: int
@@ -140,6 +120,42 @@ class PPORun:
     sim_seconds: float  # env.step
     policy_seconds: float  # act, process_env_step, compute_returns
     train_seconds: float  # PPO updates
+    overflow_growths: int = 0  # contact/constraint buffer doublings of the env
+    graph_captured: bool = False  # the env's step ran as a captured graph
+
+    @property
+    def episodes(self) -> int:
+        return int(self.returns.size)
+
+    @property
+    def env_steps_per_s(self) -> float:
+        return self.env_steps / self.seconds if self.seconds > 0 else 0.0
+
+    @property
+    def max_ma25_return(self) -> float:
+        """The paper's metric: the best 25-episode moving average of the returns."""
+        return max_moving_average(self.returns)[0]
+
+    def tail_mean(self, last: int) -> float:
+        """Mean return of the last `last` finished episodes; -inf without them (NGE's fitness)."""
+        tail = self.returns[-last:]
+        return float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf")
+
+    def summary(self) -> dict[str, Any]:
+        """A task's result.json (without its returns: returns.npy holds them)."""
+        best, last = max_moving_average(self.returns)
+        return {
+            "max_ma25_return": best,
+            "final_ma25_return": last,
+            "episodes": self.episodes,
+            "env_steps": self.env_steps,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "env_steps_per_s": self.env_steps_per_s,
+            "unstable_episodes": self.unstable_episodes,
+            "overflow_growths": self.overflow_growths,
+            "graph_captured": self.graph_captured,
+        }
 
 
 def run_ppo(
@@ -226,13 +242,15 @@ def run_ppo(
         sim_seconds=sim,
         policy_seconds=policy,
         train_seconds=train,
+        overflow_growths=env.stats.overflow_growths,
+        graph_captured=env.stats.graph_captured,
     )
     return run, alg
 
 
 def train(
     env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "", progress=None
-) -> tuple[TrainResult, Any]:
+) -> tuple[PPORun, Any]:
     """Train a fresh PPO policy for at least `steps` environment steps (the evaluation: worlds
     spread over the episode, first episodes left out). -> (result, algorithm)."""
     per_iter = env.num_envs * cfg.steps_per_env
@@ -247,25 +265,9 @@ def train(
         if progress is not None:
             progress(it, iterations, fin)
 
-    run, alg = run_ppo(
+    return run_ppo(
         env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=True, skip_first_episodes=True, on_iteration=report
     )
-    secs = run.seconds
-    best, last = max_moving_average(run.returns)
-    res = TrainResult(
-        max_ma25_return=best,
-        final_ma25_return=last,
-        episodes=int(run.returns.size),
-        env_steps=run.env_steps,
-        iterations=run.iterations,
-        seconds=secs,
-        env_steps_per_s=run.env_steps / secs if secs > 0 else 0.0,
-        unstable_episodes=run.unstable_episodes,
-        overflow_growths=env.stats.overflow_growths,
-        graph_captured=env.stats.graph_captured,
-        returns=run.returns.tolist(),
-    )
-    return res, alg
 
 
 @torch.no_grad()
@@ -285,7 +287,6 @@ __all__ = [
     "MA_WINDOW",
     "PPOConfig",
     "PPORun",
-    "TrainResult",
     "construct_algorithm",
     "max_moving_average",
     "policy_rollout",

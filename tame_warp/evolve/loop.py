@@ -145,12 +145,11 @@ def run(cfg: RunConfig, sc: Scenario, sc_overrides: list[str], log=print, given:
     if cfg.out is None and not cfg.resume:
         # no out= given: never reuse a directory, take the next free runs/<name>-N
         base, n = out, 1
-        while runs.RunDir(out).checkpoint.exists() or runs.RunDir(out).checkpoint_prev.exists():
+        while runs.RunDir(out).has_checkpoint():
             out, n = Path(f"{base}-{n}"), n + 1
         cfg.out = str(out)
     rd = runs.RunDir(out)
-    exists = rd.checkpoint.exists() or rd.checkpoint_prev.exists()
-    started = rd.config.exists()  # a run killed before its first checkpoint has only this
+    exists, started = rd.has_checkpoint(), rd.started()  # killed before its first checkpoint: only config.json
     if exists and not cfg.resume:
         raise runs.RunDirError(f"out: {out} already holds a run; pass resume=true to continue it or choose another out")
     if cfg.resume and not exists and not started:

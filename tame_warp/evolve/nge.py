@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -49,8 +49,11 @@ import torch.nn.functional as F
 
 from .. import morphology as M
 from ..schema import key
-from .records import TB_KEYS, BodyRecord, fitness_columns
+from .records import TB_KEYS, BodyRecord, generation_row
 from .strategy import Context, Strategy, register
+
+if TYPE_CHECKING:  # rsl-rl is imported when a body is first fine-tuned
+    from ..evaluate.ppo import PPORun
 
 KEEP_FRACTION = 14 / 24
 TOP_SHARE = 5 / 9  # of the mutated children, the share whose parents come from the kept ones
@@ -86,20 +89,6 @@ def tasks_for(sc):
     return [replace(t, episode_length=int(sc.rollout.steps)) for t in resolve(sc, None)]
 
 
-@dataclass
-class PPOStats:
-    env_steps: int = 0
-    episodes: int = 0
-    fitness: float = float("nan")
-    returns: list = field(default_factory=list)
-    unstable: int = 0
-    overflow_growths: int = 0
-    sim_seconds: float = 0.0  # env.step
-    policy_seconds: float = 0.0  # act + process_env_step + compute_returns
-    train_seconds: float = 0.0  # PPO updates
-    setup_seconds: float = 0.0  # env and algorithm construction
-
-
 def finetune(
     body: M.Morphology,
     sc,
@@ -112,15 +101,14 @@ def finetune(
     ppo=None,
     hidden: int = 192,
     device: str | None = None,
-    last: int = LAST_EPISODES,
     mixed_precision: bool = False,
     on_terrain: bool = True,
-) -> tuple[dict, PPOStats]:
+) -> tuple[dict, PPORun]:
     """PPO fine-tuning of one body's graph policy for at least `steps` env steps on the
     multi-task env. state: {"actor", "critic", "lr"} to start from (None: a fresh policy).
     mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
     on_terrain: the body stands on a terrain of its own (flat ground for scenarios without one).
-    -> (the new state, stats); stats.fitness = mean return of the last `last` finished episodes."""
+    -> (the new state, the PPO run); the body's fitness is `run.tail_mean(LAST_EPISODES)`."""
     from ..evaluate.env import BodyVecEnv
     from ..evaluate.ppo import PPOConfig, run_ppo
     from ..scene import sample_terrain
@@ -147,20 +135,7 @@ def finetune(
                 g["lr"] = alg.learning_rate
 
     run, alg = run_ppo(env, cfg, steps, seed=seed, start=start)
-    allr = run.returns
-    tail = allr[-last:]
-    st = PPOStats(
-        env_steps=run.env_steps,
-        episodes=int(allr.size),
-        returns=allr.tolist(),
-        fitness=float(tail.mean()) if tail.size and np.isfinite(tail).all() else float("-inf"),
-        unstable=run.unstable_episodes,
-        overflow_growths=env.stats.overflow_growths,
-        sim_seconds=run.sim_seconds,
-        policy_seconds=run.policy_seconds,
-        train_seconds=run.train_seconds,
-        setup_seconds=env_seconds + run.setup_seconds,
-    )
+    run.setup_seconds += env_seconds  # the env's construction too
     new_state = {
         "actor": {k: v.detach().cpu().clone() for k, v in alg.actor.state_dict().items()},
         "critic": {k: v.detach().cpu().clone() for k, v in alg.critic.state_dict().items()},
@@ -168,7 +143,7 @@ def finetune(
         "joint_nodes": body.joint_nodes(),
     }
     env.close()
-    return new_state, st
+    return new_state, run
 
 
 def child_state(parent_state: dict, child: M.Morphology, origin: list[int]) -> dict:
@@ -423,45 +398,46 @@ class NGE(Strategy):
             gen,
         )
 
-    def _row(self, g, t0, stats: list[PPOStats], n_children, info, value_loss) -> dict[str, Any]:
+    def _row(self, g, t0, stats: list[PPORun], n_children, info, value_loss) -> dict[str, Any]:
         records = self.ctx.records
         members = [records.bodies[i] for i in self.population]
         steps = sum(s.env_steps for s in stats)
         self.total_env_steps += steps
-        unstable = [i for i, s in zip(self.population, stats) if s.unstable]
-        row = {
-            "generation": g,
-            # over the current population (a culled body's fitness is never re-measured)
-            **fitness_columns(members),
-            "n_bodies": len(records.bodies),
-            "children": n_children,
+        unstable = [i for i, s in zip(self.population, stats) if s.unstable_episodes]
+        extra = {
             "population": list(self.population),
-            "seconds": time.perf_counter() - t0,
-            "sim_seconds": sum(s.sim_seconds for s in stats),
-            "train_seconds": sum(s.train_seconds for s in stats),
             "policy_seconds": sum(s.policy_seconds for s in stats),
             "setup_seconds": sum(s.setup_seconds for s in stats),
-            "classifier_accuracy": None,
-            "classifier_loss": None,
             "value_loss": value_loss,
             "pruned": info.get("pruned", False),
             "candidates": info.get("candidates", 0),
             "env_steps": steps,
             "total_env_steps": self.total_env_steps,
             "episodes": sum(s.episodes for s in stats),
-            "invalid_episodes": sum(s.unstable for s in stats),
+        }
+        faults = {
+            "invalid_episodes": sum(s.unstable_episodes for s in stats),
             "unstable_bodies": unstable,
             "overflow_retries": sum(s.overflow_growths for s in stats),
-            "solver_warnings": 0,
-            "mean_joints": float(np.mean([b.morphology.num_joints for b in members])),
         }
+        # the fitness columns over the current population (a culled body's fitness is never re-measured)
+        row = generation_row(
+            records,
+            g,
+            t0,
+            members,
+            children=n_children,
+            sim_seconds=sum(s.sim_seconds for s in stats),
+            train_seconds=sum(s.train_seconds for s in stats),
+            faults=faults,
+            extra=extra,
+        )
         if g == 0:
             row["steps_per_generation"] = self.steps_per_generation()
             row["ppo_steps_per_env"] = self.rollout_length()
             row["ppo_mixed_precision"] = self.mixed_precision
             row["planned_env_steps"] = self.planned_env_steps()
             row["tame_env_steps"] = self.tame_env_steps()
-            row["initial_sim_seconds"] = 0.0
         return row
 
     # ---- the strategy ------------------------------------------------------------------------
@@ -502,9 +478,9 @@ class NGE(Strategy):
                 mixed_precision=self.mixed_precision,
             )
             self.policies[i] = state
-            rec.fitness = st.fitness
-            rec.fitness_history.append([g, st.fitness])
-            rec.valid_episodes = max(0, cfg.episodes - st.unstable)
+            rec.fitness = st.tail_mean(LAST_EPISODES)
+            rec.fitness_history.append([g, rec.fitness])
+            rec.valid_episodes = max(0, cfg.episodes - st.unstable_episodes)
             stats.append(st)
         value_loss = self._train_value(g)
         return self._row(g, t0, stats, len(kids), info, value_loss)
@@ -543,7 +519,6 @@ def _num(v) -> str:
 __all__ = [
     "NGE",
     "NGEPrune",
-    "PPOStats",
     "ValueNet",
     "child_state",
     "finetune",

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,6 +90,52 @@ def fitness_columns(bodies: Sequence[BodyRecord]) -> dict[str, Any]:
         "top5_mean_fitness": float(top5.mean()) if top5.size else None,
         "best_id": best_body(bodies).id,
     }
+
+
+FAULT_COLUMNS = ("invalid_episodes", "unstable_bodies", "overflow_retries", "solver_warnings")
+
+
+def generation_row(
+    records: Records,
+    generation: int,
+    t0: float,
+    scored: Sequence[BodyRecord],
+    *,
+    children: int,
+    sim_seconds: float,
+    train_seconds: float = 0.0,
+    classifier_accuracy: float | None = None,
+    classifier_loss: float | None = None,
+    faults: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The one generations.jsonl row builder of every algorithm: the fitness columns over the
+    bodies it `scored` (TAME: every stored body; NGE: its population), what the generation made
+    and cost, its physics-fault counts (`FAULT_COLUMNS`), the algorithm's own `extra` columns, and
+    in generation 0 the initial population's cost and faults."""
+    faults = faults or {}
+    row = {
+        "generation": generation,
+        **fitness_columns(scored),
+        "n_bodies": len(records.bodies),
+        "children": children,
+        "seconds": time.perf_counter() - t0,
+        "sim_seconds": sim_seconds,
+        "train_seconds": train_seconds,
+        "classifier_accuracy": classifier_accuracy,
+        "classifier_loss": classifier_loss,
+        **(extra or {}),
+        "invalid_episodes": faults.get("invalid_episodes", 0),
+        "unstable_bodies": faults.get("unstable_bodies", []),
+        "overflow_retries": faults.get("overflow_retries", 0),
+        "solver_warnings": faults.get("solver_warnings", 0),
+        "mean_joints": float(np.mean([b.morphology.num_joints for b in scored])) if scored else None,
+    }
+    if generation == 0:
+        row["initial_sim_seconds"] = records.initial_sim_seconds  # the initial population's rollouts
+        for name, value in records.initial_faults.items():
+            row[f"initial_{name}"] = value
+    return row
 
 
 class Records:

@@ -19,7 +19,7 @@ from .. import faults
 from .. import morphology as M
 from ..rollout import Rollouts, collect
 from ..schema import key
-from .records import BodyRecord, Records, fitness_columns
+from .records import BodyRecord, generation_row
 from .strategy import Context, Strategy, register
 
 if TYPE_CHECKING:  # torch is imported when a run first trains
@@ -49,41 +49,6 @@ def select_parents(ranking: Sequence[int], population: int, elite: int, top_frac
         else:
             parents.append(int(ranking[int(rng.integers(0, n_top))]))
     return parents
-
-
-def classifier_row(
-    records: Records,
-    generation: int,
-    t0: float,
-    sim: float,
-    stats,
-    acc: float | None,
-    n_children: int,
-    fault_counts: dict[str, Any],
-) -> dict[str, Any]:
-    """The generations.jsonl row of a classifier-family generation (over every stored body)."""
-    bodies = records.bodies
-    row = {
-        "generation": generation,
-        **fitness_columns(bodies),
-        "n_bodies": len(bodies),
-        "children": n_children,
-        "seconds": time.perf_counter() - t0,
-        "sim_seconds": sim,
-        "train_seconds": stats.seconds if stats else 0.0,
-        "classifier_accuracy": acc,
-        "classifier_loss": stats.loss if stats else None,
-        "invalid_episodes": fault_counts.get("invalid_episodes", 0),
-        "unstable_bodies": fault_counts.get("unstable_bodies", []),
-        "overflow_retries": fault_counts.get("overflow_retries", 0),
-        "solver_warnings": fault_counts.get("solver_warnings", 0),
-        "mean_joints": float(np.mean([b.morphology.num_joints for b in bodies])),
-    }
-    if generation == 0:
-        row["initial_sim_seconds"] = records.initial_sim_seconds  # the 2 x population start
-        for name, value in records.initial_faults.items():
-            row[f"initial_{name}"] = value
-    return row
 
 
 @register("tame")
@@ -235,7 +200,18 @@ class TAME(Strategy):
             kids = [ctx.records.new_body(M.mutate(bodies[p].morphology, sc, ctx.rng), p, g + 1) for p in parents]
             r = self.collect(kids, g)
             n_children, sim, fault_counts = len(kids), r.sim_seconds + r.setup_seconds, self.fault_counts(kids, r)
-        return classifier_row(ctx.records, g, t0, sim, stats, acc, n_children, fault_counts)
+        return generation_row(
+            ctx.records,
+            g,
+            t0,
+            ctx.records.bodies,
+            children=n_children,
+            sim_seconds=sim,
+            train_seconds=stats.seconds if stats else 0.0,
+            classifier_accuracy=acc,
+            classifier_loss=stats.loss if stats else None,
+            faults=fault_counts,
+        )
 
     def postfix(self, row: dict[str, Any]) -> dict[str, str]:
         return {
@@ -301,7 +277,7 @@ class Random(Strategy):
         return None
 
     def generation(self, g: int, t0: float) -> dict[str, Any]:
-        return classifier_row(self.ctx.records, g, t0, 0.0, None, None, 0, {})
+        return generation_row(self.ctx.records, g, t0, self.ctx.records.bodies, children=0, sim_seconds=0.0)
 
 
 @register("varea")
@@ -314,4 +290,4 @@ class VarEA(TAME):
         return variance_fitness(self.buffer), None
 
 
-__all__ = ["TAME", "TAMR", "Random", "VarEA", "classifier_row", "fresh_classifier", "select_parents"]
+__all__ = ["TAME", "TAMR", "Random", "VarEA", "fresh_classifier", "select_parents"]
