@@ -22,7 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-# the smallest runs that still exercise each algorithm's whole generation (NGE: a few PPO updates)
+# the smallest runs that still exercise each algorithm's whole generation (NGE: a few PPO updates).
+# nge_steps= / nge_prune_from= are the keys' spellings before they became nge.steps= / nge.prune_from=:
+# every commit reads them (newer ones with a note), so one set of words compares any two commits
 RUNS = {
     "tame": ["scenario=2d", "algo=tame"],
     "tamr": ["scenario=2d", "algo=tamr"],
