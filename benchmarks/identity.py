@@ -65,12 +65,18 @@ def main() -> int:
     ap.add_argument("--json", required=True, help="where to write {run: {file: sha256}}")
     ap.add_argument("--compare", help="an earlier JSON of this script: exit 1 if any hash differs")
     ap.add_argument("--only", nargs="*", choices=sorted(RUNS), help="a subset of the runs")
+    ap.add_argument(
+        "--words",
+        nargs="*",
+        default=[],
+        help="evolve words added to every run (classifier.layout=padded: the padded q_phi)",
+    )
     args = ap.parse_args()
     hashes = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only or RUNS:
             t0 = time.perf_counter()
-            hashes[name] = run_one(RUNS[name], Path(tmp) / name)
+            hashes[name] = run_one(RUNS[name] + args.words, Path(tmp) / name)
             print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
     Path(args.json).write_text(json.dumps(hashes, indent=1) + "\n")
     if args.compare:
