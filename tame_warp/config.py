@@ -25,12 +25,6 @@ PRESETS = ("none", "smoke")
 SCENARIO_SECTIONS = tuple(SECTIONS)
 
 
-def registered_algorithms() -> tuple[str, ...]:
-    """What `algo=` accepts: the strategy registry (`registry.ALGORITHMS`, filled by
-    `evolve.strategy.register`)."""
-    return ALGORITHMS.names()
-
-
 def _non_empty_out(name: str, value: str | None) -> None:
     if value is not None and not value.strip():
         raise ConfigError(f"{name}: must be a non-empty path (leave it out for runs/<scenario>-<algo>-s<seed>)")
@@ -88,7 +82,7 @@ class RunConfig:
         "a registered algorithm (`evolve.strategy.register`): `tamr` ranks random bodies once, `random` is "
         "one random body, `varea` scores final-state variance, `nge`/`nge_prune` are task-supervised "
         "([baselines.md](baselines.md))",
-        choices=registered_algorithms,
+        choices=ALGORITHMS.names,  # the strategy registry, read when a value is checked
     )
     generations: int = key(60, "generations of the loop", lo=0, hi=100000)
     population: int = key(

@@ -122,8 +122,8 @@ class RunDir:
         return self.has_checkpoint() or self.config.exists()
 
     # relative names, for the packers that copy a run's files (shipping)
-    RECORD_FILES = (f"{EVAL}/{EvalDir.REPORT}", f"{EVAL}/{EvalDir.SETTINGS}", BEST, GENERATIONS, CONFIG_YAML, CONFIG,
-                    CELL, EVOLVED)  # fmt: skip
+    RECORD_FILES: tuple[str, ...] = (f"{EVAL}/{EvalDir.REPORT}", f"{EVAL}/{EvalDir.SETTINGS}", BEST, GENERATIONS)
+    RECORD_FILES += (CONFIG_YAML, CONFIG, CELL, EVOLVED)
     """What a finished cell keeps in a committed record."""
 
 

@@ -229,7 +229,10 @@ def _read_yaml(name: str) -> dict[str, Any]:
     files = scenario_files()
     if name not in files:
         raise ConfigError(f"scenario: unknown scenario {name!r}; allowed: {', '.join(sorted(files))}")
-    data = yaml.safe_load(files[name].read_text())
+    try:
+        data = yaml.safe_load(files[name].read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"scenario: {files[name]} is not valid YAML ({str(exc).splitlines()[0]})") from None
     if isinstance(data, dict) and data.get("name") != name:
         raise ConfigError(f"name: {data.get('name')!r} in {files[name]} must be the file's name, {name!r}")
     return data

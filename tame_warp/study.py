@@ -35,10 +35,11 @@ import yaml
 
 from . import runs, table
 from .cli import main_guard
-from .config import build, registered_algorithms
+from .config import build
 from .evaluate import KEYS as EVAL_SCHEMA
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
+from .registry import ALGORITHMS
 from .runs import RunDirError, check_run_dir, is_finished
 from .scenarios import ConfigError, load_scenario, scenario_names
 from .schema import MISSING, Sweep, check, key, parse_overrides, specs, str_list, to_word, usage
@@ -64,7 +65,7 @@ DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.m
 
 def study_methods() -> tuple[str, ...]:
     """What `algos=` accepts: every registered algorithm and `human`."""
-    return (*registered_algorithms(), HUMAN)
+    return (*ALGORITHMS.names(), HUMAN)
 
 
 def _mapping(where: str, value: Any) -> dict[str, Any]:
@@ -527,18 +528,19 @@ def execute(cfg: StudyConfig, log=print) -> int:
     """Run every unfinished run of the study; returns 0 when all are finished, 1 otherwise."""
     specs = plan(cfg)
     out = Path(cfg.out)
+    where = runs.StudyDir(out)
     for s in specs:  # a cell made under other rules is neither skipped as finished nor resumed
-        check_run_dir(runs.StudyDir(out).cell(s.id).path)
+        check_run_dir(where.cell(s.id).path)
     out.mkdir(parents=True, exist_ok=True)
     runs.check_writable(out)
     runs.atomic_write_text(
-        runs.StudyDir(out).resolved,
+        where.resolved,
         yaml.safe_dump({"config": dataclasses.asdict(cfg), "runs": [s.to_dict() for s in specs]}, sort_keys=False),
     )
     rec = Recorder(out, specs)
     todo = []
     for s in specs:
-        if is_finished(runs.StudyDir(out).cell(s.id).path):
+        if is_finished(where.cell(s.id).path):
             rec.set(s.id, state="finished", skipped=True)
         else:
             todo.append(s)
@@ -560,7 +562,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
         pending: dict[Any, tuple[RunSpec, int]] = {}
 
         def submit(s: RunSpec, attempt: int) -> None:
-            ref = task.remote(s, str(runs.StudyDir(out).cell(s.id).path), device, threads, cfg.video)
+            ref = task.remote(s, str(where.cell(s.id).path), device, threads, cfg.video)
             pending[ref] = (s, attempt)
             rec.set(s.id, state="running", attempts=attempt)
 
@@ -579,7 +581,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
                     "error": f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}",
                     "traceback": str(exc),
                 }
-            if info.get("ok") and is_finished(runs.StudyDir(out).cell(s.id).path):
+            if info.get("ok") and is_finished(where.cell(s.id).path):
                 done_n += 1
                 rec.set(
                     s.id,
@@ -602,7 +604,7 @@ def execute(cfg: StudyConfig, log=print) -> int:
                 submit(s, attempt + 1)
             else:
                 rec.set(s.id, state="failed", error=err, stage=info.get("stage"))
-                log(f"{s.id}: failed in {info.get('stage')} ({err}); recorded in {runs.StudyDir(out).failures}")
+                log(f"{s.id}: failed in {info.get('stage')} ({err}); recorded in {where.failures}")
     failed = [k for k, v in rec.status.items() if v["state"] != "finished"]
     try:
         paths = table.write(out)

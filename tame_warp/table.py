@@ -201,7 +201,8 @@ def read_run(rd: Path) -> Run | None:
 
 def collect(study: str | Path) -> list[Run]:
     study = Path(study)
-    root = StudyDir(study).runs if StudyDir(study).runs.is_dir() else study
+    cells = StudyDir(study).runs
+    root = cells if cells.is_dir() else study
     out = []
     old = []
     for rd in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:

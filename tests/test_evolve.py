@@ -39,11 +39,12 @@ def test_selection_rule_picks_the_spec_parents():
 
 
 def test_every_algo_the_config_accepts_is_a_registered_strategy():
-    from tame_warp.config import ConfigError, registered_algorithms
+    from tame_warp.config import ConfigError
     from tame_warp.evolve.strategy import strategy_class
+    from tame_warp.registry import ALGORITHMS
 
-    assert evolve.algorithms() == registered_algorithms() == ("tame", "tamr", "random", "varea", "nge", "nge_prune")
-    for name in registered_algorithms():
+    assert evolve.algorithms() == ALGORITHMS.names() == ("tame", "tamr", "random", "varea", "nge", "nge_prune")
+    for name in ALGORITHMS.names():
         assert strategy_class(name).name == name
     with pytest.raises(ConfigError, match=r"^algo: 'nope' is not one of tame, tamr, random, varea, nge, nge_prune$"):
         strategy_class("nope")

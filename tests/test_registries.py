@@ -16,7 +16,6 @@ from tame_warp.config import (
     build,
     flat_run,
     from_values,
-    registered_algorithms,
     run_from_words,
     run_keys,
 )
@@ -77,7 +76,7 @@ def shortest_strategy():
 
 
 def test_a_new_scenario_and_a_new_algorithm_need_no_list_edited(flat_scenario, shortest_strategy, tmp_path):
-    assert flat_scenario in scenario_names() and shortest_strategy in registered_algorithms()
+    assert flat_scenario in scenario_names() and shortest_strategy in ALGORITHMS.names()
     sc = load_scenario(flat_scenario)
     assert sc.terrain.kind == "none" and sc.rollout.steps == 40
     cfg, sc2, _ = run_from_words([f"scenario={flat_scenario}", f"algo={shortest_strategy}", "seed=3"])
@@ -155,3 +154,11 @@ def test_a_committed_record_reads_as_the_run_it_was(path):
     now, sc, ov = run_from_words(words)
     new, new_sc, _ = resumed_config(saved, now, sc, ov, given={"scenario", "out", "resume"})
     assert new.algo == cfg.algo and new.seed == cfg.seed and new_sc == scenario_from_dict(saved["scenario"])
+
+
+def test_a_broken_scenario_file_is_one_line(tmp_path, monkeypatch):
+    (tmp_path / "broken.yaml").write_text("name: broken\nkind: [locomotion\n")
+    monkeypatch.setenv(SCENARIO_PATH_ENV, str(tmp_path))
+    with pytest.raises(ConfigError, match=r"^scenario: .*broken.yaml is not valid YAML \(") as exc:
+        load_scenario("broken")
+    assert "\n" not in str(exc.value)
