@@ -39,6 +39,7 @@ from .config import build
 from .evaluate import KEYS as EVAL_SCHEMA
 from .evaluate import config_from_pairs, evaluate
 from .evaluate.tasks import resolve
+from .morphology.predefined import PREDEFINED_BODIES
 from .registry import ALGORITHMS
 from .runs import RunDirError, check_run_dir, is_finished
 from .scenarios import ConfigError, load_scenario, scenario_names
@@ -349,6 +350,11 @@ def plan(cfg: StudyConfig) -> list[RunSpec]:
                     continue
                 methods.append((f"tame+{name}", "tame", name, keys))
         human_body = load_scenario(s).evaluation.human
+        if human_body is not None and human_body not in PREDEFINED_BODIES:
+            raise ConfigError(
+                f"evaluation.human: {human_body!r} (scenario {s}) is not a predefined body; "
+                f"allowed: {', '.join(PREDEFINED_BODIES)} or null"
+            )
         for method, algo, abl, keys in methods:
             if algo == HUMAN and human_body is None:
                 continue  # no human design (3d: the paper's '-')

@@ -4,6 +4,7 @@ a YAML file, adding an algorithm is registering a strategy; nothing else is edit
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -162,3 +163,10 @@ def test_a_broken_scenario_file_is_one_line(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match=r"^scenario: .*broken.yaml is not valid YAML \(") as exc:
         load_scenario("broken")
     assert "\n" not in str(exc.value)
+
+
+def test_a_scenario_naming_an_unknown_human_body_is_refused_by_the_study(flat_scenario, tmp_path):
+    path = Path(os.environ[SCENARIO_PATH_ENV]) / f"{flat_scenario}.yaml"
+    path.write_text(path.read_text().replace("human: cheetah", "human: robot"))
+    with pytest.raises(ConfigError, match=r"^evaluation.human: 'robot' \(scenario flat2d\) is not a predefined body"):
+        parse_study({"out": str(tmp_path / "s"), "scenarios": [flat_scenario], "algos": ["human"], "seeds": 1})
