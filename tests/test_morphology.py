@@ -842,3 +842,14 @@ def test_predefined_bodies_pass_ranges(scenarios):
         assert r.num_joints >= scenarios[name].morphology.min_joints
         assert r.nodes[0].joint is None and r.nodes[0].extent.tolist() == [0.001, 0.0, 0.0]  # the base
         assert sum(n.extent[0] for n in r.nodes[1:]) == pytest.approx(1.7)  # links 0.6 + 0.6 + 0.5
+
+
+def test_line_graph_adjacency_counts_each_listed_edge():
+    """SPEC 4: the release lists every directed line-graph edge twice; row i sums over sources j."""
+    from tame_warp.morphology import adjacency
+
+    edges = np.array([[0, 0, 1, 1, 1, 1, 2, 2], [1, 1, 0, 0, 2, 2, 1, 1]])  # joints 0-1-2 in a chain, doubled
+    want = np.zeros((4, 4), dtype=np.float32)
+    want[1, 0] = want[0, 1] = want[2, 1] = want[1, 2] = 2.0  # row 3: padding
+    np.testing.assert_array_equal(adjacency(edges, 4), want)
+    assert adjacency(np.zeros((2, 0), dtype=np.int64), 2).sum() == 0
