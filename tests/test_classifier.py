@@ -117,6 +117,32 @@ def test_packed_graphs_match_pyg_and_the_padded_forward(aggr):
         start += J
 
 
+@pytest.mark.parametrize("aggr", ["add", "mean"])
+def test_sparse_aggregation_equals_the_index_path(aggr, monkeypatch):
+    """The CSR product (fp32) and the index_add path (bf16's) give the same logits and the same
+    gradients; a 1-joint body (a node with no edges) included."""
+    from tame_warp.classifier import models as M
+
+    bodies = _bodies(SC2D, 8, seed=11)
+    one = next(b for b in (sample(SC2D, np.random.default_rng(s)) for s in range(200)) if b.num_joints >= 2)
+    bodies.append(Morphology(one.scenario, [n.copy() for n in one.nodes[:2]]))  # 1 joint: no edges
+    buf = _buffer(SC2D, bodies, episodes=3)
+    x, edges, labels, _ = buf.batch(buf.valid_indices(), torch.Generator().manual_seed(0), packed=True)
+    assert int(buf.num_joints.min()) == 1
+    results = []
+    for sparse in (True, False):
+        monkeypatch.setattr(M, "sparse_supported", lambda dt, s=sparse: s and dt == torch.float32)
+        torch.manual_seed(3)
+        model = GraphClassifier(buf.input_dim(), aggr=aggr, precision="fp32")
+        logits = model(x, edges)
+        torch.nn.functional.cross_entropy(logits, labels).backward()
+        results.append((logits.detach(), [p.grad.clone() for p in model.parameters()]))
+    (la, ga), (lb, gb) = results
+    torch.testing.assert_close(la, lb, rtol=1e-5, atol=1e-6)
+    for a, b in zip(ga, gb):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
 def test_packed_training_and_fitness_reproduce_the_padded_ones():
     """The same batches (permutation, last partial batch, noise draws), the same mathematics: the
     loss, the trained weights and every body's fitness agree to float rounding."""

@@ -22,6 +22,9 @@ native bf16.
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
+
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -30,6 +33,11 @@ from ..morphology import feature_dim, flat_dim
 from ..scenarios import Scenario, max_joints
 from .buffer import ClassifierBuffer, PackedEdges, state_slots
 from .config import AGGRS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig, resolve_model_kind
+
+
+# torch warns once per process that CSR tensors are "beta"; the two products used here (CSR x
+# dense, forward and transposed) are checked against the index path and PyG (tests/test_classifier.py)
+warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta", category=UserWarning)
 
 
 def bf16_supported() -> bool:
@@ -51,9 +59,58 @@ def resolve_precision(precision: str = "auto", device: torch.device | str = "cpu
     return "fp32"
 
 
-def aggregate(adj: torch.Tensor | PackedEdges, weight: torch.Tensor | None, h: torch.Tensor) -> torch.Tensor:
-    """sum_{j -> i} w_ji h_j: a batched matmul on padded graphs, a weighted index_add over the
-    edges of packed ones (`weight`: the edges' weights in h's dtype)."""
+@dataclass
+class EdgeOperator:
+    """A packed batch's weighted edges as a sparse matrix (CSR, rows = destination nodes) and its
+    transpose: the sum over incoming edges is one sparse-dense product, forward and backward.
+    On a 2-core EPYC (AVX2, one thread) a 128-graph batch of ~7-joint bodies aggregates its
+    192-wide messages in 0.2 ms this way against 3.5 ms as index_select + index_add
+    (docs/benchmarks.md)."""
+
+    a: torch.Tensor  # (nodes, nodes) sparse CSR: a[i, j] = weight of edge j -> i
+    at: torch.Tensor  # its transpose, for the backward
+
+    @classmethod
+    def of(cls, edges: PackedEdges, weight: torch.Tensor) -> EdgeOperator:
+        """Edges sorted by destination (as `pack` makes them), with these weights."""
+        n = edges.nodes
+
+        def csr(rows: torch.Tensor, cols: torch.Tensor, vals: torch.Tensor) -> torch.Tensor:
+            crow = torch.zeros(n + 1, dtype=torch.int64, device=rows.device)
+            torch.cumsum(torch.bincount(rows, minlength=n), 0, out=crow[1:])
+            return torch.sparse_csr_tensor(crow, cols, vals, (n, n), check_invariants=False)
+
+        by_src = torch.argsort(edges.src, stable=True)
+        return cls(
+            csr(edges.dst, edges.src, weight),
+            csr(edges.src.index_select(0, by_src), edges.dst.index_select(0, by_src), weight.index_select(0, by_src)),
+        )
+
+
+class SparseAggregate(torch.autograd.Function):
+    """a @ h with the gradient at @ g (torch would transpose the CSR matrix on every backward)."""
+
+    @staticmethod
+    def forward(ctx, op: EdgeOperator, h: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        ctx.op = op
+        return torch.sparse.mm(op.a, h)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[None, torch.Tensor]:  # type: ignore[override]
+        return None, torch.sparse.mm(ctx.op.at, grad.contiguous())
+
+
+def sparse_supported(dtype: torch.dtype) -> bool:
+    """torch's CPU sparse-dense product has no bfloat16 kernel: bf16 aggregates by index_add."""
+    return dtype == torch.float32
+
+
+def aggregate(adj: torch.Tensor | PackedEdges | EdgeOperator, weight: torch.Tensor | None, h: torch.Tensor) -> torch.Tensor:
+    """sum_{j -> i} w_ji h_j: a batched matmul on padded graphs, a sparse product over the edges
+    of packed ones (`EdgeOperator`), or a weighted index_add over them (`PackedEdges`,
+    `weight`: the edges' weights in h's dtype)."""
+    if isinstance(adj, EdgeOperator):
+        return SparseAggregate.apply(adj, h)
     if isinstance(adj, PackedEdges):
         assert weight is not None, "packed edges carry their weights"
         msg = h.index_select(0, adj.src) * weight[:, None]
@@ -82,7 +139,7 @@ class DenseGraphConv(nn.Module):
     def forward(
         self,
         x: torch.Tensor,
-        adj: torch.Tensor | PackedEdges,
+        adj: torch.Tensor | PackedEdges | EdgeOperator,
         fused: bool = True,
         dtype: torch.dtype | None = None,
         weight: torch.Tensor | None = None,
@@ -149,17 +206,19 @@ class GraphClassifier(nn.Module):
         dtype = _dtype_of(self.precision)
         h = x if dtype is None else x.to(dtype)
         weight = None
+        a: torch.Tensor | PackedEdges | EdgeOperator = adj
         if isinstance(adj, PackedEdges):
-            a = adj
             weight = adj.weight
             if self.aggr == "mean":
                 deg = torch.zeros(adj.nodes, dtype=weight.dtype, device=weight.device).index_add_(0, adj.dst, weight)
                 weight = weight / deg.index_select(0, adj.dst).clamp_min(1.0)
             weight = weight if dtype is None else weight.to(dtype)
+            if sparse_supported(weight.dtype):
+                a = EdgeOperator.of(adj, weight)  # one operator for every layer
         else:
             if self.aggr == "mean":
                 adj = adj / adj.sum(dim=-1, keepdim=True).clamp_min(1.0)
-            a = adj if dtype is None else adj.to(dtype)  # type: ignore[assignment]  # a dense adjacency here
+            a = adj if dtype is None else adj.to(dtype)
         for conv in self.convs:
             h = F.relu(conv(h, a, self.fused, dtype, weight))
         w: torch.Tensor = self.head.weight
