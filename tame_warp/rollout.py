@@ -62,6 +62,15 @@ class Rollouts:
         return int(sum((~v).sum() for v in self.valid))
 
 
+
+def usable_cores() -> int:
+    """The cores this process may run on (taskset / cgroup affinity), not the machine's count:
+    a run pinned to one core gets one rollout thread, not os.cpu_count() threads fighting for it."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no affinity on this platform
+        return os.cpu_count() or 1
+
 def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
     """-> (backend, device). device is a Warp device string for mjwarp, 'cpu' for native."""
     if backend not in BACKENDS:
@@ -135,7 +144,7 @@ def collect(
     if backend == "native":
         from mujoco import rollout as mj_rollout
 
-        pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)  # one thread pool per call
+        pool = mj_rollout.Rollout(nthread=nthread or usable_cores())  # one thread pool per call
         try:
             return _collect_native(
                 bodies, sc, episodes, rng, out, pool, terrains, labels, reset_noise, same_primitive, flat

@@ -12,14 +12,13 @@ as the padded model's (padding is inert, `tests/test_scene.py::test_padding_is_i
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from .morphology import Morphology
-from .rollout import initial_state, labels_for_batch, native_trajectories
+from .rollout import initial_state, labels_for_batch, native_trajectories, usable_cores
 from .scenarios import Scenario
 from .scene import MAX_SLOTS, PopulationModel, build_population, sample_terrain
 
@@ -100,7 +99,7 @@ def record(
     lab = labels_for_batch(pm, episodes, rng, labels, same_primitive)
     qpos0, qvel0 = initial_state(pm, episodes, rng if reset_noise else None)
     m = pm.model
-    pool = mj_rollout.Rollout(nthread=nthread or os.cpu_count() or 1)
+    pool = mj_rollout.Rollout(nthread=nthread or usable_cores())
     try:
         traj = native_trajectories(pm, lab, qpos0, qvel0, pool)
     finally:
