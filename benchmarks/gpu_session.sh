@@ -7,6 +7,8 @@
 #   bash benchmarks/gpu_session.sh evolve     # the full 2d TAME run on the GPU (resumes if cut off)
 #   bash benchmarks/gpu_session.sh terrain    # a generation's rollouts, box columns vs height field (2d, 3d)
 #   bash benchmarks/gpu_session.sh classifier # a 2d generation's q_phi training (15 epochs) and scoring, 1,500 bodies
+#   PARITY="3d" bash benchmarks/gpu_session.sh parity  # issue 23: SPEC 9 parity, mjwarp on cuda:0 vs native (16 cores)
+#   PARITY="2d,3d" FLAT=1 bash benchmarks/gpu_session.sh parity  # the same on flat ground
 set -u
 out=${OUT:-/tmp}
 stage=${1:?stage}
@@ -25,6 +27,11 @@ case "$stage" in
   classifier)
     timeout "${CLASSIFIER_LIMIT:-300}" python3 benchmarks/classifier_packed.py --device cuda:0 --epochs 15 --threads 1 \
       --bodies 1500 --reps 2 --no-pyg --json "$out/gpu_classifier_generation.json" 2>&1 | tail -8
+    ;;
+  parity)
+    flat=""; tag=columns; [ -n "${FLAT:-}" ] && flat="--flat" && tag=flat
+    timeout "${PARITY_LIMIT:-560}" python3 benchmarks/parity.py --bodies 216 --episodes 8 --scenarios "${PARITY:-3d}" \
+      --device cuda:0 $flat --out "$out/gpu_parity_spec9_${tag}_${PARITY:-3d}.json" 2>&1 | grep -v "^Module\|^Warp" | tail -6
     ;;
   evaluate)
     timeout 300 python3 benchmarks/evaluate.py --envs 64 1024 4096 --device cuda:0 --iterations 20 \

@@ -1,4 +1,4 @@
-"""Backend parity (SPEC 9) measured over sampled bodies: mjwarp (Warp CPU device) vs native, next to chaos.
+"""Backend parity (SPEC 9) measured over sampled bodies: mjwarp (the Warp CPU device, or --device cuda:0) vs native, next to chaos.
 
     python benchmarks/parity.py [--bodies 216] [--episodes 32] [--seed 0] [--flat] [--step] [--out FILE.json]
 
@@ -85,7 +85,7 @@ def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
     return sc, bodies, terrains, labels
 
 
-def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
+def measure(name: str, n: int, episodes: int, seed: int, overrides=(), device: str = "cpu") -> dict:
     sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
     t0 = time.perf_counter()
     native = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains)
@@ -96,7 +96,7 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
         episodes,
         np.random.default_rng(1),
         backend="mjwarp",
-        device="cpu",
+        device=device,
         labels=labels,
         terrains=terrains,
         slots=24,
@@ -105,7 +105,7 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
     chaos = chaos_rollouts(bodies, sc, labels, terrains)
     t3 = time.perf_counter()
     warp_chaos = chaos_rollouts(
-        bodies, sc, labels, terrains, backend="mjwarp", device="cpu", slots=24, start=FLOAT32_CHAOS_START
+        bodies, sc, labels, terrains, backend="mjwarp", device=device, slots=24, start=FLOAT32_CHAOS_START
     )
     t4 = time.perf_counter()
     backends, own = compare(native, warp, sc), compare(native, chaos, sc)
@@ -122,6 +122,7 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=()) -> dict:
     return {
         "scenario": name,
         "overrides": list(overrides),
+        "mjwarp_device": device,
         "terrain": sc.terrain.form if sc.terrain.kind != "none" else "none",
         "bodies": n,
         "episodes": episodes,
@@ -186,12 +187,16 @@ def main() -> None:
     ap.add_argument("--scenarios", default="2d,3d,reach,push")
     ap.add_argument("--flat", action="store_true", help="terrain.kind=none for the locomotion scenarios")
     ap.add_argument("--step", action="store_true", help="one-step agreement from shared states instead")
+    ap.add_argument("--device", default="cpu", help="Warp device of the mjwarp rollouts (cpu, cuda:0)")
     ap.add_argument("--out")
     a = ap.parse_args()
     rows = []
     for name in a.scenarios.split(","):
         over = ["terrain.kind=none"] if a.flat and name in ("2d", "3d", "cheetah") else []
-        row = (measure_steps if a.step else measure)(name, a.bodies, a.episodes, a.seed, over)
+        if a.step:
+            row = measure_steps(name, a.bodies, a.episodes, a.seed, over)
+        else:
+            row = measure(name, a.bodies, a.episodes, a.seed, over, a.device)
         print(json.dumps(row), flush=True)
         rows.append(row)
     if a.out:
