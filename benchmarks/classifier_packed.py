@@ -14,6 +14,10 @@ Per buffer and thread count, each variant trains one epoch over every sample (ba
 - pyg: the release's way, `torch_geometric.loader.DataLoader` over one `Data` object per sample
   (x = node features + state, the doubled edge list, y), shuffled, collated per batch, PyG's
   GraphConv layers; scoring batches of 4,096 through the same DataLoader.
+- floor: only the matrix products of the packed variant's training steps (the same shapes, the
+  forward's and the backward's, on preallocated tensors): what the same arithmetic costs at
+  this CPU's sgemm rate with no other work. The reference cannot be beaten by more than its
+  time over the floor's.
 The variants run round-robin `--reps` times; the table gives the median samples per second.
 """
 
@@ -80,6 +84,42 @@ def ours(buf, layout: str, epochs: int = 1):
         sync(buf.device)
 
     return epoch, score
+
+
+def matmul_floor(buf, batch_size: int = 128, hidden: int = 192):
+    """One epoch of the packed training step's matrix products alone: per batch (its real joint
+    count n) the forward's 7 and the backward's 10 products of `GraphClassifier` (first layer
+    [x, Ax] @ W, then per layer x W_root and x W_rel, the head) with the same shapes."""
+    d = buf.input_dim()
+    counts = buf.num_joints.index_select(0, buf.sample_body)
+    g = torch.Generator().manual_seed(0)
+    mats = {}
+
+    def mat(r, c):
+        if (r, c) not in mats:
+            mats[r, c] = torch.randn(r, c, generator=g)
+        return mats[r, c]
+
+    def epoch():
+        perm = torch.randperm(buf.n_samples, generator=g)
+        for lo in range(0, buf.n_samples, batch_size):
+            n = int(counts[perm[lo : lo + batch_size]].sum())
+            x1, h, w1, w, wh = mat(n, 2 * d), mat(n, hidden), mat(2 * d, hidden), mat(hidden, hidden), mat(hidden, 4)
+            torch.mm(x1, w1)  # forward: layer 1 (aggregate first), 2 x 2 transforms, head
+            for _ in range(4):
+                torch.mm(h, w)
+            torch.mm(h, wh)
+            gh = mat(n, 4)
+            torch.mm(h.t(), gh)  # backward: head dW, dx
+            torch.mm(gh, wh.t())
+            for _ in range(2):  # layers 3, 2: dW_root, dW_rel, dx through both
+                torch.mm(h.t(), h)
+                torch.mm(h.t(), h)
+                torch.mm(h, w.t())
+                torch.mm(h, w.t())
+            torch.mm(x1.t(), h)  # layer 1: dW only (the input needs no gradient)
+
+    return epoch, None
 
 
 def pyg(buf, edges):
@@ -151,13 +191,15 @@ def main() -> None:
         variants = {"padded": ours(buf, "padded", a.epochs), "packed": ours(buf, "packed", a.epochs)}
         if not a.no_pyg:
             variants["pyg"] = pyg(buf, edges)
+        if a.device == "cpu":
+            variants["floor"] = matmul_floor(buf)
         for threads in a.threads:
             torch.set_num_threads(threads)
             times = {name: {"train": [], "score": []} for name in variants}
             for _ in range(a.reps):
                 for name, (epoch, score) in variants.items():
                     times[name]["train"].append(timed(epoch))
-                    times[name]["score"].append(timed(score))
+                    times[name]["score"].append(timed(score) if score else float("nan"))
             for name in variants:
                 tr, sc_s = statistics.median(times[name]["train"]), statistics.median(times[name]["score"])
                 rows.append(
@@ -168,12 +210,14 @@ def main() -> None:
                         "variant": name,
                         "device": a.device,
                         "samples": buf.n_samples,
-                        "epochs": a.epochs if name != "pyg" else 1,
+                        "epochs": a.epochs if name in ("padded", "packed") else 1,
                         "train_s": round(tr, 3),
-                        "train_epoch_s": round(tr / (a.epochs if name != "pyg" else 1), 3),
-                        "train_samples_per_s": round(buf.n_samples * (a.epochs if name != "pyg" else 1) / tr),
+                        "train_epoch_s": round(tr / (a.epochs if name in ("padded", "packed") else 1), 3),
+                        "train_samples_per_s": round(
+                            buf.n_samples * (a.epochs if name in ("padded", "packed") else 1) / tr
+                        ),
                         "score_s": round(sc_s, 3),
-                        "generation_s": round(tr + sc_s, 3) if name != "pyg" else None,
+                        "generation_s": round(tr + sc_s, 3) if name in ("padded", "packed") else None,
                     }
                 )
                 print(json.dumps(rows[-1]), flush=True)
@@ -195,7 +239,7 @@ def main() -> None:
             None,
         )
         train_x = f"{r['train_samples_per_s'] / ref['train_samples_per_s']:.2f}" if ref else "-"
-        score_x = f"{ref['score_s'] / r['score_s']:.2f}" if ref else "-"
+        score_x = f"{ref['score_s'] / r['score_s']:.2f}" if ref and r["score_s"] == r["score_s"] else "-"
         print(
             f"| {r['buffer']} ({r['mean_joints']}) | {r['threads']} | {r['variant']} | {r['train_samples_per_s']:,} | "
             f"{train_x} | {r['train_epoch_s']} | {r['score_s']} | {score_x} | {r['generation_s'] or '-'} |"

@@ -35,7 +35,9 @@ def main() -> None:
     n = min(len(ours), len(rel))
     rows = []
     init_o = ours[0].get("initial_sim_seconds") or 0.0
-    init_r = rel[0]["make_seconds"] + (rel[0]["seconds"] - rel[0]["make_seconds"] - rel[0]["train_seconds"] - rel[0]["score_seconds"])
+    init_r = rel[0]["make_seconds"] + (
+        rel[0]["seconds"] - rel[0]["make_seconds"] - rel[0]["train_seconds"] - rel[0]["score_seconds"]
+    )
     cum_o, cum_r = init_o, init_r
     for g in range(n):
         o, r = ours[g], rel[g]
