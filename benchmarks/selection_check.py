@@ -19,8 +19,8 @@ import numpy as np
 from tame_warp import morphology as M
 from tame_warp import runs
 from tame_warp.classifier import ClassifierBuffer
-from tame_warp.config import run_from_words
 from tame_warp.evolve import make_evolution
+from tame_warp.evolve.resume import recorded_run
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 
@@ -40,9 +40,7 @@ def main() -> None:
     )
 
     state = runs.load_checkpoint(out)
-    run = state["config"]["run"]
-    words = [f"{k}={'null' if v is None else v}" for k, v in run.items() if k not in ("out",)]
-    cfg, sc, sc_over = run_from_words(words + state["config"]["scenario_overrides"])
+    cfg, sc, sc_over = recorded_run(state["config"])
     evo = make_evolution(cfg, sc, sc_over, out, log=lambda *_: None)
     evo.load_state_dict(state)
     best = json.loads((out / "best.json").read_text())

@@ -48,6 +48,18 @@ def _refused(out: Path, capsys, version: str) -> str:
     return line
 
 
+def test_a_finished_run_rebuilds_from_its_config(run_dir):
+    """Tools that rebuild a finished run (benchmarks/selection_check.py) read config.json's groups."""
+    from tame_warp.config import run_from_words
+    from tame_warp.evolve.resume import recorded_run
+
+    saved = json.loads((run_dir / "config.json").read_text())
+    assert isinstance(saved["run"]["classifier"], dict)  # the groups are mappings
+    cfg, sc, overrides = recorded_run(saved)
+    want, want_sc, _ = run_from_words([*WORDS, f"out={run_dir}"])
+    assert cfg == want and sc == want_sc and overrides == saved["scenario_overrides"]
+
+
 def test_each_scenario_has_the_version_of_its_last_rule_change():
     # SPEC 9 (2026-12-18) changed the terrain, the 3d frames, the push boxes and the touching-limb
     # rule; none of them touches reach, whose runs stay current

@@ -60,6 +60,15 @@ def resumed_config(
     return new, new_sc, overrides
 
 
+def recorded_run(saved: dict[str, Any]) -> tuple[RunConfig, Scenario, list[str]]:
+    """The run a config.json records (this layout or the flat one of older runs), as (cfg,
+    scenario, scenario overrides), for tools that rebuild a finished run (e.g. its classifier)."""
+    keys = run_keys()
+    cfg = from_values({k: v for k, v in flat_run(saved["run"]).items() if k in keys})
+    overrides = list(saved.get("scenario_overrides", []))
+    return cfg, load_scenario(cfg.scenario, overrides), overrides
+
+
 def _plain(obj: Any) -> Any:
     return json.loads(json.dumps(runs.json_safe(obj)))
 
