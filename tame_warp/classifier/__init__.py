@@ -2,8 +2,8 @@
 
 Samples are stored as pre-collated tensors padded to Jmax joints, so that a minibatch is a
 handful of ``index_select`` calls (no per-batch Python collation). q_phi computes on the batch
-*packed* (its graphs end to end, only their real joints; GraphConv's sum an index_add over their
-edges: no work on padding, which is most of a collapsed population's buffer) or *padded* (batched
+*packed* (its graphs end to end, only their real joints; GraphConv's sum one sparse product over
+their edges: no work on padding, which is most of a collapsed population's buffer) or *padded* (batched
 matmuls at fixed shapes, what a captured CUDA-graph step needs); `config.packs` picks, the numbers
 are the same to float rounding:
 

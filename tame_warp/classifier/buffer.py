@@ -66,7 +66,8 @@ class PackedEdges:
     """The line-graph edges of a packed batch: the batch's graphs end to end, only their real
     joints (node p of the packed batch is joint j of row ``sample[p]`` for the p-th True of
     ``mask``). Edge e runs src[e] -> dst[e] with weight[e] = its count (2: the release lists
-    every edge twice)."""
+    every edge twice); edges are sorted by dst (`models.EdgeOperator` builds its CSR rows from
+    that order)."""
 
     src: torch.Tensor  # (E,) int64 packed node
     dst: torch.Tensor  # (E,) int64 packed node
