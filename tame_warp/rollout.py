@@ -62,7 +62,6 @@ class Rollouts:
         return int(sum((~v).sum() for v in self.valid))
 
 
-
 def usable_cores() -> int:
     """The cores this process may run on (taskset / cgroup affinity), not the machine's count:
     a run pinned to one core gets one rollout thread, not os.cpu_count() threads fighting for it."""
@@ -70,6 +69,7 @@ def usable_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # no affinity on this platform
         return os.cpu_count() or 1
+
 
 def resolve_backend(backend: str, device: str | None) -> tuple[str, str]:
     """-> (backend, device). device is a Warp device string for mjwarp, 'cpu' for native."""

@@ -34,7 +34,6 @@ from ..scenarios import Scenario, max_joints
 from .buffer import ClassifierBuffer, PackedEdges, state_slots
 from .config import AGGRS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig, resolve_model_kind
 
-
 # torch warns once per process that CSR tensors are "beta"; the two products used here (CSR x
 # dense, forward and transposed) are checked against the index path and PyG (tests/test_classifier.py)
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta", category=UserWarning)
@@ -91,12 +90,12 @@ class SparseAggregate(torch.autograd.Function):
     """a @ h with the gradient at @ g (torch would transpose the CSR matrix on every backward)."""
 
     @staticmethod
-    def forward(ctx, op: EdgeOperator, h: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+    def forward(ctx, op: EdgeOperator, h: torch.Tensor) -> torch.Tensor:
         ctx.op = op
         return torch.sparse.mm(op.a, h)
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> tuple[None, torch.Tensor]:  # type: ignore[override]
+    def backward(ctx, grad: torch.Tensor) -> tuple[None, torch.Tensor]:
         return None, torch.sparse.mm(ctx.op.at, grad.contiguous())
 
 
@@ -105,7 +104,9 @@ def sparse_supported(dtype: torch.dtype) -> bool:
     return dtype == torch.float32
 
 
-def aggregate(adj: torch.Tensor | PackedEdges | EdgeOperator, weight: torch.Tensor | None, h: torch.Tensor) -> torch.Tensor:
+def aggregate(
+    adj: torch.Tensor | PackedEdges | EdgeOperator, weight: torch.Tensor | None, h: torch.Tensor
+) -> torch.Tensor:
     """sum_{j -> i} w_ji h_j: a batched matmul on padded graphs, a sparse product over the edges
     of packed ones (`EdgeOperator`), or a weighted index_add over them (`PackedEdges`,
     `weight`: the edges' weights in h's dtype)."""
