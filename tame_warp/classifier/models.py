@@ -34,10 +34,6 @@ from ..scenarios import Scenario, max_joints
 from .buffer import ClassifierBuffer, PackedEdges, state_slots
 from .config import AGGRS, NUM_CLASSES, PRECISIONS, STATE_DIM, ClassifierConfig, resolve_model_kind
 
-# torch warns once per process that CSR tensors are "beta"; the two products used here (CSR x
-# dense, forward and transposed) are checked against the index path and PyG (tests/test_classifier.py)
-warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta", category=UserWarning)
-
 
 def bf16_supported() -> bool:
     """Native bf16 matmuls on this CPU (AMX or avx512-bf16), i.e. bf16 is a speed-up, not an emulation."""
@@ -77,7 +73,10 @@ class EdgeOperator:
         def csr(rows: torch.Tensor, cols: torch.Tensor, vals: torch.Tensor) -> torch.Tensor:
             crow = torch.zeros(n + 1, dtype=torch.int64, device=rows.device)
             torch.cumsum(torch.bincount(rows, minlength=n), 0, out=crow[1:])
-            return torch.sparse_csr_tensor(crow, cols, vals, (n, n), check_invariants=False)
+            with warnings.catch_warnings():  # torch calls CSR tensors "beta" once per process; the
+                # two products used here are checked against the index path and PyG (tests)
+                warnings.simplefilter("ignore", UserWarning)
+                return torch.sparse_csr_tensor(crow, cols, vals, (n, n), check_invariants=False)
 
         by_src = torch.argsort(edges.src, stable=True)
         return cls(
