@@ -77,7 +77,8 @@ def main() -> None:
                 }
                 log.write(json.dumps(row) + "\n")
                 log.flush()
-                state.update(t0=now, gen=state["gen"] + 1, train=0.0, score=0.0, make=0.0, made=[])
+                # the bookkeeping above is the launcher's, not the release's: the next span starts after it
+                state.update(t0=time.perf_counter(), gen=state["gen"] + 1, train=0.0, score=0.0, make=0.0, made=[])
             return out
 
         return wrapper

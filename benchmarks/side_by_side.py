@@ -32,7 +32,10 @@ def main() -> None:
     ours = runs.read_jsonl(a.run / "generations.jsonl")
     joints = {r["generation"]: r for r in joint_counts(a.run, 24)["generations"]}
     rel = runs.read_jsonl(a.release)
-    n = min(len(ours), len(rel))
+    # a generation's children are logged in the release's next row: an unfinished release run's
+    # last row is complete only at the run's last generation (which makes no children)
+    done = len(rel) == len(ours)
+    n = min(len(ours), len(rel) if done else len(rel) - 1)
     rows = []
     init_o = ours[0].get("initial_sim_seconds") or 0.0
     init_r = rel[0]["make_seconds"] + (

@@ -16,12 +16,11 @@ from tame_warp.config import (
     ConfigError,
     build,
     flat_run,
-    from_values,
     run_from_words,
     run_keys,
 )
 from tame_warp.evolve.records import generation_row
-from tame_warp.evolve.resume import resumed_config
+from tame_warp.evolve.resume import recorded_run, resumed_config
 from tame_warp.evolve.strategy import Strategy, register
 from tame_warp.registry import ALGORITHMS
 from tame_warp.scenarios import SCENARIO_PATH_ENV, load_scenario, scenario_from_dict, scenario_names
@@ -146,7 +145,7 @@ def test_a_committed_record_reads_as_the_run_it_was(path):
     """Records written before the key groups and the new scenario fields: same keys, same scenario."""
     saved = json.loads(path.read_text())
     old = flat_run(saved["run"])
-    cfg = from_values({k: v for k, v in old.items() if k in run_keys()})
+    cfg, _, _ = recorded_run(saved)
     assert {k: cfg.get(k) for k in old if k in run_keys()} == {k: v for k, v in old.items() if k in run_keys()}
     assert set(old) <= set(run_keys())  # every recorded key is still a key
     if experiment.is_old(saved):

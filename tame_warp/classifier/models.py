@@ -58,9 +58,8 @@ def resolve_precision(precision: str = "auto", device: torch.device | str = "cpu
 class EdgeOperator:
     """A packed batch's weighted edges as a sparse matrix (CSR, rows = destination nodes) and its
     transpose: the sum over incoming edges is one sparse-dense product, forward and backward.
-    On a 2-core EPYC (AVX2, one thread) a 128-graph batch of ~7-joint bodies aggregates its
-    192-wide messages in 0.2 ms this way against 3.5 ms as index_select + index_add
-    (docs/benchmarks.md)."""
+    On a 2-core EPYC (AVX2, one thread) a training step on 128 graphs of ~7-joint bodies takes
+    25.3 ms this way against 28.4 ms with index_select + index_add (docs/benchmarks.md)."""
 
     a: torch.Tensor  # (nodes, nodes) sparse CSR: a[i, j] = weight of edge j -> i
     at: torch.Tensor  # its transpose, for the backward
