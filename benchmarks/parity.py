@@ -1,6 +1,12 @@
 """Backend parity (SPEC 9) measured over sampled bodies: mjwarp (the Warp CPU device, or --device cuda:0) vs native, next to chaos.
 
     python benchmarks/parity.py [--bodies 216] [--episodes 32] [--seed 0] [--flat] [--step] [--out FILE.json]
+        [--cache DIR [--sets native,mjwarp]]
+
+--cache keeps each of the four rollout sets (native, mjwarp, chaos, mjwarp_chaos) in DIR once made
+and reuses it: a long measurement (3d on the columns: ~900 static boxes a body) resumes after a
+kill, and with --sets its sets can be made by separate processes (one per core, or the mjwarp
+ones on a GPU); the comparison runs once all four are there.
 
 Per scenario (2d, 3d, reach, push): sample bodies (and their terrains: the release's box columns),
 draw labels, and roll the same episodes out: native (float64 MuJoCo C, each body in its own
@@ -24,7 +30,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -85,29 +93,67 @@ def sample_case(name: str, n: int, episodes: int, seed: int, overrides=()):
     return sc, bodies, terrains, labels
 
 
-def measure(name: str, n: int, episodes: int, seed: int, overrides=(), device: str = "cpu") -> dict:
-    sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
-    t0 = time.perf_counter()
-    native = collect(bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains)
-    t1 = time.perf_counter()
-    warp = collect(
-        bodies,
-        sc,
-        episodes,
-        np.random.default_rng(1),
-        backend="mjwarp",
-        device=device,
-        labels=labels,
-        terrains=terrains,
-        slots=24,
-    )
-    t2 = time.perf_counter()
-    chaos = chaos_rollouts(bodies, sc, labels, terrains)
-    t3 = time.perf_counter()
-    warp_chaos = chaos_rollouts(
+SETS = ("native", "mjwarp", "chaos", "mjwarp_chaos")
+
+
+def make_set(which: str, sc, bodies, terrains, labels, episodes: int, device: str):
+    """One of the four rollout sets of the same episodes (`SETS`)."""
+    if which == "native":
+        return collect(
+            bodies, sc, episodes, np.random.default_rng(1), backend="native", labels=labels, terrains=terrains
+        )
+    if which == "mjwarp":
+        return collect(
+            bodies,
+            sc,
+            episodes,
+            np.random.default_rng(1),
+            backend="mjwarp",
+            device=device,
+            labels=labels,
+            terrains=terrains,
+            slots=24,
+        )
+    if which == "chaos":
+        return chaos_rollouts(bodies, sc, labels, terrains)
+    return chaos_rollouts(
         bodies, sc, labels, terrains, backend="mjwarp", device=device, slots=24, start=FLOAT32_CHAOS_START
     )
-    t4 = time.perf_counter()
+
+
+def measure(
+    name: str,
+    n: int,
+    episodes: int,
+    seed: int,
+    overrides=(),
+    device: str = "cpu",
+    cache: Path | None = None,
+    sets: tuple[str, ...] = SETS,
+) -> dict | None:
+    """The parity row of one scenario; None when `sets` leaves some of the four sets to other runs."""
+    sc, bodies, terrains, labels = sample_case(name, n, episodes, seed, overrides)
+    made: dict = {}
+    seconds: dict[str, float] = {}
+    tag = f"{name}{'_flat' if overrides else ''}_b{n}_e{episodes}_s{seed}"
+    for which in SETS:
+        path = cache / f"{tag}_{which}.pkl" if cache else None
+        if path is not None and path.exists():
+            with open(path, "rb") as f:
+                made[which], seconds[which] = pickle.load(f)
+            continue
+        if which not in sets:
+            continue
+        t0 = time.perf_counter()
+        made[which] = make_set(which, sc, bodies, terrains, labels, episodes, device)
+        seconds[which] = round(time.perf_counter() - t0, 1)
+        if path is not None:
+            with open(path, "wb") as f:
+                pickle.dump((made[which], seconds[which]), f)
+        print(f"{tag}: {which} in {seconds[which]} s", flush=True)
+    if len(made) < len(SETS):
+        return None
+    native, warp, chaos, warp_chaos = (made[w] for w in SETS)
     backends, own = compare(native, warp, sc), compare(native, chaos, sc)
     own_warp = compare(warp, warp_chaos, sc)
     rank = ranking(sc, bodies, native, warp, warp_chaos, seed)
@@ -122,14 +168,14 @@ def measure(name: str, n: int, episodes: int, seed: int, overrides=(), device: s
     return {
         "scenario": name,
         "overrides": list(overrides),
-        "mjwarp_device": device,
+        "mjwarp_device": warp.device,
         "terrain": sc.terrain.form if sc.terrain.kind != "none" else "none",
         "bodies": n,
         "episodes": episodes,
-        "native_seconds": round(t1 - t0, 1),
-        "mjwarp_seconds": round(t2 - t1, 1),
-        "chaos_seconds": round(t3 - t2, 1),
-        "mjwarp_chaos_seconds": round(t4 - t3, 1),
+        "native_seconds": seconds["native"],
+        "mjwarp_seconds": seconds["mjwarp"],
+        "chaos_seconds": seconds["chaos"],
+        "mjwarp_chaos_seconds": seconds["mjwarp_chaos"],
         "invalid_episodes": {"native": native.n_invalid, "mjwarp": warp.n_invalid},
         "mjwarp_vs_native": backends.summary(),
         "mjwarp_chaos_1e-6": own_warp.summary(),
@@ -189,17 +235,27 @@ def main() -> None:
     ap.add_argument("--step", action="store_true", help="one-step agreement from shared states instead")
     ap.add_argument("--device", default="cpu", help="Warp device of the mjwarp rollouts (cpu, cuda:0)")
     ap.add_argument("--out")
+    ap.add_argument("--cache", help="a folder keeping each rollout set once made (resumable, splittable)")
+    ap.add_argument("--sets", default=",".join(SETS), help=f"which sets this run makes: {','.join(SETS)}")
     a = ap.parse_args()
+    sets = tuple(a.sets.split(","))
+    if not set(sets) <= set(SETS):
+        ap.error(f"--sets: {a.sets!r}: each must be one of {', '.join(SETS)}")
+    cache = Path(a.cache) if a.cache else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
     rows = []
     for name in a.scenarios.split(","):
         over = ["terrain.kind=none"] if a.flat and name in ("2d", "3d", "cheetah") else []
         if a.step:
             row = measure_steps(name, a.bodies, a.episodes, a.seed, over)
         else:
-            row = measure(name, a.bodies, a.episodes, a.seed, over, a.device)
+            row = measure(name, a.bodies, a.episodes, a.seed, over, a.device, cache, sets)
+        if row is None:
+            continue
         print(json.dumps(row), flush=True)
         rows.append(row)
-    if a.out:
+    if a.out and rows:
         with open(a.out, "w") as f:
             json.dump(rows, f, indent=1)
 
