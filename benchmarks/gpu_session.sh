@@ -30,8 +30,13 @@ case "$stage" in
     ;;
   parity)
     flat=""; tag=columns; [ -n "${FLAT:-}" ] && flat="--flat" && tag=flat
+    # the rollout sets are kept in /tmp/parity_cache (it survives between calls on a warm machine)
+    # and brought back, so a call cut off at its limit resumes with the sets it had made
+    mkdir -p /tmp/parity_cache
     timeout "${PARITY_LIMIT:-560}" python3 benchmarks/parity.py --bodies 216 --episodes 8 --scenarios "${PARITY:-3d}" \
-      --device cuda:0 $flat --out "$out/gpu_parity_spec9_${tag}_${PARITY:-3d}.json" 2>&1 | grep -v "^Module\|^Warp" | tail -6
+      --device cuda:0 $flat --cache /tmp/parity_cache --out "$out/gpu_parity_spec9_${tag}_${PARITY:-3d}.json" 2>&1 \
+      | grep -v "^Module\|^Warp" | tail -6
+    mkdir -p "$out/parity_cache" && cp /tmp/parity_cache/*.pkl "$out/parity_cache/" 2>/dev/null
     ;;
   evaluate)
     timeout 300 python3 benchmarks/evaluate.py --envs 64 1024 4096 --device cuda:0 --iterations 20 \
