@@ -10,7 +10,8 @@ Buffers (synthetic final states: timing does not depend on their values; 2d, Jma
 - random: sampled bodies as they come (~7 joints).
 Per buffer and thread count, each variant trains one epoch over every sample (batch 128, Adam
 1e-3, 3 x GraphConv 192, sum over the doubled edges) and scores every sample once (fitness):
-- padded / packed: `tame_warp.classifier.Trainer` with classifier layout padded / packed;
+- padded / packed: `tame_warp.classifier.Trainer` with classifier layout padded / packed (on CUDA:
+  padded is the captured step, packed trains eagerly; each runs once untimed first);
 - pyg: the release's way, `torch_geometric.loader.DataLoader` over one `Data` object per sample
   (x = node features + state, the doubled edge list, y), shuffled, collated per batch, PyG's
   GraphConv layers; scoring batches of 4,096 through the same DataLoader.
@@ -196,6 +197,11 @@ def main() -> None:
         for threads in a.threads:
             torch.set_num_threads(threads)
             times = {name: {"train": [], "score": []} for name in variants}
+            if a.device != "cpu":  # CUDA: context, cuBLAS and graph capture before anything is timed
+                for epoch, score in variants.values():
+                    epoch()
+                    if score:
+                        score()
             for _ in range(a.reps):
                 for name, (epoch, score) in variants.items():
                     times[name]["train"].append(timed(epoch))

@@ -67,7 +67,7 @@ class ClassifierKeys:
     layout: str = key(
         "auto",
         "`packed`: a batch's graphs end to end, only real joints; `padded`: every graph padded to the "
-        "scenario's joint count; `auto`: packed on the CPU, padded on CUDA (the captured step)",
+        "scenario's joint count; `auto`: packed on the CPU, padded on CUDA (the captured step; packed there trains eagerly)",
         choices=("auto", "packed", "padded"),
     )
 

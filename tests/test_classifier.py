@@ -23,6 +23,7 @@ from tame_warp.classifier import (
     bf16_supported,
     make_model,
     state_slots,
+    step_layout,
 )
 from tame_warp.fitness import LOG_CLASSES, fitness, tame_fitness_formula, variance_fitness
 from tame_warp.morphology import Joint, Morphology, Node, joint_bodies, line_graph, sample
@@ -166,6 +167,13 @@ def test_packed_training_and_fitness_reproduce_the_padded_ones():
     np.testing.assert_array_equal(np.argsort(-fa.fitness), np.argsort(-fb.fitness))
     # on the CPU the default layout is packed (the fast one), padded where a CUDA graph is captured
     assert Trainer.fresh(buf, seed=0).packed
+    assert step_layout("auto", "cpu", True) == (True, False)
+    assert step_layout("auto", "cuda:0", True) == (False, True)
+    assert step_layout("auto", "cuda:0", False) == (False, False)
+    # asked for, packed batches train eagerly on CUDA (a captured graph has static shapes)
+    assert step_layout("packed", "cuda:0", True) == (True, False)
+    assert step_layout("padded", "cuda:0", True) == (False, True)
+    assert step_layout("packed", "cpu", True, kind="mlp") == (False, False)
     with pytest.raises(ValueError, match="classifier.layout"):
         ClassifierConfig(layout="ragged").validate()
 

@@ -4,7 +4,7 @@ Samples are stored as pre-collated tensors padded to Jmax joints, so that a mini
 handful of ``index_select`` calls (no per-batch Python collation). q_phi computes on the batch
 *packed* (its graphs end to end, only their real joints; GraphConv's sum one sparse product over
 their edges: no work on padding, which is most of a collapsed population's buffer) or *padded* (batched
-matmuls at fixed shapes, what a captured CUDA-graph step needs); `config.packs` picks, the numbers
+matmuls at fixed shapes, what a captured CUDA-graph step needs); `config.packs` picks (`config.step_layout` for a training step), the numbers
 are the same to float rounding:
 
 - `config`: `ClassifierConfig` and the constants (4 classes, -100 = no label).
@@ -29,6 +29,7 @@ from .config import (
     ClassifierConfig,
     packs,
     resolve_model_kind,
+    step_layout,
 )
 from .inference import predict
 from .models import (
@@ -65,6 +66,7 @@ __all__ = [
     "make_model",
     "pack",
     "packs",
+    "step_layout",
     "predict",
     "resolve_model_kind",
     "resolve_precision",

@@ -31,6 +31,16 @@ def packs(layout: str, device, graphed: bool = False) -> bool:
     return not graphed and torch.device(device).type == "cpu"
 
 
+def step_layout(layout: str, device, cuda_graphs: bool, kind: str = "gnn") -> tuple[bool, bool]:
+    """(packed, graphed) of a training step: a captured CUDA graph needs static shapes, so packed
+    batches (layout=packed on CUDA) run eagerly; auto keeps the captured padded step on CUDA."""
+    import torch
+
+    can_graph = bool(cuda_graphs and torch.device(device).type == "cuda")
+    packed = packs(layout, device, can_graph) and kind == "gnn"
+    return packed, can_graph and not packed
+
+
 def resolve_model_kind(sc: Scenario, model: str = "auto") -> str:
     if model not in MODELS:
         raise ValueError(f"model: {model!r} is not one of {', '.join(MODELS)}")

@@ -23,7 +23,7 @@ import torch.nn.functional as F
 
 from ..scenarios import Scenario
 from .buffer import ClassifierBuffer, PackedEdges
-from .config import IGNORE_INDEX, NUM_CLASSES, ClassifierConfig, packs
+from .config import IGNORE_INDEX, NUM_CLASSES, ClassifierConfig, step_layout
 from .models import make_model
 
 
@@ -170,8 +170,9 @@ class Trainer:
         self.model = model
         self.cfg = (cfg or ClassifierConfig()).validate()
         self.device = next(model.parameters()).device
-        self.graphed = bool(self.cfg.cuda_graphs and self.device.type == "cuda")
-        self.packed = packs(self.cfg.layout, self.device, self.graphed) and getattr(model, "kind", "") == "gnn"
+        self.packed, self.graphed = step_layout(
+            self.cfg.layout, self.device, self.cfg.cuda_graphs, getattr(model, "kind", "")
+        )
         self.forward = torch.compile(model, mode="default", dynamic=False) if self.cfg.compile else model
         self.optimizer = self.new_optimizer()
         self.graph: GraphedStep | None = None
