@@ -14,7 +14,9 @@ out=${OUT:-/tmp}
 stage=${1:?stage}
 case "$stage" in
   checks)
-    timeout 240 python3 -m pytest -q -p no:cacheprovider tests/test_classifier.py -k cuda 2>&1 | tail -5
+    # pytest imports tame_warp from the tree (its rootdir), which needs the two links an install makes
+    ln -sfn ../kernels tame_warp/kernels && ln -sfn ../scenarios tame_warp/scenarios_data
+    PYTHONPATH=/tmp/site:$PWD timeout 240 python3 -m pytest -q -p no:cacheprovider tests/test_classifier.py -k cuda 2>&1 | tail -5
     ;;
   rollouts)
     bash benchmarks/gpu_rollouts.sh 2>&1 | tail -40
@@ -26,7 +28,7 @@ case "$stage" in
     ;;
   classifier)
     timeout "${CLASSIFIER_LIMIT:-300}" python3 benchmarks/classifier_packed.py --device cuda:0 --epochs 15 --threads 1 \
-      --bodies 1500 --reps 2 --no-pyg --json "$out/gpu_classifier_generation.json" 2>&1 | tail -8
+      --bodies 1500 --reps 3 --no-pyg --json "$out/gpu_classifier_generation.json" 2>&1 | tail -8
     ;;
   parity)
     flat=""; tag=columns; [ -n "${FLAT:-}" ] && flat="--flat" && tag=flat
