@@ -3,11 +3,11 @@ config:
   scenarios:
   - 2d
   algos:
-  - tame
-  - human
   - random
+  - human
   seeds:
-  - 0
+  - 1
+  - 2
   ablations: []
   ablation_scenarios: null
   evolve: {}
@@ -19,47 +19,57 @@ config:
   runs_per_gpu: 4
   retries: 1
   address: null
-  num_cpus: 2
+  num_cpus: 1
   num_gpus: null
   object_store_mb: null
   video: false
   fresh_worker: true
 runs:
-- id: 2d-tame-s0
-  scenario: 2d
-  method: tame
-  algo: tame
-  ablation: null
-  seed: 0
-  evolve_words:
-  - scenario=2d
-  - algo=tame
-  - seed=0
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: 2d-human-s0
-  scenario: 2d
-  method: human
-  algo: human
-  ablation: null
-  seed: 0
-  evolve_words: null
-  body: cheetah
-  eval:
-    envs: 64
-- id: 2d-random-s0
+- id: 2d-random-s1
   scenario: 2d
   method: random
   algo: random
   ablation: null
-  seed: 0
+  seed: 1
   evolve_words:
   - scenario=2d
   - algo=random
-  - seed=0
+  - seed=1
   - progress=false
   body: null
+  eval:
+    envs: 64
+- id: 2d-random-s2
+  scenario: 2d
+  method: random
+  algo: random
+  ablation: null
+  seed: 2
+  evolve_words:
+  - scenario=2d
+  - algo=random
+  - seed=2
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: 2d-human-s1
+  scenario: 2d
+  method: human
+  algo: human
+  ablation: null
+  seed: 1
+  evolve_words: null
+  body: cheetah
+  eval:
+    envs: 64
+- id: 2d-human-s2
+  scenario: 2d
+  method: human
+  algo: human
+  ablation: null
+  seed: 2
+  evolve_words: null
+  body: cheetah
   eval:
     envs: 64
