@@ -3,10 +3,8 @@ config:
   scenarios:
   - 2d
   algos:
-  - random
-  - human
+  - tame
   seeds:
-  - 1
   - 2
   ablations: []
   ablation_scenarios: null
@@ -25,51 +23,17 @@ config:
   video: false
   fresh_worker: true
 runs:
-- id: 2d-random-s1
+- id: 2d-tame-s2
   scenario: 2d
-  method: random
-  algo: random
-  ablation: null
-  seed: 1
-  evolve_words:
-  - scenario=2d
-  - algo=random
-  - seed=1
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: 2d-random-s2
-  scenario: 2d
-  method: random
-  algo: random
+  method: tame
+  algo: tame
   ablation: null
   seed: 2
   evolve_words:
   - scenario=2d
-  - algo=random
+  - algo=tame
   - seed=2
   - progress=false
   body: null
-  eval:
-    envs: 64
-- id: 2d-human-s1
-  scenario: 2d
-  method: human
-  algo: human
-  ablation: null
-  seed: 1
-  evolve_words: null
-  body: cheetah
-  eval:
-    envs: 64
-- id: 2d-human-s2
-  scenario: 2d
-  method: human
-  algo: human
-  ablation: null
-  seed: 2
-  evolve_words: null
-  body: cheetah
   eval:
     envs: 64
