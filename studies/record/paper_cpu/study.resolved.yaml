@@ -3,8 +3,10 @@ config:
   scenarios:
   - 2d
   algos:
-  - tame
+  - tamr
   seeds:
+  - 0
+  - 1
   - 2
   ablations: []
   ablation_scenarios: null
@@ -23,15 +25,43 @@ config:
   video: false
   fresh_worker: true
 runs:
-- id: 2d-tame-s2
+- id: 2d-tamr-s0
   scenario: 2d
-  method: tame
-  algo: tame
+  method: tamr
+  algo: tamr
+  ablation: null
+  seed: 0
+  evolve_words:
+  - scenario=2d
+  - algo=tamr
+  - seed=0
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: 2d-tamr-s1
+  scenario: 2d
+  method: tamr
+  algo: tamr
+  ablation: null
+  seed: 1
+  evolve_words:
+  - scenario=2d
+  - algo=tamr
+  - seed=1
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: 2d-tamr-s2
+  scenario: 2d
+  method: tamr
+  algo: tamr
   ablation: null
   seed: 2
   evolve_words:
   - scenario=2d
-  - algo=tame
+  - algo=tamr
   - seed=2
   - progress=false
   body: null
