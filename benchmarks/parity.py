@@ -4,7 +4,8 @@
         [--cache DIR [--sets native,mjwarp]]
 
 --cache keeps each of the four rollout sets (native, mjwarp, chaos, mjwarp_chaos) in DIR once made
-and reuses it: a long measurement (3d on the columns: ~900 static boxes a body) resumes after a
+(the mjwarp ones under their Warp device; a cache is only valid for the code that made it) and
+reuses it: a long measurement (3d on the columns: ~900 static boxes a body) resumes after a
 kill, and with --sets its sets can be made by separate processes (one per core, or the mjwarp
 ones on a GPU); the comparison runs once all four are there.
 
@@ -137,7 +138,9 @@ def measure(
     seconds: dict[str, float] = {}
     tag = f"{name}{'_flat' if overrides else ''}_b{n}_e{episodes}_s{seed}"
     for which in SETS:
-        path = cache / f"{tag}_{which}.pkl" if cache else None
+        # mjwarp sets are named by their Warp device: a CPU-made set never stands in for a GPU's
+        name_of = f"{which}-{device.replace(':', '')}" if which.startswith("mjwarp") else which
+        path = cache / f"{tag}_{name_of}.pkl" if cache else None
         if path is not None and path.exists():
             with open(path, "rb") as f:
                 made[which], seconds[which] = pickle.load(f)
@@ -241,6 +244,8 @@ def main() -> None:
     sets = tuple(a.sets.split(","))
     if not set(sets) <= set(SETS):
         ap.error(f"--sets: {a.sets!r}: each must be one of {', '.join(SETS)}")
+    if sets != SETS and not a.cache:
+        ap.error("--sets: a subset of the sets needs --cache (the others are made by other runs)")
     cache = Path(a.cache) if a.cache else None
     if cache is not None:
         cache.mkdir(parents=True, exist_ok=True)

@@ -22,12 +22,12 @@ import warp as wp
 
 from tame_warp import morphology as M
 from tame_warp import scene
-from tame_warp.scenarios import load_scenario
+from tame_warp.scenarios import load_scenario, scenario_names
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenario", default="2d")
+    ap.add_argument("--scenario", default="2d", choices=scenario_names())
     ap.add_argument("--bodies", type=int, default=24)
     ap.add_argument("--top", type=int, default=4)
     a = ap.parse_args()

@@ -4,8 +4,8 @@ forward) and `train_step`, the one step both the eager and the graphed paths run
 Adam, shuffled minibatches over all valid samples, fresh state noise per batch. Every batch has
 exactly ``batch_size`` samples: the last one of an epoch is padded with repeats whose labels are
 all -100, which changes nothing (the loss is the mean over labelled joints) but keeps shapes fixed
-(compile / CUDA graphs). On CUDA with ``cuda_graphs`` the step is captured once as a CUDA graph and
-replayed per batch (at batch 128 eager is launch-bound); elsewhere it runs eagerly.
+(compile / CUDA graphs). On CUDA with ``cuda_graphs`` the padded step is captured once as a CUDA
+graph and replayed per batch (at batch 128 eager is launch-bound); elsewhere it runs eagerly.
 """
 
 from __future__ import annotations
