@@ -2,8 +2,9 @@
 
 The one owner of mujoco_warp state for both users of it: the mjwarp rollout backend
 (`tame_warp.rollout`, nworld = episodes of a population model) and the evaluation env
-(`tame_warp.evaluate.env.BodyVecEnv`, nworld = copies of one body). It uploads the model, sizes
-the per-world contact and constraint buffers, warms up and captures a step function into a Warp
+(`tame_warp.evaluate.env.BodyVecEnv`, nworld = copies of one body). It uploads the model
+(`tame_warp.mjwarp_upload`: in time linear in the geom pairs that can collide), sizes the
+per-world contact and constraint buffers, warms up and captures a step function into a Warp
 graph (a CUDA graph on GPU, Warp's CPU graph on CPU), reads mujoco_warp's overflow flags and
 doubles the buffers on a hard overflow. What a step does (controls, task kernels) stays with
 the caller.
@@ -14,12 +15,15 @@ backend uses `UNSTABLE_THRESHOLD`, `BufferSizes` and `PhysicsOverflowError` with
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from . import mjwarp_upload
 
 if TYPE_CHECKING:
     import mujoco
@@ -138,15 +142,21 @@ class WarpSim:
         self.growths = 0
         self.graph = None
         self.last_overflow = Overflow(0, 0)
+        self.timings: dict[str, float] = {}  # seconds of the host phases: upload (model), data
         with self.scope():
-            self.model = mjw.put_model(mj_model)
+            t0 = time.perf_counter()
+            # upstream's put_model/make_data walk every geom pair: quadratic in the geom count
+            self.model = mjwarp_upload.put_model(mj_model)
             self.model.opt.warn_overflow = 0  # `overflow` reads Data.overflow; no prints from kernels
+            t1 = time.perf_counter()
             self.data = self._make_data()
+            self.timings = {"upload": t1 - t0, "data": time.perf_counter() - t1}
 
     def _make_data(self):
         b = self.buffers
-        kw = {} if b is None else dict(nconmax=b.nconmax, njmax=b.njmax)
-        return self.mjw.make_data(self.mj_model, nworld=self.nworld, **kw)
+        if b is None:
+            return mjwarp_upload.make_data(self.mj_model, self.nworld)
+        return mjwarp_upload.make_data(self.mj_model, self.nworld, nconmax=b.nconmax, njmax=b.njmax)
 
     def scope(self):
         """Context in which Warp allocates and launches on this simulation's device."""
