@@ -27,7 +27,7 @@ from __future__ import annotations
 import ctypes.util
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -49,8 +49,12 @@ class Rollouts:
     valid: list[np.ndarray]  # per body (episodes,) bool
     backend: str
     device: str
-    sim_seconds: float = 0.0  # stepping only
+    sim_seconds: float = 0.0  # stepping and the final state's kinematics and gather
     setup_seconds: float = 0.0  # model build, upload, graph capture
+    # by phase: "build" (bodies -> MjModel), "upload" (mujoco_warp Model), "data" (per-world
+    # Data), "capture" (buffers, labels, warm-up step, graph capture), "step" (the episodes'
+    # graph replays), "gather" (final kinematics, states and flags to the host); native: build only
+    phase_seconds: dict[str, float] = field(default_factory=dict)
     body_steps: int = 0  # bodies x episodes x steps actually simulated (padding excluded)
     overflow_retries: int = 0
     solver_warnings: int = 0  # worlds where the solver hit its iteration limit (not an error)
@@ -60,6 +64,9 @@ class Rollouts:
     @property
     def n_invalid(self) -> int:
         return int(sum((~v).sum() for v in self.valid))
+
+    def add_phase(self, name: str, seconds: float) -> None:
+        self.phase_seconds[name] = self.phase_seconds.get(name, 0.0) + seconds
 
 
 def usable_cores() -> int:
@@ -177,6 +184,7 @@ def _collect_native(
         t0 = time.perf_counter()
         pm = build_population([body], sc, slots=1, terrains=[terrains[b]], flat=flat or terrains[b] is None, pad=False)
         out.setup_seconds += time.perf_counter() - t0
+        out.add_phase("build", time.perf_counter() - t0)
         given = [labels[b]] if labels is not None else None
         lab = labels_for_batch(pm, episodes, rng, given, same_primitive)
         init_qpos, init_qvel = initial_state(pm, episodes, rng if reset_noise else None)
@@ -221,6 +229,7 @@ def _collect_mjwarp(
         t0 = time.perf_counter()
         pm = build_population(batch, sc, slots=slots, terrains=terrains[lo : lo + slots], flat=flat)
         out.setup_seconds += time.perf_counter() - t0
+        out.add_phase("build", time.perf_counter() - t0)
         given = labels[lo : lo + slots] if labels is not None else None
         # labels are drawn on the device unless given
         lab = None if given is None else labels_for_batch(pm, episodes, rng, given, same_primitive)
@@ -391,6 +400,9 @@ def _run_mjwarp(
     ids = gather_ids(pm)
     t0 = time.perf_counter()
     sim = WarpSim(m, E, buffers or BufferSizes.for_model(pm), device)
+    for name, seconds in sim.timings.items():
+        rec.add_phase(name, seconds)
+    t_capture = time.perf_counter()
     with sim.scope():
         active = wp.array(pm.actuator_active, dtype=wp.float32)
         if labels is None:
@@ -431,21 +443,29 @@ def _run_mjwarp(
     while True:
         rec.graph_captured = sim.capture(episode, warm_up=warm_up)
         rec.setup_seconds += time.perf_counter() - t0
+        rec.add_phase("capture", time.perf_counter() - t_capture)
         t1 = time.perf_counter()
         for _ in range(steps // chunk):
             sim.launch(episode)
         with sim.scope():
+            wp.synchronize_device(sim.device)
+            t2 = time.perf_counter()
             sim.kinematics()
             out = K.gather_body_xyz(sim.data.xpos, body_ids)
             wp.synchronize_device(sim.device)
         rec.sim_seconds += time.perf_counter() - t1
+        rec.add_phase("step", t2 - t1)
         overflow = sim.overflow()
         rec.solver_warnings += overflow.solver_limited
         if not overflow.hard:
             states = out.numpy().reshape(E, pm.slots, ids.shape[1], 3).astype(np.float64)
             valid = flags.numpy() == 0
             valid &= np.isfinite(states).all(axis=(2, 3))
-            return mask_states(pm, states, valid), valid, lab.numpy()
+            result = mask_states(pm, states, valid), valid, lab.numpy()
+            rec.add_phase("gather", time.perf_counter() - t2)
+            return result
+        t0 = time.perf_counter()
         sim.grow(max_retries, "mjwarp backend")
         rec.overflow_retries += 1
-        t0 = time.perf_counter()
+        rec.add_phase("data", time.perf_counter() - t0)
+        t_capture = time.perf_counter()

@@ -15,17 +15,18 @@ of identical sizes and Warp never recompiles between generations.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from .mjwarp_upload import NXN_PAIR_LIMIT
 from .morphology import Morphology
 from .morphology.predefined import structural_excludes
 from .scenarios import Scenario, max_joints
 
 MAX_SLOTS = 30
-GEOM_BUDGET = 4096  # geoms per mjwarp model: mujoco_warp's put_model lists all ngeom^2 / 2 pairs on the host
 ALL_BITS = (1 << 31) - 1
 PARKED_MASS = 1e-9
 BOX_HALF = 0.1  # push: 0.2 m boxes, 8 kg each (MuJoCo's default density 1000)
@@ -99,11 +100,19 @@ def terrain_columns(sc: Scenario) -> int:
     return ncol if t.kind == "gauss1d" else ncol * nrow
 
 
+def pairs_per_slot(sc: Scenario) -> int:
+    """The most geom pairs of one slot that can collide: its limbs with each other, limbs and
+    boxes with the plane and the slot's terrain, boxes with limbs and each other."""
+    limbs, boxes = sc.morphology.max_nodes, (2 if sc.rollout.state == "boxes" else 0)
+    ground = 1 + (terrain_columns(sc) if sc.terrain.kind != "none" and sc.terrain.form == "boxes" else 1)
+    return limbs * (limbs - 1) // 2 + (limbs + boxes) * ground + boxes * limbs + boxes * (boxes - 1) // 2
+
+
 def slots_per_model(sc: Scenario, wanted: int) -> int:
-    """Bodies per padded mjwarp model: `wanted`, at most MAX_SLOTS, and few enough that the model
-    stays within GEOM_BUDGET geoms (3d's 900 columns a body allow 4; docs/rollouts.md)."""
-    per_slot = sc.morphology.max_nodes + 1 + terrain_columns(sc) + (2 if sc.rollout.state == "boxes" else 0)
-    return max(1, min(wanted, MAX_SLOTS, GEOM_BUDGET // per_slot))
+    """Bodies per padded mjwarp model: `wanted`, at most MAX_SLOTS, and few enough that the pairs
+    that can collide stay under mujoco_warp's NXN broadphase limit (3d: 27; docs/rollouts.md).
+    Above it upstream picks a SAP broadphase that needs every geom pair listed."""
+    return max(1, min(wanted, MAX_SLOTS, (NXN_PAIR_LIMIT - 1) // pairs_per_slot(sc)))
 
 
 def slot_spacing(sc: Scenario) -> float:
@@ -405,6 +414,7 @@ def build_population(
     flat: bool = False,
     pad: bool = True,
     collision: str = "bits",
+    reuse_terrain: bool = True,
 ) -> PopulationModel:
     """Build one model holding `bodies` side by side.
 
@@ -417,6 +427,8 @@ def build_population(
     for which is faster). The terrain's form is the scenario's ``terrain.form``: "boxes" (the
     release's static box columns, one per sample point, standing on z = 0: SPEC 3) or "hfield"
     (one height field per slot with the same heights; not the paper's experiment).
+    reuse_terrain: start the spec from `column_spec` (the same model, built in a fraction of the
+    time); False adds every column anew.
     """
     _check_options(collision, sc.terrain.form)
     slots = len(bodies) if slots is None else slots
@@ -428,9 +440,12 @@ def build_population(
     use_terrain = not flat and sc.terrain.kind != "none"
     terrains, on_terrain = _slot_terrains(sc, terrains, slots, use_terrain)
 
-    spec = _new_spec(sc)
     origins = np.array([[0.0, s * slot_spacing(sc), 0.0] for s in range(slots)])
-    _add_ground(spec, sc, terrains if use_terrain else None, origins)
+    if use_terrain and sc.terrain.form == "boxes" and reuse_terrain:
+        spec = column_spec(sc, terrains)
+    else:
+        spec = _new_spec(sc)
+        _add_ground(spec, sc, terrains if use_terrain else None, origins)
     records = [_add_slot(spec, sc, s, bodies[s], origins[s], pad, on_terrain[s]) for s in range(slots)]
     if collision == "pairs":
         _explicit_pairs(spec, sc, bodies, use_terrain, pad)
@@ -533,6 +548,57 @@ def _add_ground(spec, sc: Scenario, terrains: list[np.ndarray | None] | None, or
         )
 
 
+class ColumnTemplate:
+    """The plane and every slot's box columns of one (scenario, slots), in an MjSpec built once.
+
+    MjSpec adds a geom in time that grows with the geoms already in the spec (a 3d population's
+    21,600 columns: ~1.3 s, most of a generation's build), while setting a held geom's size and
+    place is cheap and `MjSpec.copy` is linear. So the columns are added once, and each population
+    starts from a copy taken after its heights were set: the spec that compiles is the one a
+    build from scratch makes (tests/test_scene.py compares every field of the two models)."""
+
+    def __init__(self, sc: Scenario, slots: int):
+        self.sc, self.slots = sc, slots
+        self.spec = _new_spec(sc)
+        origins = np.array([[0.0, s * slot_spacing(sc), 0.0] for s in range(slots)])
+        _add_ground(self.spec, sc, None, origins)
+        ncol, nrow = sc.terrain.resolution
+        flat = np.zeros((nrow, ncol))
+        self.columns = [_add_box_columns(self.spec, sc, s, flat, origins[s]) for s in range(slots)]
+        self.layouts = [_column_layout(sc, origins[s]) for s in range(slots)]
+        self.lock = threading.Lock()
+
+    def spec_with(self, terrains: list[np.ndarray | None]) -> mujoco.MjSpec:
+        """A new spec: the plane and the columns at these heights (one map per slot)."""
+        if len(terrains) != self.slots or any(h is None for h in terrains):
+            raise ValueError(f"terrains: need {self.slots} height maps, one per slot")
+        with self.lock:
+            for geoms, (places, hx, hy), h in zip(self.columns, self.layouts, terrains):
+                assert h is not None
+                for g, (x, y), half_h in zip(geoms, places, _column_half_heights(self.sc, h)):
+                    g.size = [hx, hy, half_h]
+                    g.pos = [x, y, half_h]
+            return self.spec.copy()
+
+
+_templates: dict[tuple[Scenario, int], ColumnTemplate] = {}
+_templates_lock = threading.Lock()
+TEMPLATES_KEPT = 4  # (scenario, slots) pairs a process keeps: a run uses one or two
+
+
+def column_spec(sc: Scenario, terrains: list[np.ndarray | None]) -> mujoco.MjSpec:
+    """`ColumnTemplate.spec_with` of this scenario and len(terrains) slots, the template made on
+    first use and kept for the process (the oldest dropped beyond TEMPLATES_KEPT)."""
+    key = (sc, len(terrains))
+    with _templates_lock:
+        template = _templates.get(key)
+        if template is None:
+            if len(_templates) >= TEMPLATES_KEPT:
+                _templates.pop(next(iter(_templates)))
+            template = _templates[key] = ColumnTemplate(sc, len(terrains))
+    return template.spec_with(terrains)
+
+
 def _index_maps(model: mujoco.MjModel, sc: Scenario, bodies, records: list[_SlotNames]):
     """(limb_body, node_active, joint_actuator, joint_active, box_body) of PopulationModel, by name."""
 
@@ -586,28 +652,46 @@ def _coordinate_slots(model: mujoco.MjModel, limb_body: np.ndarray, node_active:
     return qpos_slot, dof_slot, np.array(noise_q, dtype=np.int32), np.array(noise_d, dtype=np.int32)
 
 
-def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.ndarray) -> None:
-    """The release's terrain: a static box column per sample point, half-size (hx / ncol,
-    hy / nrow, h / 2) (2d: 1/15 x 0.25, 3d: 2/15 x 2/15), standing on z = 0."""
+def _column_layout(sc: Scenario, origin: np.ndarray):
+    """(x, y) of every box column, row by row, and its half-sizes (hx, hy): one column per sample
+    point, half-size (hx / ncol, hy / nrow, h / 2) (2d: 1/15 x 0.25, one row at y = 0; 3d:
+    2/15 x 2/15)."""
     t = sc.terrain
     xs, ys = terrain_points(sc)
     ncol, nrow = t.resolution
     hx = t.half_size[0] / ncol
     hy = t.half_size[1] if t.kind == "gauss1d" else t.half_size[1] / nrow
-    rows = [0] if t.kind == "gauss1d" else range(nrow)
-    for r in rows:
-        y = 0.0 if t.kind == "gauss1d" else ys[r]
-        for c in range(ncol):
-            half_h = max(float(h[r, c]) / 2.0, 1e-9)
+    row_y = [0.0] if t.kind == "gauss1d" else [float(y) for y in ys]
+    places = [(float(origin[0] + x), float(origin[1] + y)) for y in row_y for x in xs]
+    return places, hx, hy
+
+
+def _column_half_heights(sc: Scenario, h: np.ndarray) -> list[float]:
+    """Half-heights of the columns, row by row (2d: the one row); a zero-height column stays a
+    valid box."""
+    rows = h[:1] if sc.terrain.kind == "gauss1d" else h
+    return np.maximum(rows.ravel() / 2.0, 1e-9).tolist()
+
+
+def _add_box_columns(spec, sc: Scenario, slot: int, h: np.ndarray, origin: np.ndarray) -> list:
+    """The release's terrain: a static box column per sample point, standing on z = 0; -> the
+    geoms, row by row."""
+    places, hx, hy = _column_layout(sc, origin)
+    ncol = sc.terrain.resolution[0]
+    geoms = []
+    for k, ((x, y), half_h) in enumerate(zip(places, _column_half_heights(sc, h))):
+        geoms.append(
             spec.worldbody.add_geom(
-                name=f"s{slot}_col{r}_{c}",
+                name=f"s{slot}_col{k // ncol}_{k % ncol}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[hx, hy, half_h],
-                pos=[float(origin[0] + xs[c]), float(origin[1] + y), half_h],
+                pos=[x, y, half_h],
                 contype=_bit(slot),
                 conaffinity=_bit(slot),
                 condim=sc.physics.condim,
             )
+        )
+    return geoms
 
 
 def _explicit_pairs(spec, sc: Scenario, bodies, use_terrain: bool, pad: bool) -> None:
