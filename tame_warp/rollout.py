@@ -53,7 +53,8 @@ class Rollouts:
     setup_seconds: float = 0.0  # model build, upload, graph capture
     # by phase: "build" (bodies -> MjModel), "upload" (mujoco_warp Model), "data" (per-world
     # Data), "capture" (buffers, labels, warm-up step, graph capture), "step" (the episodes'
-    # graph replays), "gather" (final kinematics, states and flags to the host); native: build only
+    # graph replays), "gather" (final kinematics, states and flags to the host); native: build
+    # and step (its C rollout with the final kinematics)
     phase_seconds: dict[str, float] = field(default_factory=dict)
     body_steps: int = 0  # bodies x episodes x steps actually simulated (padding excluded)
     overflow_retries: int = 0
@@ -371,6 +372,7 @@ def _run_native(pm: PopulationModel, labels, qpos0, qvel0, rec: Rollouts, *, poo
         ok[~np.isclose(final[:, 0], steps * m.opt.timestep)] = False
         valid[lo:hi] = ok
     rec.sim_seconds += time.perf_counter() - t0
+    rec.add_phase("step", time.perf_counter() - t0)
     for d in datas:
         full = (
             d.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL].number

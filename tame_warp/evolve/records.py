@@ -92,6 +92,10 @@ def fitness_columns(bodies: Sequence[BodyRecord]) -> dict[str, Any]:
     }
 
 
+# fitness.png is redrawn at most this often (and at the run's end): matplotlib takes ~0.3 s a
+# figure, more than a GPU generation's rollouts, and the plot is derived from generations.jsonl
+PLOT_INTERVAL_S = 30.0
+
 FAULT_COLUMNS = ("invalid_episodes", "unstable_bodies", "overflow_retries", "solver_warnings")
 
 
@@ -149,6 +153,8 @@ class Records:
         self.initial_sim_seconds = 0.0
         self.initial_faults: dict[str, Any] = {}  # the initial population's physics-fault counts
         self.tb: Any = None  # a SummaryWriter once asked for (torch's tensorboard, imported then)
+        self.plotted_at: float | None = None  # perf_counter of the last fitness.png; None: none yet
+        self.plotted_rows = 0  # generations in it
 
     def new_body(self, body: M.Morphology, parent_id: int | None, generation: int) -> BodyRecord:
         rec = BodyRecord(len(self.bodies), parent_id, generation, body)
@@ -191,7 +197,8 @@ class Records:
             },
         )
         runs.atomic_write_text(rd.best_mjcf, body_mjcf(best.morphology, self.sc))
-        self.plot()
+        if self.plotted_at is None or time.perf_counter() - self.plotted_at >= PLOT_INTERVAL_S:
+            self.plot()
         self.tensorboard(tb_keys)
 
     def fault_summary(self, rolled_out: Iterable[int]) -> dict[str, Any]:
@@ -242,6 +249,7 @@ class Records:
         fig.savefig(buf, format="png", dpi=100)
         plt.close(fig)
         atomic_write_bytes(runs.RunDir(self.out).fitness_plot, buf.getvalue())
+        self.plotted_at, self.plotted_rows = time.perf_counter(), len(self.generations)
 
     def tensorboard(self, keys: Sequence[str]) -> None:
         from torch.utils.tensorboard import SummaryWriter
@@ -257,8 +265,11 @@ class Records:
         self.tb.flush()
 
     def close(self) -> None:
+        """The run's end: the plot brought up to its last generation, TensorBoard closed."""
+        if self.generations and self.plotted_rows != len(self.generations):
+            self.plot()
         if self.tb is not None:
             self.tb.close()
 
 
-__all__ = ["TB_KEYS", "BodyRecord", "Records", "best_body", "fitness_columns", "ranked_fitness"]
+__all__ = ["PLOT_INTERVAL_S", "TB_KEYS", "BodyRecord", "Records", "best_body", "fitness_columns", "ranked_fitness"]
