@@ -5,6 +5,7 @@
 #   bash benchmarks/gpu_session.sh rollouts   # issue 3: mjwarp vs native on this machine, one run
 #   bash benchmarks/gpu_session.sh evaluate   # PPO throughput at 64..4096 envs, the 2d protocol time
 #   bash benchmarks/gpu_session.sh evolve     # the full 2d TAME run on the GPU (resumes if cut off)
+#   SCENARIO=3d bash benchmarks/gpu_session.sh phases  # a full TAME run profiled phase by phase (run_phases.py)
 #   bash benchmarks/gpu_session.sh terrain    # a generation's rollouts, box columns vs height field (2d, 3d)
 #   bash benchmarks/gpu_session.sh classifier # a 2d generation's q_phi training (15 epochs) and scoring, 1,500 bodies
 #   PARITY="3d" bash benchmarks/gpu_session.sh parity  # issue 23: SPEC 9 parity, mjwarp on cuda:0 vs native (16 cores)
@@ -47,7 +48,9 @@ case "$stage" in
   evolve)
     dir=/tmp/gpu_run2d
     extra=""; [ -f "$dir/checkpoint.pt" ] && extra="resume=true"
-    SECONDS=0; timeout "${EVOLVE_LIMIT:-540}" python3 -m tame_warp.evolve scenario=2d device=cuda:0 out=$dir \
+    # -P: without it `-m` puts the repository root first on sys.path, and the tree's tame_warp/
+    # (no kernels/ inside) shadows the package device_env.sh laid out
+    SECONDS=0; timeout "${EVOLVE_LIMIT:-540}" python3 -P -m tame_warp.evolve scenario=2d device=cuda:0 out=$dir \
       progress=false $extra 2>&1 | grep -v "^Module\|^Warp" | grep -E "generation|best|error|Traceback" | tail -12; echo "wall $SECONDS s"
     cp "$dir"/generations.jsonl "$dir"/config.yaml "$out"/ 2>/dev/null
     python3 - "$dir" <<'PY'
@@ -56,6 +59,12 @@ rows = [json.loads(l) for l in open(sys.argv[1] + "/generations.jsonl")]
 tot = sum(r["seconds"] for r in rows); sim = sum(r["sim_seconds"] for r in rows); tr = sum(r.get("train_seconds") or 0 for r in rows)
 print(f"generations {len(rows)}: {tot:.1f} s (sim {sim:.1f}, train {tr:.1f}); top5 {rows[0]['top5_mean_fitness']:.3f} -> {rows[-1]['top5_mean_fitness']:.3f}")
 PY
+    ;;
+  phases)
+    sc=${SCENARIO:-2d}; rm -rf "/tmp/phases_$sc"
+    timeout "${PHASES_LIMIT:-560}" python3 benchmarks/run_phases.py --json "$out/gpu_run_phases_$sc.json" -- \
+      scenario=$sc device=cuda:0 out=/tmp/phases_$sc progress=false ${WORDS:-} 2>&1 | grep -v "^Module\|^Warp" | tail -24
+    cp "/tmp/phases_$sc/generations.jsonl" "$out/gpu_run_phases_${sc}_generations.jsonl" 2>/dev/null
     ;;
 esac
 nvidia-smi --query-gpu=name --format=csv,noheader

@@ -66,6 +66,7 @@ def bench(
                 setup=r.setup_seconds,
                 body_steps=r.body_steps,
                 invalid=r.n_invalid,
+                phases=dict(r.phase_seconds),
             )
         )
     warm = rows[1:] if len(rows) > 1 else rows
@@ -86,6 +87,7 @@ def bench(
         "cold_first_generation_s": rows[0]["wall"],
         "warm_generation_s": wall / len(warm),
         "warm_setup_s": sum(x["setup"] for x in warm) / len(warm),
+        "warm_phases_s": {k: sum(x["phases"].get(k, 0.0) for x in warm) / len(warm) for k in rows[0]["phases"]},
         "new_compiles_after_gen0": (compiles[-1] - compiles[0]) if len(compiles) > 1 else None,
         "invalid_episodes": sum(x["invalid"] for x in rows),
         "graph_captured": bool(getattr(r, "graph_captured", False)),

@@ -28,6 +28,11 @@ RECORDS = ("outputs", "checkpoint")  # after each generation's row: outside its 
 
 
 def commit() -> str:
+    """HEAD's commit, or TAME_COMMIT where the tree has no .git (the GPU machine's copy)."""
+    import os
+
+    if os.environ.get("TAME_COMMIT"):
+        return os.environ["TAME_COMMIT"]
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
