@@ -16,7 +16,8 @@ in that count) instead of all pairs, the same code gives the same filtered pair 
 pair-type counts and the same broadphase choice. `put_model` here runs upstream's put_model with
 that one list swapped in while it runs; `make_data` runs upstream's make_data with its non-zero
 estimate taken over the body pairs of the candidates (the pairs it skips have no dofs on either
-side, so they add nothing to the maximum it takes).
+side, so they add nothing to the maximum it takes). Both answer upstream's package-version
+checks once per process (each parses the installed package's metadata: a quarter of a 2d upload).
 
 What differs from upstream's Model: `nxn_geom_pair` and `nxn_pairid`, which upstream fills over
 the full triangle, hold the candidate pairs. Only two readers index them by a full-triangle
@@ -32,6 +33,8 @@ differs from the hashes below) both functions are upstream's, with one warning.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import inspect
 import threading
@@ -41,18 +44,20 @@ import mujoco
 import numpy as np
 
 # sha256 of the upstream source this relies on (mujoco_warp 4.0.0): the two functions whose
-# pair walks are replaced, the one that calls the second, and the broadphase dispatch and NXN
-# broadphase (the step's only readers of the pair lists under NXN)
+# pair walks are replaced, the one that calls the second, the broadphase dispatch and NXN
+# broadphase (the step's only readers of the pair lists under NXN), and the version check that
+# is answered once per spec
 UPSTREAM_SOURCE = {
     "io.put_model": "4e25df8f6c58e5c065524a0f1a7be1fef44ecc731a1771ac3e8592f4e9dbd0d1",
     "io._calculate_max_contact_nnz": "19b88689c824340549d566ca05350ea88f2d8145ebce070a8e695569c1806af1",
     "io._default_njmax_nnz": "c33e7bbf90b1abad7a8930ea96b227de6af8225e03ee467d5494dfee44567f21",
     "collision_driver.collision": "f38e5210870700e0892223a512af43ec8e5969a3c643d659df0efd59d0f9fe5b",
     "collision_driver.nxn_broadphase": "e0bc5054607af27ee64b0691c7b6918928dd9b7729534362e6f0103b7bdbf92e",
+    "util_pkg.check_version": "ee6e683c6a93a2888ee1db74b29e805898aeda16ab41d2cbff6cc92990d41f56",
 }
 NXN_PAIR_LIMIT = 250_000  # upstream's put_model picks the NXN broadphase below this many kept pairs
 
-_lock = threading.Lock()  # the swaps change module globals of mujoco_warp's io for one call
+_lock = threading.Lock()  # `swapped` changes module globals of mujoco_warp's io for one call
 _checked: bool | None = None
 
 
@@ -110,7 +115,10 @@ def candidate_pairs(mjm: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
                 lo, hi = np.minimum(i, j), np.maximum(i, j)
                 keep = lo != hi
                 keys.append(lo[keep] * n + hi[keep])
-    key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+    if not keys:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    key = np.sort(np.concatenate(keys))
+    key = key[np.r_[True, key[1:] != key[:-1]]]  # a pair with several common bits, once
     return key // n, key % n
 
 
@@ -138,31 +146,67 @@ class _NumpyWithPairList:
         return np.triu_indices(n, k, m)
 
 
-def put_model(mjm: mujoco.MjModel):
-    """`mujoco_warp.put_model(mjm)` in time linear in the candidate pairs (module docstring)."""
+Pairs = tuple[np.ndarray, np.ndarray]
+
+
+@functools.cache
+def installed_version_satisfies(spec: str) -> bool:
+    """mujoco_warp's `util_pkg.check_version`, once per spec: it parses the package's metadata on
+    every call (a quarter of a 2d population's upload), and the installed packages do not
+    change while a process runs."""
+    from mujoco_warp._src import util_pkg
+
+    return util_pkg.check_version(spec)
+
+
+class _MemoVersions:
+    """mujoco_warp's util_pkg with `check_version` answered by `installed_version_satisfies`."""
+
+    def __getattr__(self, name):
+        from mujoco_warp._src import util_pkg
+
+        return getattr(util_pkg, name)
+
+    def check_version(self, spec: str) -> bool:
+        return installed_version_satisfies(spec)
+
+
+@contextlib.contextmanager
+def swapped(module, **names):
+    """Module globals of mujoco_warp replaced for one call (under a lock: they are process-wide)."""
+    with _lock:
+        old = {name: getattr(module, name) for name in names}
+        for name, value in names.items():
+            setattr(module, name, value)
+        try:
+            yield
+        finally:
+            for name, value in old.items():
+                setattr(module, name, value)
+
+
+def put_model(mjm: mujoco.MjModel, pairs: Pairs | None = None):
+    """`mujoco_warp.put_model(mjm)` in time linear in the candidate pairs (module docstring);
+    `pairs`: `candidate_pairs(mjm)` where the caller has them already."""
     import mujoco_warp as mjw
     from mujoco_warp._src import io
 
     if not handled(mjm):
         return mjw.put_model(mjm)
-    pairs = candidate_pairs(mjm)
-    with _lock:
-        io.np = _NumpyWithPairList(mjm.ngeom, pairs)
-        try:
-            model = mjw.put_model(mjm)
-        finally:
-            io.np = np
+    pairs = candidate_pairs(mjm) if pairs is None else pairs
+    with swapped(io, np=_NumpyWithPairList(mjm.ngeom, pairs), util_pkg=_MemoVersions()):
+        model = mjw.put_model(mjm)
     if model.nxn_geom_pair_filtered.shape[0] >= NXN_PAIR_LIMIT:
         # upstream chose a SAP broadphase, which reads the full triangle: upload that instead
         return mjw.put_model(mjm)
     return model
 
 
-def max_contact_nnz(mjm: mujoco.MjModel) -> int:
+def max_contact_nnz(mjm: mujoco.MjModel, pairs: Pairs | None = None) -> int:
     """The most dofs one contact can involve: over the body pairs of the candidate geom pairs,
     the size of the union of the two bodies' dof chains (their weld bodies' dofs and all ancestor
     dofs). Pairs outside the candidates have no dofs on either side: they add nothing."""
-    g1, g2 = candidate_pairs(mjm)
+    g1, g2 = candidate_pairs(mjm) if pairs is None else pairs
     b1, b2 = mjm.geom_bodyid[g1], mjm.geom_bodyid[g2]
     apart = b1 != b2
     if not apart.any():
@@ -184,7 +228,9 @@ def dof_chains(mjm: mujoco.MjModel) -> np.ndarray:
     return chains
 
 
-def make_data(mjm: mujoco.MjModel, nworld: int, nconmax: int | None = None, njmax: int | None = None):
+def make_data(
+    mjm: mujoco.MjModel, nworld: int, nconmax: int | None = None, njmax: int | None = None, pairs: Pairs | None = None
+):
     """`mujoco_warp.make_data` with its contact non-zero estimate from `max_contact_nnz`."""
     import mujoco_warp as mjw
     from mujoco_warp._src import io
@@ -192,27 +238,25 @@ def make_data(mjm: mujoco.MjModel, nworld: int, nconmax: int | None = None, njma
     kw = {} if nconmax is None else dict(nconmax=nconmax, njmax=njmax)
     if not handled(mjm):
         return mjw.make_data(mjm, nworld=nworld, **kw)
-    most = max_contact_nnz(mjm)
-    with _lock:
-        upstream = io._calculate_max_contact_nnz
-        io._calculate_max_contact_nnz = lambda _m: most
-        try:
-            return mjw.make_data(mjm, nworld=nworld, **kw)
-        finally:
-            io._calculate_max_contact_nnz = upstream
+    most = max_contact_nnz(mjm, pairs)
+    with swapped(io, _calculate_max_contact_nnz=lambda _m: most, util_pkg=_MemoVersions()):
+        return mjw.make_data(mjm, nworld=nworld, **kw)
 
 
 __all__ = [
     "NXN_PAIR_LIMIT",
+    "Pairs",
     "UPSTREAM_SOURCE",
     "candidate_pairs",
     "dof_chains",
     "dof_geoms",
     "handled",
+    "installed_version_satisfies",
     "make_data",
     "max_contact_nnz",
     "put_model",
     "source_digest",
+    "swapped",
     "upstream_function",
     "upstream_matches",
 ]

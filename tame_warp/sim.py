@@ -146,7 +146,8 @@ class WarpSim:
         with self.scope():
             t0 = time.perf_counter()
             # upstream's put_model/make_data walk every geom pair: quadratic in the geom count
-            self.model = mjwarp_upload.put_model(mj_model)
+            self.pairs = mjwarp_upload.candidate_pairs(mj_model)
+            self.model = mjwarp_upload.put_model(mj_model, self.pairs)
             self.model.opt.warn_overflow = 0  # `overflow` reads Data.overflow; no prints from kernels
             t1 = time.perf_counter()
             self.data = self._make_data()
@@ -155,8 +156,8 @@ class WarpSim:
     def _make_data(self):
         b = self.buffers
         if b is None:
-            return mjwarp_upload.make_data(self.mj_model, self.nworld)
-        return mjwarp_upload.make_data(self.mj_model, self.nworld, nconmax=b.nconmax, njmax=b.njmax)
+            return mjwarp_upload.make_data(self.mj_model, self.nworld, pairs=self.pairs)
+        return mjwarp_upload.make_data(self.mj_model, self.nworld, b.nconmax, b.njmax, pairs=self.pairs)
 
     def scope(self):
         """Context in which Warp allocates and launches on this simulation's device."""
