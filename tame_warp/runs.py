@@ -376,6 +376,7 @@ def save_checkpoint(out: Path, state: dict[str, Any]) -> None:
         if cur.exists() and _readable(cur):
             os.replace(cur, out / CHECKPOINT_PREV)
         os.replace(tmp, cur)
+        written_checkpoints[str(cur.resolve())] = hashlib.sha256(data).hexdigest()
     except BaseException:
         try:
             os.unlink(tmp)
@@ -402,8 +403,16 @@ def _fsync_dir(out: Path) -> None:
         os.close(fd)
 
 
+# sha256 of the bytes this process last wrote to each checkpoint path: a file that still holds
+# them is readable without unpickling it again (late in a run a full load costs more than a
+# GPU generation's rollouts); any other file is loaded and its digest checked
+written_checkpoints: dict[str, str] = {}
+
+
 def _readable(path: Path) -> bool:
     try:
+        if written_checkpoints.get(str(path.resolve())) == hashlib.sha256(path.read_bytes()).hexdigest():
+            return True
         _load_one(path)
         return True
     except Exception:
