@@ -24,7 +24,7 @@ case "$stage" in
     ;;
   terrain)
     timeout "${TERRAIN_LIMIT:-540}" python3 benchmarks/rollouts.py --scenarios 2d 3d --forms boxes hfield \
-      --backends mjwarp native --episodes 32 --generations 3 --json "$out/gpu_terrain_forms.json" 2>&1 \
+      --backends ${BACKENDS:-mjwarp native} --episodes 32 --generations 3 --json "$out/gpu_terrain_forms.json" 2>&1 \
       | grep -v "^Module\|^Warp" | tail -14
     ;;
   classifier)
@@ -62,7 +62,8 @@ PY
     ;;
   phases)
     sc=${SCENARIO:-2d}; rm -rf "/tmp/phases_$sc"
-    timeout "${PHASES_LIMIT:-560}" python3 benchmarks/run_phases.py --json "$out/gpu_run_phases_$sc.json" -- \
+    # SIGINT at the limit: run_phases keeps the finished generations' phases
+    timeout -s INT "${PHASES_LIMIT:-560}" python3 benchmarks/run_phases.py --json "$out/gpu_run_phases_$sc.json" -- \
       scenario=$sc device=cuda:0 out=/tmp/phases_$sc progress=false ${WORDS:-} 2>&1 | grep -v "^Module\|^Warp" | tail -24
     cp "/tmp/phases_$sc/generations.jsonl" "$out/gpu_run_phases_${sc}_generations.jsonl" 2>/dev/null
     ;;

@@ -105,14 +105,18 @@ def main() -> None:
     tame.TAME.begin = begin_labelled
 
     t_main = time.perf_counter()
-    rc = evolve(a.words)
+    interrupted = False
+    try:
+        rc = evolve(a.words)
+    except KeyboardInterrupt:  # `timeout -s INT`: keep what the finished generations measured
+        rc, interrupted = 0, True
     t_end = time.perf_counter()
     if rc != 0:
         raise SystemExit(f"evolve exited {rc}")
 
     out = Path(next(w.split("=", 1)[1] for w in a.words if w.startswith("out=")))
     rows = [json.loads(line) for line in (out / "generations.jsonl").read_text().splitlines()]
-    gens = [g for g in per_gen if isinstance(g, int)]
+    gens = [g for g in per_gen if isinstance(g, int) and g < len(rows)]  # an interrupted one is left out
     total = {p: sum(per_gen[g].get(p, 0.0) for g in gens) for p in (*PHASES, "train", "score", *RECORDS)}
     init = dict(per_gen.get("init", {}))
     warm_capture = sorted(per_gen[g].get("capture", 0.0) for g in gens)[len(gens) // 2] if gens else 0.0
@@ -122,6 +126,7 @@ def main() -> None:
         "commit": commit(),
         "device": device_name(a.words),
         "generations": len(rows),
+        "interrupted": interrupted,
         "wall_s": t_end - T_START,
         "imports_s": imports,
         "startup_s": (state["first_rollout_at"] or t_main) - T_START,  # process start -> first rollout
