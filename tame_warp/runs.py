@@ -211,8 +211,18 @@ def write_json(path: Path, obj: Any) -> None:
     atomic_write_text(path, json.dumps(json_safe(obj), indent=1) + "\n")
 
 
+def json_line(row: Any) -> str:
+    """`json.dumps(json_safe(row))`; a row of plain finite values (nearly every body, every
+    generation) is dumped directly: the walk costs 3x the dump, and bodies.jsonl is rewritten
+    whole each generation."""
+    try:
+        return json.dumps(row, allow_nan=False)
+    except (ValueError, TypeError):  # a non-finite float, or a numpy/torch scalar
+        return json.dumps(json_safe(row))
+
+
 def write_jsonl(path: Path, rows: Iterable[Any]) -> None:
-    atomic_write_text(path, "".join(json.dumps(json_safe(r)) + "\n" for r in rows))
+    atomic_write_text(path, "".join(json_line(r) + "\n" for r in rows))
 
 
 def read_jsonl(path: Path, tolerant: bool = False) -> list[Any]:
