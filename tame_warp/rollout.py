@@ -4,7 +4,7 @@ One entry point, `collect`, over two backends:
 
 - ``mjwarp``: mujoco_warp on ``nworld = episodes`` worlds (any Warp device). Labels are drawn on
   the device, each step's controls are written by a Warp kernel, and the episode replays a
-  captured 25-step Warp graph (a CUDA graph on GPU, Warp's CPU graph on CPU): no host read per step.
+  captured 5-step Warp graph (a CUDA graph on GPU, Warp's CPU graph on CPU): no host read per step.
   The model, data, capture and buffer growth are a `tame_warp.sim.WarpSim`, as in the evaluation env.
 - ``native``: MuJoCo's multithreaded C ``mujoco.rollout`` with the open-loop controls precomputed.
 - ``auto``: mjwarp on CUDA, native on CPU (the C rollout is ~14x faster than Warp-on-CPU).

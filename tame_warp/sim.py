@@ -95,10 +95,11 @@ class Overflow:
         return self.hard_bits != 0
 
 
-def graph_chunk(steps: int, most: int = 25) -> int:
-    """Steps per captured graph: the largest divisor of `steps` up to `most`. Capturing a whole
-    350-step episode cost ~6 s per generation on an H200 (Python issues every kernel of every
-    step once per capture); 25 steps cost 1/14 of that and the replays are as fast."""
+def graph_chunk(steps: int, most: int = 5) -> int:
+    """Steps per captured graph: the largest divisor of `steps` up to `most`. A generation captures
+    anew (a new model), and capturing costs Python time per recorded kernel: a whole 350-step
+    episode cost ~6 s on an H200, 25 steps 1/14 of that, 5 steps a fifth of 25's (0.77 -> 0.13 s
+    on the Warp CPU device, this EPYC) while the replays step as fast (0.32 s either way)."""
     return max(d for d in range(1, min(steps, most) + 1) if steps % d == 0)
 
 
