@@ -11,11 +11,14 @@ E = 4
 
 
 def test_graph_chunk_divides_the_episode():
-    assert sim.graph_chunk(350) == 25
-    assert sim.graph_chunk(30) == 15
-    assert sim.graph_chunk(7) == 7
-    assert sim.graph_chunk(53) == 1  # a prime above 25: one step per replay
-    assert all(s % sim.graph_chunk(s) == 0 for s in range(1, 400))
+    assert sim.graph_chunk(350) == 5 and sim.graph_chunk(100) == 5 and sim.graph_chunk(125) == 5  # SPEC 3's lengths
+    assert sim.graph_chunk(12) == 4
+    assert sim.graph_chunk(3) == 3
+    assert sim.graph_chunk(7) == 1  # a prime above 5: one step per replay
+    assert sim.graph_chunk(350, most=25) == 25 and sim.graph_chunk(30, most=25) == 15
+    for s in range(1, 400):
+        c = sim.graph_chunk(s)
+        assert s % c == 0 and c <= 5 and not any(s % d == 0 for d in range(c + 1, 6))
 
 
 def test_buffer_sizes():
