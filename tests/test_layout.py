@@ -27,7 +27,8 @@ STAGES: list[tuple[str, ...]] = [
     ("tame_warp.atomic", "tame_warp.schema", "tame_warp.experiment", "tame_warp.faults", "tame_warp.registry"),
     # scenario config -> bodies; the command guard (it turns their errors into one line)
     ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli"),
-    ("tame_warp.kernels", "tame_warp.scene", "tame_warp.runs"),  # -> one model; run directories, body sources
+    # -> one model and its upload (scene sizes models by the upload's pair limit); run directories, body sources
+    ("tame_warp.kernels", "tame_warp.scene", "tame_warp.mjwarp_upload", "tame_warp.runs"),
     (
         "tame_warp.mjwarp_fixes",
         "tame_warp.sim",
