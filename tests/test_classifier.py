@@ -330,7 +330,6 @@ def test_segment_features_are_relative_to_the_root_start():
 
 # ---- buffer layout -------------------------------------------------------------------------
 def test_buffer_layout_and_joint_inputs():
-    sc = SC2D.__class__(**{**SC2D.__dict__})  # same scenario
     sc = load_scenario("2d", ["rollout.state_noise=0"])
     bodies = _bodies(sc, 5, seed=1)
     buf = _buffer(sc, bodies, episodes=3)

@@ -187,7 +187,20 @@ def test_seed_salts_are_distinct():
     mixed = {K.stream_seed(s, salt) for s in (0, 1, 7, 2**40, -3) for salt in salts}
     assert len(mixed) == 5 * len(salts)  # no two (seed, salt) pairs collide here
     assert all(0 <= v < 2**31 for v in mixed)  # a valid int32 launch argument
-    assert K.stream_seed(7, seeds.SALT_LABELS) == K.stream_seed(7, seeds.SALT_LABELS)
+    # a run resumed in another process must draw the same streams: the mixing may not depend on
+    # anything per-process (Python's salted str hash, id(), a global counter)
+    import subprocess
+    import sys
+
+    pairs = [(s, salt) for s in (0, 1, 7, 2**40, -3) for salt in salts]
+    code = (
+        "import runpy, sys; f = runpy.run_path(sys.argv[1])['stream_seed']; "
+        f"print([f(s, t) for s, t in {pairs!r}])"
+    )
+    other = {**os.environ, "PYTHONHASHSEED": "12345"}
+    out = subprocess.run([sys.executable, "-c", code, seeds.__file__], env=other, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == str([K.stream_seed(s, t) for s, t in pairs])
 
 
 def test_on_mujoco_warp_data(dev):

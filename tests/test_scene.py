@@ -87,7 +87,12 @@ def test_padding_is_inert():
 
     a, b = run(alone, 0), run(padded, 3)
     assert np.abs(a - b).max() < 1e-6
-    assert np.abs(a - run(alone, 0)).max() == 0.0
+    # the body moved by far more than that tolerance, so agreeing within it means something
+    m = alone.model
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    rest = d.xipos[alone.limb_body[0, : body.num_nodes]] - alone.slot_origin[0]
+    assert np.abs(a - rest).max() > 0.05
 
 
 def test_arm_base_and_boxes():
