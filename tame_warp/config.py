@@ -16,6 +16,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from omegaconf import OmegaConf
+
 from .experiment import environment
 from .registry import ALGORITHMS
 from .scenarios import SECTIONS, Scenario, load_scenario, scenario_files, scenario_names
@@ -304,7 +306,7 @@ def build(
         seen.add(name)
         section = name.split(".")[0]
         if section in SCENARIO_SECTIONS and "." in name:
-            sc_overrides.append(f"{name}={to_word(value)}")
+            sc_overrides.append(f"{name}={scenario_word(value)}")
             continue
         if name not in keys:
             raise ConfigError(f"{given}: unknown key; allowed: {', '.join(keys)} or a scenario key like rollout.steps")
@@ -320,6 +322,21 @@ def build(
         sc_overrides.append(f"fitness.lam={cfg.lam}")
     sc = load_scenario(cfg.scenario, sc_overrides)
     return cfg, sc, sc_overrides
+
+
+def scenario_word(value: Any) -> str:
+    """A scenario override's value written for `load_scenario`, whose dotlist re-reads it as YAML:
+    text that YAML would read as something else (``'3'``, ``007``) is quoted, so a scenario key
+    gets the value Hydra's grammar gave the word, as a run key does (``rollout.steps='3'`` is
+    refused like ``generations='3'``)."""
+    word = to_word(value)
+    if not isinstance(value, str):
+        return word
+    try:
+        same = OmegaConf.from_dotlist([f"v={word}"]).get("v") == value
+    except Exception:  # an interpolation or text the dotlist cannot read: load_scenario says so in one line
+        same = False
+    return word if same else "'" + value.replace("'", "''") + "'"
 
 
 def run_from_words(words: Sequence[str]) -> tuple[RunConfig, Scenario, list[str]]:

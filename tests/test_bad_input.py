@@ -91,15 +91,98 @@ VALUES = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None)
-@given(key=st.sampled_from(KEYS), value=VALUES)
-def test_run_config_overrides_fail_with_one_line(key, value):
-    word = f"{key}={value}"
+def _number(v, lo, hi, integer):
+    """v is a number of the key's kind inside [lo, hi]: an int for an int key (not a bool, not
+    5.0), any finite int or float for a float key."""
+    if isinstance(v, bool) or not isinstance(v, int if integer else (int, float)):
+        return False
+    return math.isfinite(v) and lo <= v <= hi
+
+
+# What each key allows, as docs/runs.md's key table and the 2d scenario YAML (the default scenario)
+# document it; written out here, not read from the schema, so a range the code gets wrong fails.
+# morphology.max_nodes: [1, 64] and at least the 2d YAML's min_nodes, 3.
+ALLOWED = {
+    "generations": lambda v: _number(v, 0, 100000, True),
+    "population": lambda v: _number(v, 1, 30, True),
+    "episodes": lambda v: _number(v, 1, 100000, True),
+    "seed": lambda v: _number(v, 0, 2**31 - 1, True),
+    "classifier.lr": lambda v: _number(v, 1e-8, 10.0, False),
+    "classifier.epochs": lambda v: v is None or _number(v, 0, 10000, True),
+    "rollout.steps": lambda v: _number(v, 1, 100000, True),
+    "physics.timestep": lambda v: _number(v, 1e-5, 0.1, False),
+    "morphology.max_nodes": lambda v: _number(v, 3, 64, True),
+    "terrain.max_height": lambda v: _number(v, 0.0, 5.0, False),
+    "algo": lambda v: v in ("tame", "tamr", "random", "varea", "nge", "nge_prune"),
+    "scenario": lambda v: v in ("2d", "3d", "reach", "push", "cheetah"),
+    "backend": lambda v: v in ("auto", "native", "mjwarp"),
+    "nonsense_key": lambda v: False,
+}
+
+
+def _given(word):
+    """The value a word gives, in the documented grammar (Hydra's override parser; README: any
+    key can be overridden with key=value). None for a word that grammar cannot read."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
     try:
+        (ov,) = OverridesParser.create().parse_overrides([word])
+    except Exception:
+        return False, None
+    return True, ov.value()
+
+
+FLOAT_KEYS = ("classifier.lr", "physics.timestep", "terrain.max_height")
+
+
+def _check_word(key, value):
+    """A value the docs allow is taken as given; any other is refused with one line naming the key.
+    -> whether it was accepted."""
+    word = f"{key}={value}"
+    parsed, v = _given(word)
+    if parsed and ALLOWED[key](v):
+        cfg, sc, _ = run_from_words([word])
+        section, _, name = key.partition(".")
+        in_scenario = section in ("rollout", "physics", "morphology", "terrain")
+        got = getattr(getattr(sc, section), name) if in_scenario else cfg.get(key)
+        want_type = float if key in FLOAT_KEYS and v is not None else type(v)
+        assert got == v and type(got) is want_type, (word, got)
+        return True
+    with pytest.raises(ConfigError) as exc:
         run_from_words([word])
-    except ConfigError as exc:
-        msg = str(exc)
-        assert "\n" not in msg and key in msg, msg
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(key + ":"), msg
+    return False
+
+
+# Both sides of every documented edge, and words whose text is a number only once re-read as YAML
+EDGES = {
+    "generations": [-1, 0, 100000, 100001, 5.0, "'3'"],
+    "population": [0, 1, 30, 31],
+    "episodes": [0, 1, 100000, 100001],
+    "seed": [-1, 0, 2**31 - 1, 2**31],
+    "classifier.lr": [9e-9, 1e-8, 10, 10.5, "nan", "inf", "true"],
+    "classifier.epochs": [-1, 0, 10000, 10001, "null", 2.0],
+    "rollout.steps": [0, 1, 100000, 100001, "007", "'3'", "1_0", 10.0],
+    "physics.timestep": [9e-6, 1e-5, 0.1, 0.10001, "'0.01'", "inf"],
+    "morphology.max_nodes": [2, 3, 64, 65, "true"],
+    "terrain.max_height": [-0.001, -0.0, 0, 5, 5.00001, "'1'"],
+    "algo": ["tame", "varea", "nge_prune", "TAME", 1, "null"],
+    "scenario": ["2d", "push", "cheetah", "4d", 2],
+    "backend": ["native", "mjwarp", "auto", "gpu", "null"],
+    "nonsense_key": [1, "x"],
+}
+
+
+@pytest.mark.parametrize("key,value", [(k, v) for k, vs in EDGES.items() for v in vs])
+def test_run_config_edges(key, value):
+    _check_word(key, value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(KEYS), value=st.one_of(VALUES, st.integers(-2, 70), st.floats(-0.01, 0.2)))
+def test_run_config_overrides_fail_with_one_line(key, value):
+    event("accepted" if _check_word(key, value) else "refused")
 
 
 # ---- whole-structure fuzzing of the JSON contract ----------------------------------------------
