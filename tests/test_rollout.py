@@ -60,8 +60,9 @@ def test_push_state_is_two_boxes():
 # <1% after a full episode. The free 3d walker is chaotic at float32's last bit (two builds of
 # the same mujoco_warp kernels, one ulp apart at step 6, end 0.8 m apart after 350 steps), so its
 # final state bounds nothing: its one-step map is checked instead (test_3d_walker_steps_as_native_does).
-# Height-field contacts are computed by different algorithms in the two engines (docs/rollouts.md),
-# so terrain parity is checked on the first steps only, before the contact sequences diverge.
+# On the release's box columns both engines step the same physics (SPEC 9), but a body that lands
+# on their edges is chaotic, so terrain parity is checked on the first steps only, before that
+# amplifies float32's rounding past the tolerance.
 PARITY = [
     ("2d", ["terrain.kind=none"], walker, 0.01),
     ("cheetah", ["terrain.kind=none"], None, 0.01),
@@ -118,10 +119,14 @@ def test_3d_walker_steps_as_native_does():
     assert not agreement.missing_contacts.any() and not agreement.crossing.any()
 
 
+# Over 30 steps float32 rounds a coordinate of order 1 m by at most 2^-24 m a step: ~2e-6 m in
+# all, 1e-4 of the walker's ~0.025 m motion by then (the first column contact is at ~step 23).
+# Measured: 7e-7 and 5e-6 of the motion; a 0.1% gear error in mjwarp alone gives 2e-3 and 4e-3.
+TERRAIN_STEPS, TERRAIN_TOL = 30, 1e-4
+
+
 def test_parity_on_terrain_before_contact_chaos():
-    # first ground contact happens at ~step 23: a 10% tolerance covers how the two height-field
-    # contact algorithms differ on first touch
-    _parity("2d", ["rollout.steps=30"], walker, 0.1)
+    _parity("2d", [f"rollout.steps={TERRAIN_STEPS}"], walker, TERRAIN_TOL)
 
 
 def test_mjwarp_device_labels_and_graph():
@@ -181,27 +186,40 @@ def test_same_primitive_ablation(backend):
         assert len(np.unique(lab[:, 0])) > 1  # but it varies between episodes
 
 
-@pytest.mark.slow
-def test_sampled_bodies_stay_within_the_measured_parity_envelope():
-    """Sampled bodies, not a hand-made one (docs/rollouts.md "Parity"): over 200 bodies the median
-    mjwarp-vs-native error was 0.041 of the motion on flat 2d ground and 3e-5 for reach, and over
-    216 on the release's columns 0.087 (SPEC 9's bar met: mjwarp's own chaos, 0.10). A sample of
-    6 is held to 4x those medians (a broken backend misses by 10-100x: errors of order 1)."""
-    from tame_warp import morphology as M
-    from tame_warp.divergence import compare
+# SPEC 9's bar as docs/rollouts.md ("Parity as SPEC 9 defines it") states it, measured in the
+# test: mjwarp's difference from native within 2x mjwarp's own chaos (the same episodes started
+# FLOAT32_CHAOS_START apart) at the median over bodies, the chaos floored at 1e-4 of the motion
+# (what float32 stepping reaches on a body with no chaos to speak of). On these 6 bodies the ratio
+# is 0.81 (2d flat), 0.74 (reach), 1.13 (2d columns); a 1% gear error in mjwarp alone gives 5.4,
+# 11000 and 2.4.
+CHAOS_RATIO, CHAOS_FLOOR = 2.0, 1e-4
 
-    for name, over, bound in (("2d", ["terrain.kind=none"], 0.16), ("reach", [], 1.2e-4), ("2d", [], 0.35)):
-        sc = load_scenario(name, over)
-        rng = np.random.default_rng(11)
-        bodies = [M.sample(sc, rng) for _ in range(6)]
-        labels = _labels(bodies, seed=3)
-        runs = [
-            rollout.collect(bodies, sc, E, np.random.default_rng(0), backend=be, device="cpu", labels=labels, slots=2)
-            for be in ("native", "mjwarp")
-        ]
-        cmp = compare(runs[0], runs[1], sc)
-        assert cmp.errors.size == 6
-        assert np.median(cmp.errors) < bound, (name, cmp.errors)
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name,over", [("2d", ["terrain.kind=none"]), ("reach", []), ("2d", [])], ids=["2d", "reach", "2d-columns"]
+)
+def test_sampled_bodies_differ_across_backends_no_more_than_mjwarps_chaos(name, over):
+    """Sampled bodies, not a hand-made one (docs/rollouts.md "Parity"), over whole episodes."""
+    from tame_warp import morphology as M
+    from tame_warp import scene
+    from tame_warp.divergence import FLOAT32_CHAOS_START, chaos_rollouts, compare
+
+    sc = load_scenario(name, over)
+    rng = np.random.default_rng(11)
+    bodies = [M.sample(sc, rng) for _ in range(6)]
+    terrains = [scene.sample_terrain(sc, rng) for _ in bodies]
+    labels = _labels(bodies, seed=3)
+    kw = dict(device="cpu", labels=labels, slots=2, terrains=terrains)
+    native, mjwarp = (
+        rollout.collect(bodies, sc, E, np.random.default_rng(0), backend=be, **kw) for be in ("native", "mjwarp")
+    )
+    chaos = chaos_rollouts(
+        bodies, sc, labels, terrains, backend="mjwarp", start=FLOAT32_CHAOS_START, device="cpu", slots=2
+    )
+    parity, own = compare(native, mjwarp, sc).errors, compare(mjwarp, chaos, sc).errors
+    assert parity.size == own.size == 6
+    assert np.median(parity) <= CHAOS_RATIO * max(np.median(own), CHAOS_FLOOR), (name, parity, own)
 
 
 # One step from the same states (docs/rollouts.md "Parity"): over 200 sampled bodies per scenario,
