@@ -316,21 +316,27 @@ def random_geometry(draw):
 
 
 @pytest.mark.slow
-@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=random_geometry())
-def test_crossing_limbs_are_accepted(data):
-    # touching or crossing centre lines are accepted (SPEC 2: the release does; the Decision that
-    # refused them is withdrawn); the release's limb rule is placement-time only (mutation moves
-    # subtrees unchecked), so parse_body does not require it either
-    try:
-        body = parse_body(data)
-    except MorphologyError as exc:
-        msg = str(exc)
-        assert "\n" not in msg and msg.startswith(("node ", "body")), msg
-        assert "centre line touches" not in msg
-        event("refused: other rule")
-        return
-    event("accepted, touching" if first_crossing(body) is not None else "accepted")
+def test_crossing_limbs_are_accepted():
+    """Touching or crossing centre lines are accepted (SPEC 2: the release does; the Decision that
+    refused them is withdrawn); the release's limb rule is placement-time only (mutation moves
+    subtrees unchecked), so parse_body does not require it either. random_geometry draws trees
+    inside every range of their scenario, so parse_body must accept every one of them, and many
+    of them touch."""
+    seen = {"accepted": 0, "touching": 0}
+
+    @settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
+    @given(data=random_geometry())
+    def check(data):
+        body = parse_body(data)  # a refusal (MorphologyError) fails the test with its example
+        seen["accepted"] += 1
+        if first_crossing(body) is not None:
+            seen["touching"] += 1
+            event("accepted, touching")
+
+    check()
+    # every drawn tree accepted, and enough of them touching (518 of 600 here) that a parse_body
+    # refusing touching limbs fails
+    assert seen["accepted"] >= 500 and seen["touching"] >= seen["accepted"] // 4, seen
 
 
 def test_a_limb_on_top_of_another_is_accepted():
