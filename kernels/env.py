@@ -15,7 +15,9 @@ device-side step counter: a replayed graph draws fresh numbers every step.
 `apply_actions`, `reward_done` and `observe` have numpy references (``*_np``), compared with the
 env's real steps by tests/test_evaluate.py (``test_velocity_kernels_match_numpy``,
 ``test_other_locomotion_tasks_match_numpy``, ``test_3d_free_root_body``,
-``test_reach_kernels_and_goals``, ``test_push_kernels``); `reset_done` is checked on its effect
+``test_reach_kernels_and_goals``, ``test_push_kernels``), and the rewards also against SPEC 6
+computed in plain MuJoCo on a model the test writes (``test_velocity_rewards_are_spec6s_in_plain_mujoco``,
+``test_arm_rewards_are_spec6s_in_plain_mujoco``); `reset_done` is checked on its effect
 (``test_vecenv_contract_and_time_limit``, ``test_unstable_state_ends_the_episode``,
 ``test_multitask_cycle_and_onehot``).
 """

@@ -1,4 +1,5 @@
-"""PPO evaluation: the env's VecEnv contract, its Warp kernels against numpy, PPO end to end.
+"""PPO evaluation: the env's VecEnv contract, its Warp kernels against numpy and its rewards against plain
+MuJoCo, PPO learning end to end.
 
 Runs on the Warp CPU device. Bodies: the cheetah (velocity and goal tasks), the reacher on
 reach and on push: three model shapes, each compiled once per machine (Warp's kernel cache).
@@ -6,7 +7,9 @@ reach and on push: three model shapes, each compiled once per machine (Warp's ke
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import subprocess
 import sys
 
@@ -153,6 +156,146 @@ def test_push_kernels():
     env.close()
 
 
+# ---- SPEC 6's rewards against plain MuJoCo on a model the test writes -----------------------
+def _spec_mjcf(body, density: float = 1000.0) -> str:
+    """MJCF of `body` written from SPEC 2 and 3 alone (not by tame_warp.scene): capsules from each
+    limb's start along its world-frame extent, a child's frame at attachment x its parent's extent,
+    no frame rotated; a planar root slides in x and z and hinges about y, at height 0.1 - min_z
+    (the lowest centre-line end point at rest, flat ground); an arm's base is welded at (0, 0, 0.1);
+    hinges about world y (locomotion) or z (arms); a site at the last limb's end (an arm's tip);
+    push's two 0.2 m boxes on slides x, y, z at (0.9, +-0.65). qpos in that order."""
+    arm = body.nodes[0].joint is None and body.scenario in ("reach", "push")
+    starts = [np.zeros(3)]
+    for n in body.nodes[1:]:
+        starts.append(starts[n.parent] + n.attachment * np.asarray(body.nodes[n.parent].extent))
+    ends = [s + np.asarray(n.extent) for s, n in zip(starts, body.nodes)]
+    min_z = min(0.0, *(p[2] for p in starts + ends))
+    axis = "0 0 1" if arm else "0 1 0"
+
+    def limb(i: int) -> str:
+        n = body.nodes[i]
+        e = " ".join(f"{v:.17g}" for v in n.extent)
+        if i == 0:
+            pos = f"0 0 {0.1 if arm else 0.1 - min_z:.17g}"
+            joints = (
+                ""
+                if arm
+                else '<joint type="slide" axis="1 0 0"/><joint type="slide" axis="0 0 1"/><joint type="hinge" axis="0 1 0"/>'
+            )
+        else:
+            pos = " ".join(f"{v:.17g}" for v in n.attachment * np.asarray(body.nodes[n.parent].extent))
+            joints = "" if n.joint.type == "fixed" else f'<joint type="hinge" axis="{axis}"/>'
+        kids = "".join(limb(k) for k, c in enumerate(body.nodes) if c.parent == i and k > 0)
+        tip = f'<site name="tip" pos="{e}"/>' if i == body.num_nodes - 1 else ""
+        return (
+            f'<body name="n{i}" pos="{pos}">{joints}'
+            f'<geom type="capsule" fromto="0 0 0 {e}" size="{n.radius:.17g}" density="{density:.17g}"/>{tip}{kids}</body>'
+        )
+
+    boxes = ""
+    if body.scenario == "push":
+        for i, y in enumerate((0.65, -0.65)):
+            slides = "".join(f'<joint type="slide" axis="{a}"/>' for a in ("1 0 0", "0 1 0", "0 0 1"))
+            boxes += f'<body name="box{i}" pos="0.9 {y} 0">{slides}<geom name="box{i}" type="box" size=".1 .1 .1" pos="0 0 .1"/></body>'
+    return f"<mujoco><worldbody>{limb(0)}{boxes}</worldbody></mujoco>"
+
+
+def _plain_mujoco(body, total_mass: float | None = None):
+    m = mujoco.MjModel.from_xml_string(_spec_mjcf(body))
+    if total_mass is not None:  # SPEC 2: the cheetah's uniform density makes it 14 kg
+        m = mujoco.MjModel.from_xml_string(_spec_mjcf(body, 1000.0 * total_mass / m.body_mass.sum()))
+    return m, mujoco.MjData(m)
+
+
+def _spec6_rewards(env, m, d, state, tasks) -> tuple[np.ndarray, np.ndarray]:
+    """(rewards, bonus paid) of SPEC 6 for every world of `state`, from plain MuJoCo: each world's
+    qpos and qvel set in the test's model, `mj_forward`, `mj_subtreeVel`."""
+    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "n0")
+    tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    rewards, hits = np.zeros(env.num_envs), np.zeros(env.num_envs, dtype=bool)
+    for w in range(env.num_envs):
+        task = tasks[int(state["task_of"][w])]
+        d.qpos[:], d.qvel[:] = state["qpos"][w], state["qvel"][w]
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        goal = np.asarray(state["goal"][w], dtype=np.float64)
+        if task.kind == "velocity":
+            r = float(np.clip(d.subtree_linvel[root] @ np.array(task.direction), *task.clip))
+            hit = False
+        elif task.kind == "reach":
+            dist = np.linalg.norm(d.site_xpos[tip] - goal)
+            r, hit = -dist, dist < 0.1
+        else:
+            box = d.geom_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"box{task.box}")]
+            dist = np.linalg.norm(box - goal)
+            r, hit = -dist - 0.5 * np.linalg.norm(box - d.site_xpos[tip]), dist < 0.05
+        rewards[w], hits[w] = r + (100.0 if hit else 0.0), hit
+    return rewards, hits
+
+
+def _check_rewards_against_mujoco(env, m, d, steps, rng, kick=None):
+    """Random actions for `steps` steps (after `kick(qvel)` edits the start velocities); every
+    step's reward of every world that did not finish equals SPEC 6's from plain MuJoCo."""
+    assert m.nq == env.pm.model.nq and m.nv == env.pm.model.nv
+    if kick is not None:
+        qvel = env.data()["qvel"]
+        kick(qvel)
+        env.assign("qvel", qvel)
+    compared = 0
+    for _ in range(steps):
+        actions = rng.uniform(-1, 1, size=(env.num_envs, env.num_actions)).astype(np.float32)
+        _, rew, done, _ = env.step(torch.from_numpy(actions))
+        want, _ = _spec6_rewards(env, m, d, env.data(), env.tasks)
+        keep = ~done.numpy().astype(bool)  # a finished world holds its next episode's start now
+        np.testing.assert_allclose(rew.numpy()[keep], want[keep], rtol=1e-4, atol=2e-4)
+        compared += int(keep.sum())
+    assert compared >= steps * env.num_envs // 2
+    return want
+
+
+def test_velocity_rewards_are_spec6s_in_plain_mujoco():
+    """forward, backward, jump on the cheetah: clip(v . direction) with v the root subtree's linear
+    velocity (`mj_subtreeVel`); the first worlds start fast enough to be clipped at 10 and -2."""
+    env = make_env(cheetah(), "cheetah", ["forward", "backward", "jump"], n=6)
+    m, d = _plain_mujoco(cheetah(), total_mass=14.0)
+    assert m.body_mass.sum() == pytest.approx(14.0)
+
+    def kick(qvel):  # qvel 0, 1 = the root's slides x and z (SPEC's joint order)
+        qvel[0, 0], qvel[1, 0], qvel[2, 1], qvel[5, 1] = 30.0, 30.0, 30.0, -15.0
+
+    rng = np.random.default_rng(0)
+    first = _check_rewards_against_mujoco(env, m, d, 1, rng, kick)
+    assert first[0] == 10.0 and first[1] == -10.0 and first[2] == 10.0 and first[5] == -2.0
+    _check_rewards_against_mujoco(env, m, d, 20, rng)
+    env.close()
+
+
+@pytest.mark.parametrize("scenario", ["reach", "push"])
+def test_arm_rewards_are_spec6s_in_plain_mujoco(scenario):
+    """reach: -|tip - goal|, +100 within 0.1 m; push: -|box - goal| - 0.5 |box - tip|, +100 within
+    0.05 m; the tip the last limb's end, the box its centre; world 0's goal put on its tip so the
+    bonus is paid once."""
+    names = ["reach"] if scenario == "reach" else ["box1_to_0_0.65", "box2_to_0.9_-1.4"]
+    env = make_env(reacher(scenario), scenario, names)
+    m, d = _plain_mujoco(reacher(scenario))
+    rng = np.random.default_rng(1)
+    if scenario == "push":  # SPEC 6's goals for box 1 and box 2, at the boxes' centre height
+        np.testing.assert_allclose(env.data()["goal"][:2], [[0.0, 0.65, 0.1], [0.9, -1.4, 0.1]], atol=1e-6)
+    else:
+        goal = env.data()["goal"]
+        tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        d.qpos[:] = env.data()["qpos"][0]
+        mujoco.mj_kinematics(m, d)
+        goal[0] = d.site_xpos[tip]
+        env.assign("goal", goal)
+        assert _spec6_rewards(env, m, d, env.data(), env.tasks)[1].tolist() == [True] + [False] * (N - 1)
+        # one step later world 0's tip is still within 0.1 m: -distance + 100, and the episode ends
+        _, rew, done, _ = env.step(torch.zeros(N, env.num_actions))
+        assert done[0] == 1 and 99.9 < rew[0] <= 100.0
+    _check_rewards_against_mujoco(env, m, d, 15, rng)
+    env.close()
+
+
 def test_success_terminates_and_pays_the_bonus():
     env = make_env(reacher("reach"), "reach", ["reach"], n=2)
     lay = env.layout
@@ -204,12 +347,50 @@ def test_max_moving_average():
     assert max_moving_average(r)[0] == pytest.approx(4.0)
 
 
-def test_ppo_learns_the_first_iterations(cheetah_env):
-    cfg = PPOConfig(envs=cheetah_env.num_envs, steps_per_env=16)
-    res, alg = train(cheetah_env, 3 * cheetah_env.num_envs * 16, cfg, seed=0)
-    assert res.iterations == 3 and res.env_steps == 3 * 16 * N
-    assert res.episodes == 0 and np.isnan(res.max_ma25_return)  # 1000-step episodes never finish here
-    assert all(torch.isfinite(p).all() for p in alg.actor.parameters())
+# Reach with 50-step episodes: a task PPO learns on the CPU in seconds (SPEC 6's reward, -|tip -
+# goal| per step, a goal drawn per episode), so a trained policy must beat untrained ones by far
+REACH_LEN, REACH_ITERATIONS = 50, 30
+
+
+@torch.no_grad()
+def _mean_return(alg, env) -> tuple[float, float]:
+    """(mean, standard error) over the env's worlds of the policy's mean-action return over one
+    REACH_LEN-step episode from a reset."""
+    alg.eval_mode()
+    policy = alg.get_policy()
+    obs = env.reset()
+    total = torch.zeros(env.num_envs)
+    for _ in range(REACH_LEN):
+        obs, rew, _, _ = env.step(policy(obs))
+        total += rew
+    return float(total.mean()), float(total.std()) / math.sqrt(env.num_envs)
+
+
+def test_ppo_learns_to_reach():
+    """A policy PPO trained for 30 iterations (15,360 steps) reaches better than each of 4
+    untrained policies by over 3 standard errors of the difference: a PPO that never updates, or
+    climbs the wrong way, stays where the untrained ones are (measured: trained -16 to -22 over
+    seeds 0-3, untrained -34 to -43)."""
+    from tame_warp.evaluate.ppo import construct_algorithm
+
+    sc = load_scenario("reach")
+    task = dataclasses.replace(T.TASKS["reach"], episode_length=REACH_LEN)
+    env = BodyVecEnv(reacher("reach"), sc, [task], 32, device="cpu", seed=3)
+    judge = BodyVecEnv(reacher("reach"), sc, [task], 256, device="cpu", seed=5)
+    cfg = PPOConfig(envs=env.num_envs, steps_per_env=16)
+    untrained = []
+    for seed in range(4):
+        torch.manual_seed(seed)
+        untrained.append(_mean_return(construct_algorithm(env, cfg.rsl_cfg()), judge))
+    res, alg = train(env, REACH_ITERATIONS * env.num_envs * cfg.steps_per_env, cfg, seed=0)
+    assert res.iterations == REACH_ITERATIONS and res.env_steps == REACH_ITERATIONS * 32 * 16
+    assert res.episodes > 200 and np.isfinite(res.max_ma25_return)
+    trained = _mean_return(alg, judge)
+    best = max(untrained)
+    margin = 3.0 * math.hypot(trained[1], best[1])
+    assert trained[0] > best[0] + margin, (trained, untrained)
+    env.close()
+    judge.close()
 
 
 def test_evaluate_writes_eval_json_and_resumes(tmp_path):
