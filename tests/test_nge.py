@@ -176,12 +176,32 @@ def test_weight_inheritance_maps_joints_when_a_limb_is_removed_or_added():
             assert float(cs["actor"]["distribution.std_param"][k]) == float(std[parent.joint_nodes().index(origin[n])])
 
 
-def test_finetune_runs_ppo_and_reports_the_last_episodes():
+def test_finetune_runs_ppo_and_its_fitness_is_the_mean_of_the_last_nine_episodes(monkeypatch):
+    """SPEC 5: NGE's fitness is the mean of the last 9 training episodes. Derived here from the
+    env's step rewards alone: an episode's return is the sum of its rewards, episodes in the order
+    they finished (ties within a step by world, docs/evaluation.md's order)."""
+    real_step, seen = BodyVecEnv.step, []
+
+    def step(self, actions):
+        out = real_step(self, actions)
+        seen.append((out[1].numpy().astype(np.float64), out[2].numpy() > 0))
+        return out
+
+    monkeypatch.setattr(BodyVecEnv, "step", step)
     sc = load_scenario("reach")
-    state, st = nge.finetune(arm(), sc, None, 400, envs=4, steps_per_env=20, seed=0, device="cpu")
-    assert st.env_steps == 400 and st.episodes >= 4  # 100-step episodes (or earlier successes)
-    fit = st.tail_mean(nge.LAST_EPISODES)
-    assert math.isfinite(fit) and fit == pytest.approx(np.mean(st.returns[-9:]), rel=1e-6)
+    # 4 worlds x 300 steps of 100-step episodes: 12 episodes, the last 9 cut a step's finishers
+    state, st = nge.finetune(arm(), sc, None, 1200, envs=4, steps_per_env=20, seed=0, device="cpu")
+    assert st.env_steps == 1200 and len(seen) == 300
+    running, finished = np.zeros(4), []
+    for rew, done in seen:
+        running += rew
+        for w in np.flatnonzero(done):
+            finished.append(running[w])
+            running[w] = 0.0
+    assert len(finished) >= 12 and st.episodes == len(finished)
+    assert st.tail_mean(nge.LAST_EPISODES) == pytest.approx(np.mean(finished[-9:]), rel=1e-4)
+    assert np.mean(finished[-9:]) != pytest.approx(np.mean(finished), rel=1e-3)  # the cut matters here
+    monkeypatch.setattr(BodyVecEnv, "step", real_step)
     state2, st2 = nge.finetune(arm(), sc, state, 400, envs=4, steps_per_env=20, seed=1, device="cpu")
     assert any(not torch.equal(state["actor"][k], state2["actor"][k]) for k in state["actor"])
 
@@ -201,10 +221,21 @@ def test_value_net_learns_and_thompson_masks_are_fixed():
     net = nge.ValueNet(M.feature_dim(sc), hidden=64)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     gen = torch.Generator().manual_seed(0)
-    first = nge.train_value(net, opt, bodies, fit, sc, gen, epochs=1)
-    for _ in range(15):
-        last = nge.train_value(net, opt, bodies, fit, sc, gen)
-    assert last < first
+    x, adj, mask = nge.graph_batch(bodies, sc)
+    z = torch.tensor((fit - fit.mean()) / fit.std(), dtype=torch.float32)
+
+    def mse() -> float:  # without dropout, against the z-scored targets it is trained on
+        net.eval()
+        with torch.no_grad():
+            return float(torch.mean((net(x, adj, mask) - z) ** 2))
+
+    untrained = mse()
+    for _ in range(16):
+        nge.train_value(net, opt, bodies, fit, sc, gen)
+    # the best constant predicts 0 and scores 1.0: the trained net must explain a fifth of the
+    # variance beyond that (measured 0.61, untrained 2.9; a net whose GraphConvs do not train, only
+    # its head: 1.04)
+    assert mse() < 0.8 < 1.0 < untrained, (mse(), untrained)
     masks = net.thompson_masks(torch.Generator().manual_seed(1))
     a = nge.value_scores(net, bodies[:5], sc, masks)
     b = nge.value_scores(net, bodies[:5], sc, masks)
