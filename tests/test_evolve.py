@@ -117,9 +117,51 @@ def test_baseline_algos(tmp_path, algo):
     assert p.returncode == 0, p.stderr[-2000:]
     gens, bodies, best = _check_run_dir(out, "reach", algo)
     if algo == "random":
-        assert len(bodies) == 1
+        _check_random(out, gens, bodies, best)
+    if algo == "varea":
+        _check_varea(out, gens, bodies)
     if algo == "tamr":
         assert len(bodies) == 24 and len(gens) == 1
+
+
+def _check_random(out, gens, bodies, best):
+    """SPEC 5 "Random (a random body)": one body drawn from the run's seed, never simulated or scored."""
+    from tame_warp.morphology import sample
+    from tame_warp.scenarios import load_scenario
+
+    assert len(bodies) == 1 and len(gens) == 1
+    (b,) = bodies
+    assert b["fitness"] is None and b["fitness_history"] == [] and b["valid_episodes"] == 0
+    assert best["fitness"] is None and gens[0]["best_fitness"] is None and gens[0]["sim_seconds"] == 0.0
+    seed = yaml.safe_load((out / "config.yaml").read_text())["run"]["seed"]
+    assert b["morphology"] == sample(load_scenario("reach"), np.random.default_rng(seed)).to_dict()
+
+
+def _check_varea(out, gens, bodies):
+    """SPEC 5 VarEA: a body's fitness is the variance of its final states (per coordinate over its
+    episodes, ddof 0, averaged over its limbs' xyz), computed here from the states the run stored,
+    and the loop ranks bodies by it: with fewer than 6 members in the top 6%, child i of a
+    generation mutates rank i."""
+    from tame_warp.runs import load_checkpoint
+
+    buf = load_checkpoint(out)["buffer"]
+    states, owner, valid = buf["states"].double().numpy(), buf["sample_body"].numpy(), buf["valid"].numpy()
+    variance = {}
+    for row, body_id in enumerate(buf["body_ids"].tolist()):
+        nodes = int(buf["num_nodes"][row])
+        mine = states[(owner == row) & valid][:, :nodes]
+        variance[body_id] = float(mine.var(axis=0).mean())
+    assert len(variance) == len(bodies) and len(set(variance.values())) == len(bodies)
+    for b in bodies:
+        assert b["fitness_history"] and all(
+            f == pytest.approx(variance[b["id"]], rel=1e-9) for _, f in b["fitness_history"]
+        )
+    population = yaml.safe_load((out / "config.yaml").read_text())["run"]["population"]
+    for g in range(len(gens) - 1):
+        children = [b for b in bodies if b["generation"] == g + 1]
+        scored = [i for i in variance if i < children[0]["id"]]
+        ranking = sorted(scored, key=lambda i: -variance[i])
+        assert len(children) == population and [c["parent_id"] for c in children] == ranking[:population]
 
 
 @pytest.mark.slow
