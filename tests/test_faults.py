@@ -114,6 +114,19 @@ def test_killed_in_every_phase_resumes_to_the_same_bodies(tmp_path, reference):
     _same_as_reference(out, reference)
 
 
+def test_killed_mid_generation_resumes_byte_identical(tmp_path, reference):
+    """The quick suite's kill and resume (README): SIGKILL inside generation 1 (q_phi trained, its
+    bodies not yet scored or written), then one resume: the files of the uninterrupted run, byte
+    for byte. The slow tests kill in every phase and at random points."""
+    out = tmp_path / "run"
+    p = _cli(*WORDS, f"out={out}", fault="train:1")
+    assert p.returncode == -9, (p.returncode, p.stderr[-2000:])  # SIGKILL, where planned
+    assert len(_gens(out)) == 1  # generation 0 is on disk, generation 1 is not
+    p = _cli(*WORDS, f"out={out}", "resume=true")
+    assert p.returncode == 0, p.stderr[-2000:]
+    _same_as_reference(out, reference)
+
+
 def _points(generations: int) -> list[str]:
     """Every fault point of a run, in the order the run reaches them."""
     pts = ["rollout:init", "checkpoint:init"]
