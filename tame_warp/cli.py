@@ -28,6 +28,7 @@ COMMANDS = {
     "report": ("tame_warp.report", "KEYS"),
     "viewer": ("tame_warp.viewer", "KEYS"),
     "shipping": ("tame_warp.shipping", "KEYS"),
+    "check": ("tame_warp.check", "KEYS"),
 }
 """Each command's key schema: (module, name of its `{key: Spec}` or of a function returning it)."""
 

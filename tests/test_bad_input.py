@@ -4,6 +4,7 @@ import contextlib
 import copy
 import dataclasses
 import io
+import json
 import math
 from unittest import mock
 
@@ -339,11 +340,45 @@ def test_crossing_limbs_are_accepted():
     assert seen["accepted"] >= 500 and seen["touching"] >= seen["accepted"] // 4, seen
 
 
-def test_a_limb_on_top_of_another_is_accepted():
+def test_a_limb_on_top_of_another_is_accepted(tmp_path):
+    """A body file is checked for structure and ranges, not for where its limbs lie (docs/
+    reliability.md); `python -m tame_warp.check placement=true` applies the release's rule."""
+    from tame_warp import check
+
     data = __import__("bodies").walker().to_dict()
     data["nodes"].append(copy.deepcopy(data["nodes"][3]))  # a second foot exactly on top of node 3
     body = parse_body(data)
     assert first_crossing(body).startswith("node 3: its centre line touches node 4's")
+    path = tmp_path / "twofeet.json"
+    path.write_text(json.dumps(data))
+
+    def run(*words):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = check.main(list(words))
+        return code, out.getvalue().splitlines(), err.getvalue().splitlines()
+
+    code, lines, _ = run(str(path))
+    assert code == 0 and "placement: not checked" in lines[3] and "touching centre lines (accepted): node 3" in lines[4]
+    code, lines, _ = run(str(path), "placement=true")
+    # the foot lies on node 4's centre line from its start: no trim lets the release accept it
+    assert code == 1 and lines[3].startswith("placement: fails: node 3: limb comes within 0.0000 of node 4's")
+    walker = tmp_path / "walker.json"
+    walker.write_text(json.dumps(__import__("bodies").walker().to_dict()))
+    assert run(f"body={walker}", "placement=true")[:2] == (
+        0,
+        [
+            "walker: a 2d body, 4 nodes, 3 joints",
+            "structure: ok (the JSON contract: fields, types, parents before children, finite numbers)",
+            "ranges: ok (scenario 2d: extents, radii, attachments, joint types, limits, gears)",
+            "placement: ok (the release's rule, order-free)",
+            "touching centre lines: none",
+        ],
+    )
+    data["nodes"][2]["radius"] = 0.5
+    path.write_text(json.dumps(data))
+    code, lines, err = run(str(path), "placement=true")
+    assert code == 2 and not lines and len(err) == 1 and err[0].startswith("error: node 2.radius: 0.5 is out of range")
 
 
 def test_load_json_of_a_bad_file_is_one_line(tmp_path):

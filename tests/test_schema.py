@@ -22,6 +22,7 @@ DOCUMENTED = {
     "report": "viewing.md",
     "viewer": "viewing.md",
     "shipping": "results.md",
+    "check": "morphology.md",
 }
 
 
