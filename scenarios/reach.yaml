@@ -1,6 +1,7 @@
 # Planar arm with a fixed base at (0, 0, 0.1); constant-torque primitives; final state = body positions.
 name: reach
 kind: arm
+unchanged_since: "2026-12-15"    # SPEC 9 (2026-12-18) left reach's bodies, scene and episodes alone: its runs stay current (experiment.py)
 morphology:
   extent_max: [0.75, 0.0, 0.0]
   extent_sign: positive          # positive: x = abs(U(-max, max)), so arms start straight (SPEC 2)

@@ -4,8 +4,9 @@
 mutated and checked, their start pose, the physics scene, the state the classifier reads, the
 classifier and when it is reset. It is the date of the SPEC's latest corrections (section 9,
 2026-12-18); change it whenever any of those rules changes. A scenario that a correction left
-untouched keeps the date of its last change (`UNCHANGED_SINCE`: reach, whose bodies, scene and
-episodes section 9 did not change), so its finished runs stay current. Every run directory
+untouched keeps the date of its last change, written in its own YAML (``unchanged_since:``,
+`scenarios.unchanged_since`; reach, whose bodies, scene and episodes section 9 did not change),
+so its finished runs stay current. Every run directory
 records its scenario's version with the versions of Python and of the packages that decide the
 physics and the training (`environment()`: the ``experiment`` entry of an evolution's
 ``config.json`` and of an evaluation's ``settings.json``).
@@ -15,7 +16,8 @@ history belong to other physics, so `check_resumable` refuses it in one line (ex
 versions alone only warn. Read-only tools (render, report, viewer, table, evaluate body=<run>)
 still read such runs and say so once (`note_if_old`). docs/runs.md, docs/reliability.md.
 
-Imports nothing of the package at import time (no cycles; cheap for the viewers).
+Imports nothing of the package at import time (no cycles; cheap for the viewers): `scenarios`
+only when a version is looked up.
 """
 
 from __future__ import annotations
@@ -31,9 +33,6 @@ from typing import Any
 
 EXPERIMENT_VERSION = "2026-12-18"
 """The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 9's date."""
-
-UNCHANGED_SINCE = {"reach": "2026-12-15"}
-"""Scenarios whose rules the latest corrections did not change, with the date of their last change."""
 
 PACKAGES = ("mujoco", "mujoco-warp", "warp-lang", "torch", "torch-geometric", "numpy", "rsl-rl-lib")
 """The distributions whose versions decide the physics and the training (recorded, not enforced)."""
@@ -51,8 +50,13 @@ def _packages() -> tuple[tuple[str, str | None], ...]:
 
 
 def version_for(scenario: str | None) -> str:
-    """The experiment version of a scenario's runs (the latest, unless `UNCHANGED_SINCE` names it)."""
-    return UNCHANGED_SINCE.get(scenario, EXPERIMENT_VERSION) if isinstance(scenario, str) else EXPERIMENT_VERSION
+    """The experiment version of a scenario's runs: the latest, unless the scenario's YAML says its
+    rules are unchanged since an earlier date (``unchanged_since:``)."""
+    if not isinstance(scenario, str):
+        return EXPERIMENT_VERSION
+    from .scenarios import unchanged_since
+
+    return unchanged_since(scenario) or EXPERIMENT_VERSION
 
 
 def environment(scenario: str | None = None) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -238,6 +239,27 @@ def _read_yaml(name: str) -> dict[str, Any]:
     return data
 
 
+UNCHANGED_SINCE_KEY = "unchanged_since"
+"""A scenario YAML's optional top-level key: the date (a quoted ``"YYYY-MM-DD"``) of the last
+change of its rules, when the experiment's latest corrections (`experiment.EXPERIMENT_VERSION`)
+left them untouched, so that its runs stay current (reach: ``"2026-12-15"``). Not a field of
+`Scenario`: it is about the scenario's history, not what a run computes, and no run records it."""
+
+
+def unchanged_since(name: str) -> str | None:
+    """`UNCHANGED_SINCE_KEY` of scenario `name`'s YAML; None where it has none or there is no such
+    scenario (a record of a scenario that was removed)."""
+    if name not in scenario_files():
+        return None
+    raw = _read_yaml(name)
+    value = raw.get(UNCHANGED_SINCE_KEY) if isinstance(raw, dict) else None
+    if value is not None and not (isinstance(value, str) and re.fullmatch(r"\d{4}-\d{2}-\d{2}", value)):
+        raise ConfigError(
+            f"{UNCHANGED_SINCE_KEY}: {value!r} in {scenario_files()[name]} is not a quoted date YYYY-MM-DD"
+        )
+    return value
+
+
 def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     cfg = OmegaConf.create(raw)
     OmegaConf.set_struct(cfg, True)  # unknown keys are errors, not silent additions
@@ -393,5 +415,9 @@ def upgrade(data: dict[str, Any]) -> dict[str, Any]:
 
 def load_scenario(name: str, overrides: Sequence[str] = ()) -> Scenario:
     """Load `scenarios/<name>.yaml`, apply ``key=value`` overrides, validate, return a Scenario."""
-    raw = _apply_overrides(_read_yaml(name), overrides)
+    raw = _read_yaml(name)
+    if isinstance(raw, dict):
+        unchanged_since(name)  # checked here too, so a bad date is refused by every command
+        raw = {k: v for k, v in raw.items() if k != UNCHANGED_SINCE_KEY}
+    raw = _apply_overrides(raw, overrides)
     return validate(_build(Scenario, raw, ""), [o.partition("=")[0] for o in overrides])

@@ -11,6 +11,7 @@ from tame_warp.evaluate import _prepare_out
 from tame_warp.evaluate import main as evaluate_main
 from tame_warp.experiment import EXPERIMENT_VERSION, version_for
 from tame_warp.runs import load_source
+from tame_warp.scenarios import ConfigError, load_scenario
 
 # algo=random: one sampled body, no rollout, no training: the cheapest run directory there is
 WORDS = ["scenario=reach", "algo=random", "preset=smoke", "backend=native", "progress=false"]
@@ -60,12 +61,31 @@ def test_a_finished_run_rebuilds_from_its_config(run_dir):
     assert cfg == want and sc == want_sc and overrides == saved["scenario_overrides"]
 
 
-def test_each_scenario_has_the_version_of_its_last_rule_change():
+def test_each_scenario_has_the_version_of_its_last_rule_change(tmp_path, monkeypatch):
     # SPEC 9 (2026-12-18) changed the terrain, the 3d frames, the push boxes and the touching-limb
     # rule; none of them touches reach, whose runs stay current
     assert EXPERIMENT_VERSION == "2026-12-18" and CURRENT == "2026-12-15"
     for name in ("2d", "3d", "push", "cheetah"):
         assert version_for(name) == EXPERIMENT_VERSION
+    # the rule is the scenario's own, in its YAML: a scenario file added with an earlier date keeps it
+    import yaml
+
+    from tame_warp.scenarios import SCENARIO_PATH_ENV, scenario_files
+
+    extra = tmp_path / "scenarios"
+    extra.mkdir()
+    data = yaml.safe_load(scenario_files()["2d"].read_text())
+    (extra / "old2d.yaml").write_text(yaml.safe_dump({**data, "name": "old2d", "unchanged_since": "2026-12-01"}))
+    (extra / "baddate.yaml").write_text(yaml.safe_dump({**data, "name": "baddate", "unchanged_since": "soon"}))
+    monkeypatch.setenv(SCENARIO_PATH_ENV, str(extra))
+    assert version_for("old2d") == "2026-12-01" and load_scenario("old2d").to_dict() == {
+        **load_scenario("2d").to_dict(),
+        "name": "old2d",
+    }
+    with pytest.raises(
+        ConfigError, match=r"^unchanged_since: 'soon' in .*baddate.yaml is not a quoted date YYYY-MM-DD$"
+    ):
+        load_scenario("baddate")
     reach_record = {"experiment": {"version": CURRENT}, "scenario": {"name": "reach"}}
     assert not experiment.is_old(reach_record)
     assert experiment.is_old({"experiment": {"version": CURRENT}, "scenario": "2d"})
