@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .cli import main_guard
-from .runs import RunDir, load_source, read_json, read_jsonl
+from .runs import ReportDir, RunDir, load_source, read_json, read_jsonl
 from .scenarios import ConfigError
 from .schema import key, parse_words, specs
 
@@ -172,7 +172,8 @@ def _img_tag(png: bytes, alt: str) -> str:
 
 
 def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 6, gallery: bool = True) -> Path:
-    """Write the plots and index.html of a run; returns the page's path."""
+    """Write the plots and the page of a run into `out` (`runs.ReportDir`; default the run's
+    `report/`); returns the page's path."""
     try:
         src = load_source(str(run_dir))
     except ConfigError as exc:  # name the key this command takes
@@ -183,8 +184,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
     run = src.run_dir
     assert run is not None  # is_run
     rd = RunDir(run)
-    out = Path(out) if out is not None else rd.report
-    out.mkdir(parents=True, exist_ok=True)
+    folder = ReportDir(out) if out is not None else rd.report
+    folder.path.mkdir(parents=True, exist_ok=True)
     gens = read_jsonl(rd.generations, tolerant=True)
     bodies = read_jsonl(rd.bodies, tolerant=True)
     plots = {"fitness": plot_fitness(gens, bodies), "sizes": plot_sizes(bodies)}
@@ -192,7 +193,7 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
         plots["accuracy"] = plot_accuracy(gens)
         plots["time"] = plot_time(gens)
     for name, png in plots.items():
-        (out / f"{name}.png").write_bytes(png)
+        folder.plot(name).write_bytes(png)
     ents = src.top(top)
     gallery_html = "<p>gallery: not rendered (gallery=false)</p>"
     if gallery:
@@ -201,9 +202,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, top: int = 
 
         try:
             img = make_gallery(ents, src.scenario)
-            page_gallery = out / RunDir.GALLERY
-            save_png(img, page_gallery)
-            gallery_html = _img_tag(page_gallery.read_bytes(), "gallery of the best bodies")
+            save_png(img, folder.gallery)
+            gallery_html = _img_tag(folder.gallery.read_bytes(), "gallery of the best bodies")
         except RenderError as exc:
             gallery_html = f"<p>gallery: not rendered ({html.escape(str(exc))})</p>"
     saved = read_json(rd.config) if rd.config.is_file() else {}
@@ -249,9 +249,8 @@ details {{ margin-bottom: 1.5em; }}
 <details><summary>Run keys (config.json)</summary><table>{cfg_rows}</table></details>
 </body></html>
 """
-    page_path = out / "index.html"
-    page_path.write_text(page)
-    return page_path
+    folder.index.write_text(page)
+    return folder.index
 
 
 def _run(words: list[str]) -> int:

@@ -78,6 +78,21 @@ class EvalDir:
         return rel.name == "policy.pt" and rel.parent.parent.name == EvalDir.TASKS
 
 
+class ReportDir:
+    """A run report's folder (`report out=`, by default a run's `report/`): its page and plots."""
+
+    INDEX, GALLERY = "index.html", "gallery.png"
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.index = self.path / self.INDEX  # the self-contained page (images embedded)
+        self.gallery = self.path / self.GALLERY  # the top bodies at rest, as `render` draws them
+
+    def plot(self, name: str) -> Path:
+        """A plot of the page, also written beside it: ``<name>.png`` (fitness, accuracy, sizes, time)."""
+        return self.path / f"{name}.png"
+
+
 class RunDir:
     """A run directory (`evolve out=`, a study cell): its files by what they hold."""
 
@@ -104,7 +119,7 @@ class RunDir:
         self.faults = self.path / self.FAULTS
         self.fitness_plot = self.path / self.FITNESS_PLOT
         self.gallery = self.path / self.GALLERY
-        self.report = self.path / self.REPORT
+        self.report = ReportDir(self.path / self.REPORT)  # `python -m tame_warp.report`'s default folder
         self.tb = self.path / self.TB
         self.checkpoint = self.path / CHECKPOINT
         self.checkpoint_prev = self.path / CHECKPOINT_PREV

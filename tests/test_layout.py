@@ -6,7 +6,7 @@ them fails here instead of in review:
 - no import circle among the package's modules, counting every import (function-level ones too);
 - data flows one way: no module imports a later stage (docs/architecture.md draws the stages);
 - names are listed once (issue 26): a run directory's file names are spelled in `runs` only (its
-  `RunDir`, `EvalDir`, `StudyDir`), and no module compares a scenario's or an algorithm's name
+  `RunDir`, `EvalDir`, `StudyDir`, `ReportDir`), and no module compares a scenario's or an algorithm's name
   with a literal one (what differs between scenarios is a field of the scenario, what differs
   between algorithms a method of the strategy).
 """
@@ -23,10 +23,11 @@ PACKAGE_DIRS = {"tame_warp": ROOT / "tame_warp", "tame_warp.kernels": ROOT / "ke
 # fitness -> loop -> commands); a module may import its own stage and earlier ones only. A module
 # not listed here fails the test, so a new module gets a stage when it is added.
 STAGES: list[tuple[str, ...]] = [
-    # plumbing every stage uses: files, the key schema, the experiment's record
-    ("tame_warp.atomic", "tame_warp.schema", "tame_warp.experiment", "tame_warp.faults", "tame_warp.registry"),
-    # scenario config -> bodies; the command guard (it turns their errors into one line)
-    ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli"),
+    # plumbing every stage uses: files, the key schema
+    ("tame_warp.atomic", "tame_warp.schema", "tame_warp.faults", "tame_warp.registry"),
+    # scenario config -> bodies; the command guard (it turns their errors into one line); the
+    # experiment's record (a scenario's YAML may keep an older version of the rules)
+    ("tame_warp.scenarios", "tame_warp.morphology", "tame_warp.cli", "tame_warp.experiment"),
     ("tame_warp.kernels", "tame_warp.scene", "tame_warp.runs"),  # -> one model; run directories, body sources
     (
         "tame_warp.mjwarp_fixes",
@@ -39,7 +40,14 @@ STAGES: list[tuple[str, ...]] = [
     ("tame_warp.classifier", "tame_warp.fitness", "tame_warp.evaluate"),  # -> classifier -> fitness; PPO
     ("tame_warp.config",),  # the evolve command's run keys
     ("tame_warp.evolve",),  # -> next population
-    ("tame_warp.viewer", "tame_warp.report", "tame_warp.table", "tame_warp.study", "tame_warp.shipping"),
+    (
+        "tame_warp.viewer",
+        "tame_warp.report",
+        "tame_warp.table",
+        "tame_warp.study",
+        "tame_warp.shipping",
+        "tame_warp.check",
+    ),
 ]
 
 
@@ -212,7 +220,7 @@ RUN_FILES = {
     "config.json", "config.yaml", "generations.jsonl", "bodies.jsonl", "best.json", "best.xml", "faults.json",
     "fitness.png", "gallery.png", "checkpoint.pt", "checkpoint.prev.pt", "study.json", "evolved.json", "study.log",
     "eval.json", "settings.json", "result.json", "policy.pt", "policy.mp4", "returns.npy", "status.json",
-    "failures.jsonl", "study.resolved.yaml", "results.md", "results.csv", "runs.csv",
+    "failures.jsonl", "study.resolved.yaml", "results.md", "results.csv", "runs.csv", "index.html",
 }  # fmt: skip
 SCENARIO_NAMES = {"2d", "3d", "reach", "push", "cheetah"}
 ALGO_NAMES = {"tame", "tamr", "random", "varea", "nge", "nge_prune"}
@@ -244,7 +252,9 @@ def test_run_file_names_are_spelled_in_runs_only():
     for module, path in modules().items():
         if module != "tame_warp.runs":
             bad += run_file_uses(path)
-    assert not bad, "run file names outside tame_warp.runs (use RunDir / EvalDir / StudyDir):\n" + "\n".join(bad)
+    assert not bad, (
+        "run file names outside tame_warp.runs (use RunDir / EvalDir / StudyDir / ReportDir):\n" + "\n".join(bad)
+    )
 
 
 def name_comparisons(path: Path, names: set[str]) -> list[str]:
