@@ -114,3 +114,9 @@ def test_every_command_has_an_entry_point():
     for name, target in scripts.items():
         module, fn = target.split(":")
         assert callable(getattr(importlib.import_module(module), fn)), name
+
+
+def test_readme_names_every_installed_command():
+    readme = (DOCS.parent / "README.md").read_text()
+    missing = [c for c in cli.COMMANDS if f"`tame-{c}`" not in readme]
+    assert not missing, f"README.md's list of installed commands lacks {missing}"
