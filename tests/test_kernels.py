@@ -193,10 +193,7 @@ def test_seed_salts_are_distinct():
     import sys
 
     pairs = [(s, salt) for s in (0, 1, 7, 2**40, -3) for salt in salts]
-    code = (
-        "import runpy, sys; f = runpy.run_path(sys.argv[1])['stream_seed']; "
-        f"print([f(s, t) for s, t in {pairs!r}])"
-    )
+    code = f"import runpy, sys; f = runpy.run_path(sys.argv[1])['stream_seed']; print([f(s, t) for s, t in {pairs!r}])"
     other = {**os.environ, "PYTHONHASHSEED": "12345"}
     out = subprocess.run([sys.executable, "-c", code, seeds.__file__], env=other, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
