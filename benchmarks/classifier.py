@@ -32,6 +32,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from tame_warp import classifier as C
+from tame_warp.experiment import provenance_line
 from tame_warp.fitness import fitness
 from tame_warp.morphology import line_graph, sample
 from tame_warp.scenarios import load_scenario
@@ -434,6 +435,7 @@ def main():
     p.add_argument("--topk", nargs="*", default=[6, 24])
     p.add_argument("--cache", default="runs/bench_classifier_rollouts.pt")
     args = p.parse_args()
+    print(provenance_line(), flush=True)
     sc = load_scenario(args.scenario)
     print(
         f"# torch {torch.__version__}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs,"

@@ -35,6 +35,7 @@ from classifier_packed import make_buffer, matmul_floor
 from tame_warp import classifier as C
 from tame_warp.classifier.config import IGNORE_INDEX
 from tame_warp.classifier.models import EdgeOperator
+from tame_warp.experiment import provenance
 from tame_warp.scenarios import load_scenario
 
 
@@ -161,7 +162,7 @@ def main() -> None:
         print(f"| {k} | {v['min']} | {v['median']} | {v['median'] / f:.2f} |")
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump(out, fh, indent=1)
+            json.dump({**out, "provenance": provenance()}, fh, indent=1)
 
 
 if __name__ == "__main__":

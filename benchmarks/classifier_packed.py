@@ -36,6 +36,7 @@ import torch
 import torch.nn.functional as F
 
 from tame_warp import classifier as C
+from tame_warp.experiment import provenance
 from tame_warp.morphology import Morphology, line_graph, sample
 from tame_warp.scenarios import load_scenario
 
@@ -252,7 +253,7 @@ def main() -> None:
         )
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"machine": machine, "rows": rows}, f, indent=1)
+            json.dump({"machine": machine, "rows": rows, "provenance": provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

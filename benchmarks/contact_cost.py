@@ -19,6 +19,7 @@ from collections import Counter
 import mujoco
 import numpy as np
 
+from tame_warp.experiment import provenance_line
 from tame_warp.morphology.predefined import cheetah, reacher
 from tame_warp.scenarios import load_scenario
 from tame_warp.scene import body_model
@@ -58,6 +59,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=300)
     args = ap.parse_args()
+    print(provenance_line() + "\n")
     init_warp().config.quiet = True
     print(
         f"| body | integrator | contacts | world-steps/s ({args.envs} worlds, {args.device}) | contacts in the last step |"

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from tame_warp import morphology as M
+from tame_warp.experiment import provenance
 from tame_warp.morphology import validity
 from tame_warp.scenarios import load_scenario
 
@@ -55,7 +56,7 @@ def main() -> None:
         print(json.dumps(r))
     if a.out:
         with open(a.out, "w") as f:
-            json.dump(rows, f, indent=1)
+            json.dump({"rows": rows, "provenance": provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

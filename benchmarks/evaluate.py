@@ -19,6 +19,7 @@ import torch
 from tame_warp.evaluate import tasks as T
 from tame_warp.evaluate.env import BodyVecEnv
 from tame_warp.evaluate.ppo import PPOConfig, train
+from tame_warp.experiment import provenance
 from tame_warp.morphology import cheetah, reacher
 from tame_warp.scenarios import load_scenario
 
@@ -96,7 +97,11 @@ def main() -> None:
         )
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": platform.processor() or platform.machine(), "rows": rows}, f, indent=1)
+            json.dump(
+                {"machine": platform.processor() or platform.machine(), "rows": rows, "provenance": provenance()},
+                f,
+                indent=1,
+            )
 
 
 if __name__ == "__main__":

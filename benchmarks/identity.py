@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from tame_warp.experiment import provenance
+
 # the smallest runs that still exercise each algorithm's whole generation (NGE: a few PPO updates).
 # nge_steps= / nge_prune_from= are the keys' spellings before they became nge.steps= / nge.prune_from=:
 # every commit reads them (newer ones with a note), so one set of words compares any two commits
@@ -78,7 +80,7 @@ def main() -> int:
             t0 = time.perf_counter()
             hashes[name] = run_one(RUNS[name] + args.words, Path(tmp) / name)
             print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
-    Path(args.json).write_text(json.dumps(hashes, indent=1) + "\n")
+    Path(args.json).write_text(json.dumps({**hashes, "provenance": provenance()}, indent=1) + "\n")
     if args.compare:
         before = json.loads(Path(args.compare).read_text())
         diff = [f"{n}/{f}" for n in hashes for f in FILES if before.get(n, {}).get(f) != hashes[n][f]]

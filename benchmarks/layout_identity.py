@@ -18,6 +18,8 @@ from pathlib import Path
 
 from identity import RUNS, run_one
 
+from tame_warp.experiment import provenance
+
 CLASSIFIER_RUNS = ("tame", "tamr", "tame_reach")  # the ones q_phi scores (VarEA and Random have none)
 
 
@@ -53,7 +55,7 @@ def main() -> int:
             rows[name] = compare(bodies(outs["packed"]), bodies(outs["padded"]))
             print(name, json.dumps(rows[name]), flush=True)
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        Path(args.json).write_text(json.dumps({**rows, "provenance": provenance()}, indent=1) + "\n")
     return 0 if all(r["same_bodies_and_parents"] for r in rows.values()) else 1
 
 

@@ -41,6 +41,7 @@ from tame_warp import morphology as M
 from tame_warp import scene
 from tame_warp.classifier import ClassifierBuffer, Trainer
 from tame_warp.divergence import FLOAT32_CHAOS_START, chaos_rollouts, compare, step_agreement
+from tame_warp.experiment import provenance
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 from tame_warp.scenarios import load_scenario
@@ -262,7 +263,7 @@ def main() -> None:
         rows.append(row)
     if a.out and rows:
         with open(a.out, "w") as f:
-            json.dump(rows, f, indent=1)
+            json.dump({"rows": rows, "provenance": provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import numpy as np
 
 from tame_warp import morphology as M
 from tame_warp import scene
+from tame_warp.experiment import provenance
 from tame_warp.scenarios import load_scenario
 from tame_warp.sim import UNSTABLE_THRESHOLD, BufferSizes, WarpSim, init_warp, round_up
 
@@ -248,7 +249,11 @@ def main() -> None:
             kern = kernel_breakdown(sc, bodies, terrains, E, device, variant=a.variants[-1])
     if a.json:
         with open(a.json, "w") as f:
-            json.dump(dict(device=str(wp.get_device(device).name), rows=rows, kernels=kern), f, indent=1)
+            json.dump(
+                dict(device=str(wp.get_device(device).name), rows=rows, kernels=kern, provenance=provenance()),
+                f,
+                indent=1,
+            )
 
 
 if __name__ == "__main__":

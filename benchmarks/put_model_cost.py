@@ -22,6 +22,7 @@ import warp as wp
 
 from tame_warp import morphology as M
 from tame_warp import scene
+from tame_warp.experiment import provenance_line
 from tame_warp.scenarios import load_scenario, scenario_names
 
 
@@ -31,6 +32,7 @@ def main() -> None:
     ap.add_argument("--bodies", type=int, default=24)
     ap.add_argument("--top", type=int, default=4)
     a = ap.parse_args()
+    print(provenance_line(), flush=True)
     wp.config.quiet = True
     sc = load_scenario(a.scenario)
     rng = np.random.default_rng(0)

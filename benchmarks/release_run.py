@@ -24,6 +24,25 @@ for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 os.environ["MUJOCO_GL"] = "disable"
 
 
+def _provenance(src: str) -> dict:
+    """The first line of timing.jsonl (benchmarks/README.md): the command and both code commits.
+    Written here, not by tame_warp.experiment.provenance: the release's venv has no tame_warp."""
+    import shlex
+    import subprocess
+
+    def head(where: str) -> str:
+        r = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True)
+        return r.stdout.strip() if r.returncode == 0 else "unknown"
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    return {
+        "command": shlex.join(["python", *sys.argv]),
+        "commit": head(here),
+        "release_commit": head(src),
+        "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--src", required=True, help="the release's checkout (its scripts/ and configs/)")
@@ -48,6 +67,7 @@ def main() -> None:
 
     os.makedirs(a.out, exist_ok=True)
     log = open(os.path.join(a.out, "timing.jsonl"), "w")
+    log.write(json.dumps({"provenance": _provenance(a.src)}) + "\n")
     state = {"t0": time.perf_counter(), "gen": 0, "train": 0.0, "score": 0.0, "make": 0.0, "made": []}
     original = {n: getattr(tame.TAME, n) for n in ("update_model", "update_population", "add_morphology")}
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from tame_warp import morphology as M
 from tame_warp import rollout, scene
+from tame_warp.experiment import provenance
 from tame_warp.scenarios import load_scenario
 
 
@@ -135,7 +136,7 @@ def main() -> None:
         )
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"machine": machine, "results": results}, f, indent=1)
+            json.dump({"machine": machine, "results": results, "provenance": provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

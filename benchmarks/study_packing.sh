@@ -12,6 +12,9 @@ STEPS=${STEPS:-100000}
 KS=${KS:-"1 2 4 8"}
 CPUS=${CPUS:-2}
 mkdir -p "$OUT"
+# the command line and the code's commit first (benchmarks/README.md)
+python3 -c 'import json, sys; from tame_warp.experiment import provenance; print(json.dumps({"provenance": provenance(sys.argv[1:], "bash")}))' \
+  "$0" "$@" >> "$OUT/packing.jsonl"
 grid() {  # grid <name> <k>
   cat > "/tmp/pack_$1.yaml" <<EOF
 out: /tmp/pack_$1

@@ -24,6 +24,7 @@ from tame_warp import morphology as M
 from tame_warp import scene
 from tame_warp.classifier import ClassifierBuffer, Trainer
 from tame_warp.divergence import chaos_rollouts, compare
+from tame_warp.experiment import provenance
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 from tame_warp.scenarios import load_scenario
@@ -88,7 +89,7 @@ def main() -> None:
         rows.append(row)
     if a.out:
         with open(a.out, "w") as f:
-            json.dump(rows, f, indent=1)
+            json.dump({"rows": rows, "provenance": provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -64,6 +64,76 @@ def environment(scenario: str | None = None) -> dict[str, Any]:
     return {"version": version_for(scenario), "python": platform.python_version(), "packages": dict(_packages())}
 
 
+COMMIT_ENV = "TAME_WARP_COMMIT"
+"""Names the code's commit where there is no git checkout (a device machine gets a copy of the tree)."""
+
+
+def commit() -> str:
+    """The commit of the code running: ``git rev-parse HEAD`` of this checkout, ``-dirty`` when
+    tracked files differ from it; else `COMMIT_ENV`; else "unknown"."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if head.returncode == 0:
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+            )
+            return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    import os
+
+    return os.environ.get(COMMIT_ENV) or "unknown"
+
+
+def provenance(argv: list[str] | None = None, runner: str = "python") -> dict[str, Any]:
+    """What a benchmark writes into its output (benchmarks/README.md): the command line that made
+    it (`runner` then `argv`, default this process's), the code's commit, the UTC time and the
+    machine, with `environment()`."""
+    import datetime
+    import shlex
+
+    argv = list(sys.argv if argv is None else argv)
+    return {
+        "command": shlex.join([runner, *argv]),
+        "commit": commit(),
+        "utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "machine": machine(),
+        **environment(),
+    }
+
+
+def machine() -> str:
+    """The CPU's model and core count, and the GPU's name where this process already uses torch
+    with CUDA (nothing is imported to ask)."""
+    import os
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    out = f"{cpu}, {os.cpu_count()} cores"
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.cuda.is_available():
+        out += f", {torch.cuda.get_device_name(0)}"
+    return out
+
+
+def provenance_line(argv: list[str] | None = None) -> str:
+    """`provenance` as one line, for outputs that are text (a markdown table, a printed report)."""
+    p = provenance(argv)
+    return f"# command: {p['command']}  commit: {p['commit']}  utc: {p['utc']}  machine: {p['machine']}"
+
+
 def recorded_scenario(record: Any) -> str | None:
     """The scenario a config.json (its scenario's name, or the run keys') / settings.json names."""
     if not isinstance(record, dict):

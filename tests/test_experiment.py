@@ -50,7 +50,7 @@ def _refused(out: Path, capsys, version: str) -> str:
 
 
 def test_a_finished_run_rebuilds_from_its_config(run_dir):
-    """Tools that rebuild a finished run (benchmarks/selection_check.py) read config.json's groups."""
+    """Tools that rebuild a finished run (tools/selection_check.py) read config.json's groups."""
     from tame_warp.config import run_from_words
     from tame_warp.evolve.resume import recorded_run
 

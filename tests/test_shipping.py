@@ -244,7 +244,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, field):
 
 
 def test_script_refuses_bad_input_before_anything_runs(tmp_path):
-    script = REPO / "benchmarks" / "gpu_study.sh"
+    script = REPO / "studies" / "gpu_study.sh"
     env = {**os.environ, "OUT": str(tmp_path)}
     for args, field in (
         (["missing.yaml", "100"], "study"),

@@ -1,6 +1,6 @@
 """Evidence that selection works, from a finished run directory.
 
-    python benchmarks/selection_check.py runs/2d-tame-s0 [--random 200] [--seed 123]
+    python tools/selection_check.py runs/2d-tame-s0 [--random 200] [--seed 123]
 
 1. top-5 mean fitness over the generations (from generations.jsonl): first vs last.
 2. a fresh random population (`--random` bodies, the run's episodes each, new terrains) is
@@ -21,6 +21,7 @@ from tame_warp import runs
 from tame_warp.classifier import ClassifierBuffer
 from tame_warp.evolve import make_evolution
 from tame_warp.evolve.resume import recorded_run
+from tame_warp.experiment import provenance_line
 from tame_warp.fitness import fitness
 from tame_warp.rollout import collect
 
@@ -31,6 +32,7 @@ def main() -> None:
     ap.add_argument("--random", type=int, default=200)
     ap.add_argument("--seed", type=int, default=123)
     a = ap.parse_args()
+    print(provenance_line(), flush=True)
     out = Path(a.run_dir)
     gens = runs.read_jsonl(out / "generations.jsonl")
     top5 = [g["top5_mean_fitness"] for g in gens]

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call of a study: restore its state, run it until a deadline, stop it, pack it into $OUT.
 #
-#   bash benchmarks/gpu_study.sh <study.yaml> <seconds> [key=value ...]
+#   bash studies/gpu_study.sh <study.yaml> <seconds> [key=value ...]
 #
 # <seconds> is this script's whole budget; the study is killed MARGIN seconds before it ends (a
 # killed study resumes: at most the generation in progress, or the PPO task in progress, is lost
@@ -27,7 +27,7 @@ die() { echo "error: $1" >&2; exit 2; }
 # the session of a process, from /proc (field 6 of stat, counted after the command's closing parenthesis)
 session_of() { awk '{sub(/.*\) /, ""); print $4}' "/proc/$1/stat" 2>/dev/null; }
 in_session() { for d in /proc/[0-9]*; do [ "$(session_of "${d#/proc/}")" = "$1" ] && echo "${d#/proc/}"; done; }
-[ $# -ge 2 ] || die "usage: bash benchmarks/gpu_study.sh <study.yaml> <seconds> [key=value ...]"
+[ $# -ge 2 ] || die "usage: bash studies/gpu_study.sh <study.yaml> <seconds> [key=value ...]"
 yaml=$1; budget=$2; shift 2
 [ -f "$yaml" ] || die "study: '$yaml' is not a file (a study YAML, e.g. studies/smoke.yaml)"
 [ -n "${OUT:-}" ] && [ -d "$OUT" ] || die "OUT: the call's output folder must be set and exist"

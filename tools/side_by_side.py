@@ -1,9 +1,9 @@
 """The project's full run against the authors' release, generation by generation.
 
-    python benchmarks/side_by_side.py <our run dir> <release timing.jsonl> [--every 5] [--json FILE]
+    python tools/side_by_side.py <our run dir> <release timing.jsonl> [--every 5] [--json FILE]
 
 Ours: the run's generations.jsonl (seconds, sim and train seconds per generation) and its
-bodies.jsonl (joint counts, `benchmarks/joint_counts.py`); the release: the timing.jsonl that
+bodies.jsonl (joint counts, `tools/joint_counts.py`); the release: the timing.jsonl that
 `benchmarks/release_run.py` writes. Generation g is the same work in both, as the project's
 records count it: train q_phi on the 48 + 24 g stored bodies, score them all, make and simulate
 the 24 children (the release logs a child's simulation in the next generation's row; it is moved
@@ -20,6 +20,7 @@ from pathlib import Path
 from joint_counts import joint_counts
 
 from tame_warp import runs
+from tame_warp.experiment import provenance
 
 
 def main() -> None:
@@ -31,7 +32,7 @@ def main() -> None:
     a = ap.parse_args()
     ours = runs.read_jsonl(a.run / "generations.jsonl")
     joints = {r["generation"]: r for r in joint_counts(a.run, 24)["generations"]}
-    rel = runs.read_jsonl(a.release)
+    rel = [r for r in runs.read_jsonl(a.release) if "provenance" not in r]  # release_run.py's first line
     # a generation's children are logged in the release's next row: an unfinished release run's
     # last row is complete only at the run's last generation (which makes no children)
     done = len(rel) == len(ours)
@@ -99,7 +100,7 @@ def main() -> None:
         f"initial bodies {init_r:.0f}); release / ours = {cum_r / cum_o:.2f}"
     )
     if a.json:
-        Path(a.json).write_text(json.dumps({"total": tot, "rows": rows}, indent=1))
+        Path(a.json).write_text(json.dumps({"total": tot, "rows": rows, "provenance": provenance()}, indent=1))
 
 
 if __name__ == "__main__":

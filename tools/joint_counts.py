@@ -1,6 +1,6 @@
 """Joint counts of a run by generation: the bodies made in it, the 24 fittest and the best.
 
-    python benchmarks/joint_counts.py <run_dir> [--top 24] [--json FILE]
+    python tools/joint_counts.py <run_dir> [--top 24] [--json FILE]
 
 From `bodies.jsonl` (every body with its `generation` and its fitness history: the fitness each
 generation's q_phi gave it). Per generation g: the mean joints of the bodies made in g (g = 0:
@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 from tame_warp import runs
+from tame_warp.experiment import provenance
 
 
 def joint_counts(run_dir: Path, top: int) -> dict:
@@ -69,7 +70,7 @@ def main() -> None:
         )
     print(f"all {res['bodies']} bodies by joints: {res['final_by_joints']}")
     if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=1))
+        Path(a.json).write_text(json.dumps({**res, "provenance": provenance()}, indent=1))
 
 
 if __name__ == "__main__":
