@@ -20,7 +20,9 @@ def pytest_addoption(parser):
 
 def pytest_configure(config):
     config.addinivalue_line(
-        "markers", "slow: over ~20 s on a 2-core CPU; skipped by `python -m pytest -q`, run by `--runslow` (.ci/run)"
+        "markers",
+        "slow: over ~20 s on one core of a 2-core CPU (README.md says the same); skipped by "
+        "`python -m pytest -q`, run by `--runslow` (.ci/run)",
     )
 
 
