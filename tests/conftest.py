@@ -21,7 +21,8 @@ def pytest_addoption(parser):
 def pytest_configure(config):
     config.addinivalue_line(
         "markers",
-        "slow: over ~20 s on one core of a 2-core CPU (README.md says the same); skipped by "
+        "slow: whole runs and long measurements (NGE runs, kill-and-resume at every phase, the "
+        "notebook, the study grid, parity over sampled bodies; README.md says the same), left out of "
         "`python -m pytest -q`, run by `--runslow` (.ci/run)",
     )
 
