@@ -19,8 +19,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
 import time
 
 import mujoco_warp as mjw
@@ -29,6 +27,7 @@ import warp as wp
 
 from tame_warp import mjwarp_upload, scene
 from tame_warp import morphology as M
+from tame_warp.experiment import provenance, provenance_line
 from tame_warp.scenarios import load_scenario
 from tame_warp.sim import BufferSizes
 
@@ -55,10 +54,11 @@ def ours(sc, n, rng) -> dict:
     t = clocks()
     pm = scene.build_population(bodies, sc, slots=n, terrains=terrains)
     build, t = since(t), clocks()
-    model = mjwarp_upload.put_model(pm.model)
+    pairs = mjwarp_upload.candidate_pairs(pm.model)  # as WarpSim does: once for the model and the data
+    model = mjwarp_upload.put_model(pm.model, pairs)
     upload, t = since(t), clocks()
     b = BufferSizes.for_model(pm)
-    mjwarp_upload.make_data(pm.model, 32, nconmax=b.nconmax, njmax=b.njmax)
+    mjwarp_upload.make_data(pm.model, 32, nconmax=b.nconmax, njmax=b.njmax, pairs=pairs)
     data = since(t)
     return {
         "geoms": pm.model.ngeom,
@@ -89,13 +89,6 @@ def upstream(sc, n, rng) -> dict:
     }
 
 
-def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", nargs="+", default=["2d", "3d"])
@@ -106,12 +99,8 @@ def main() -> None:
     wp.config.quiet = True
     wp.init()
     up_bodies = a.upstream_bodies or [a.bodies] * len(a.scenarios)
-    result = {
-        "command": " ".join([sys.executable, *sys.argv]),
-        "commit": commit(),
-        "load_average_at_start": os.getloadavg(),
-        "scenarios": {},
-    }
+    print(provenance_line(), flush=True)
+    result = {"provenance": provenance(), "load_average_at_start": os.getloadavg(), "scenarios": {}}
     with wp.ScopedDevice("cpu"):
         for name, n_up in zip(a.scenarios, up_bodies):
             sc = load_scenario(name)

@@ -4,8 +4,9 @@
 mutated and checked, their start pose, the physics scene, the state the classifier reads, the
 classifier and when it is reset. It is the date of the SPEC's latest corrections (section 9,
 2026-12-18); change it whenever any of those rules changes. A scenario that a correction left
-untouched keeps the date of its last change (`UNCHANGED_SINCE`: reach, whose bodies, scene and
-episodes section 9 did not change), so its finished runs stay current. Every run directory
+untouched keeps the date of its last change, written in its own YAML (``unchanged_since:``,
+`scenarios.unchanged_since`; reach, whose bodies, scene and episodes section 9 did not change),
+so its finished runs stay current. Every run directory
 records its scenario's version with the versions of Python and of the packages that decide the
 physics and the training (`environment()`: the ``experiment`` entry of an evolution's
 ``config.json`` and of an evaluation's ``settings.json``).
@@ -15,7 +16,8 @@ history belong to other physics, so `check_resumable` refuses it in one line (ex
 versions alone only warn. Read-only tools (render, report, viewer, table, evaluate body=<run>)
 still read such runs and say so once (`note_if_old`). docs/runs.md, docs/reliability.md.
 
-Imports nothing of the package at import time (no cycles; cheap for the viewers).
+Imports nothing of the package at import time (no cycles; cheap for the viewers): `scenarios`
+only when a version is looked up.
 """
 
 from __future__ import annotations
@@ -31,9 +33,6 @@ from typing import Any
 
 EXPERIMENT_VERSION = "2026-12-18"
 """The experiment's rules (bodies, start pose, physics, state, classifier): SPEC section 9's date."""
-
-UNCHANGED_SINCE = {"reach": "2026-12-15"}
-"""Scenarios whose rules the latest corrections did not change, with the date of their last change."""
 
 PACKAGES = ("mujoco", "mujoco-warp", "warp-lang", "torch", "torch-geometric", "numpy", "rsl-rl-lib")
 """The distributions whose versions decide the physics and the training (recorded, not enforced)."""
@@ -51,13 +50,88 @@ def _packages() -> tuple[tuple[str, str | None], ...]:
 
 
 def version_for(scenario: str | None) -> str:
-    """The experiment version of a scenario's runs (the latest, unless `UNCHANGED_SINCE` names it)."""
-    return UNCHANGED_SINCE.get(scenario, EXPERIMENT_VERSION) if isinstance(scenario, str) else EXPERIMENT_VERSION
+    """The experiment version of a scenario's runs: the latest, unless the scenario's YAML says its
+    rules are unchanged since an earlier date (``unchanged_since:``)."""
+    if not isinstance(scenario, str):
+        return EXPERIMENT_VERSION
+    from .scenarios import unchanged_since
+
+    return unchanged_since(scenario) or EXPERIMENT_VERSION
 
 
 def environment(scenario: str | None = None) -> dict[str, Any]:
     """The record a run directory keeps: {"version", "python", "packages": {name: version}}."""
     return {"version": version_for(scenario), "python": platform.python_version(), "packages": dict(_packages())}
+
+
+COMMIT_ENV = "TAME_WARP_COMMIT"
+"""Names the code's commit where there is no git checkout (a device machine gets a copy of the tree)."""
+
+
+def commit() -> str:
+    """The commit of the code running: ``git rev-parse HEAD`` of this checkout, ``-dirty`` when
+    tracked files differ from it; else `COMMIT_ENV`; else "unknown"."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if head.returncode == 0:
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+            )
+            return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    import os
+
+    return os.environ.get(COMMIT_ENV) or "unknown"
+
+
+def provenance(argv: list[str] | None = None, runner: str = "python") -> dict[str, Any]:
+    """What a benchmark writes into its output (benchmarks/README.md): the command line that made
+    it (`runner` then `argv`, default this process's), the code's commit, the UTC time and the
+    machine, with `environment()`."""
+    import datetime
+    import shlex
+
+    argv = list(sys.argv if argv is None else argv)
+    return {
+        "command": shlex.join([runner, *argv]),
+        "commit": commit(),
+        "utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "machine": machine(),
+        **environment(),
+    }
+
+
+def machine() -> str:
+    """The CPU's model and core count, and the GPU's name where this process already uses torch
+    with CUDA (nothing is imported to ask)."""
+    import os
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    out = f"{cpu}, {os.cpu_count()} cores"
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.cuda.is_available():
+        out += f", {torch.cuda.get_device_name(0)}"
+    return out
+
+
+def provenance_line(argv: list[str] | None = None) -> str:
+    """`provenance` as one line, for outputs that are text (a markdown table, a printed report)."""
+    p = provenance(argv)
+    return f"# command: {p['command']}  commit: {p['commit']}  utc: {p['utc']}  machine: {p['machine']}"
 
 
 def recorded_scenario(record: Any) -> str | None:

@@ -20,7 +20,10 @@ def pytest_addoption(parser):
 
 def pytest_configure(config):
     config.addinivalue_line(
-        "markers", "slow: over ~20 s on a 2-core CPU; skipped by `python -m pytest -q`, run by `--runslow` (.ci/run)"
+        "markers",
+        "slow: whole runs and long measurements (NGE runs, kill-and-resume at every phase, the "
+        "notebook, the study grid, parity over sampled bodies; README.md says the same), left out of "
+        "`python -m pytest -q`, run by `--runslow` (.ci/run)",
     )
 
 

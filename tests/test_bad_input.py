@@ -4,6 +4,7 @@ import contextlib
 import copy
 import dataclasses
 import io
+import json
 import math
 from unittest import mock
 
@@ -91,15 +92,98 @@ VALUES = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None)
-@given(key=st.sampled_from(KEYS), value=VALUES)
-def test_run_config_overrides_fail_with_one_line(key, value):
-    word = f"{key}={value}"
+def _number(v, lo, hi, integer):
+    """v is a number of the key's kind inside [lo, hi]: an int for an int key (not a bool, not
+    5.0), any finite int or float for a float key."""
+    if isinstance(v, bool) or not isinstance(v, int if integer else (int, float)):
+        return False
+    return math.isfinite(v) and lo <= v <= hi
+
+
+# What each key allows, as docs/runs.md's key table and the 2d scenario YAML (the default scenario)
+# document it; written out here, not read from the schema, so a range the code gets wrong fails.
+# morphology.max_nodes: [1, 64] and at least the 2d YAML's min_nodes, 3.
+ALLOWED = {
+    "generations": lambda v: _number(v, 0, 100000, True),
+    "population": lambda v: _number(v, 1, 30, True),
+    "episodes": lambda v: _number(v, 1, 100000, True),
+    "seed": lambda v: _number(v, 0, 2**31 - 1, True),
+    "classifier.lr": lambda v: _number(v, 1e-8, 10.0, False),
+    "classifier.epochs": lambda v: v is None or _number(v, 0, 10000, True),
+    "rollout.steps": lambda v: _number(v, 1, 100000, True),
+    "physics.timestep": lambda v: _number(v, 1e-5, 0.1, False),
+    "morphology.max_nodes": lambda v: _number(v, 3, 64, True),
+    "terrain.max_height": lambda v: _number(v, 0.0, 5.0, False),
+    "algo": lambda v: v in ("tame", "tamr", "random", "varea", "nge", "nge_prune"),
+    "scenario": lambda v: v in ("2d", "3d", "reach", "push", "cheetah"),
+    "backend": lambda v: v in ("auto", "native", "mjwarp"),
+    "nonsense_key": lambda v: False,
+}
+
+
+def _given(word):
+    """The value a word gives, in the documented grammar (Hydra's override parser; README: any
+    key can be overridden with key=value). None for a word that grammar cannot read."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
     try:
+        (ov,) = OverridesParser.create().parse_overrides([word])
+    except Exception:
+        return False, None
+    return True, ov.value()
+
+
+FLOAT_KEYS = ("classifier.lr", "physics.timestep", "terrain.max_height")
+
+
+def _check_word(key, value):
+    """A value the docs allow is taken as given; any other is refused with one line naming the key.
+    -> whether it was accepted."""
+    word = f"{key}={value}"
+    parsed, v = _given(word)
+    if parsed and ALLOWED[key](v):
+        cfg, sc, _ = run_from_words([word])
+        section, _, name = key.partition(".")
+        in_scenario = section in ("rollout", "physics", "morphology", "terrain")
+        got = getattr(getattr(sc, section), name) if in_scenario else cfg.get(key)
+        want_type = float if key in FLOAT_KEYS and v is not None else type(v)
+        assert got == v and type(got) is want_type, (word, got)
+        return True
+    with pytest.raises(ConfigError) as exc:
         run_from_words([word])
-    except ConfigError as exc:
-        msg = str(exc)
-        assert "\n" not in msg and key in msg, msg
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(key + ":"), msg
+    return False
+
+
+# Both sides of every documented edge, and words whose text is a number only once re-read as YAML
+EDGES = {
+    "generations": [-1, 0, 100000, 100001, 5.0, "'3'"],
+    "population": [0, 1, 30, 31],
+    "episodes": [0, 1, 100000, 100001],
+    "seed": [-1, 0, 2**31 - 1, 2**31],
+    "classifier.lr": [9e-9, 1e-8, 10, 10.5, "nan", "inf", "true"],
+    "classifier.epochs": [-1, 0, 10000, 10001, "null", 2.0],
+    "rollout.steps": [0, 1, 100000, 100001, "007", "'3'", "1_0", 10.0],
+    "physics.timestep": [9e-6, 1e-5, 0.1, 0.10001, "'0.01'", "inf"],
+    "morphology.max_nodes": [2, 3, 64, 65, "true"],
+    "terrain.max_height": [-0.001, -0.0, 0, 5, 5.00001, "'1'"],
+    "algo": ["tame", "varea", "nge_prune", "TAME", 1, "null"],
+    "scenario": ["2d", "push", "cheetah", "4d", 2],
+    "backend": ["native", "mjwarp", "auto", "gpu", "null"],
+    "nonsense_key": [1, "x"],
+}
+
+
+@pytest.mark.parametrize("key,value", [(k, v) for k, vs in EDGES.items() for v in vs])
+def test_run_config_edges(key, value):
+    _check_word(key, value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(KEYS), value=st.one_of(VALUES, st.integers(-2, 70), st.floats(-0.01, 0.2)))
+def test_run_config_overrides_fail_with_one_line(key, value):
+    event("accepted" if _check_word(key, value) else "refused")
 
 
 # ---- whole-structure fuzzing of the JSON contract ----------------------------------------------
@@ -233,28 +317,68 @@ def random_geometry(draw):
 
 
 @pytest.mark.slow
-@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=random_geometry())
-def test_crossing_limbs_are_accepted(data):
-    # touching or crossing centre lines are accepted (SPEC 2: the release does; the Decision that
-    # refused them is withdrawn); the release's limb rule is placement-time only (mutation moves
-    # subtrees unchecked), so parse_body does not require it either
-    try:
-        body = parse_body(data)
-    except MorphologyError as exc:
-        msg = str(exc)
-        assert "\n" not in msg and msg.startswith(("node ", "body")), msg
-        assert "centre line touches" not in msg
-        event("refused: other rule")
-        return
-    event("accepted, touching" if first_crossing(body) is not None else "accepted")
+def test_crossing_limbs_are_accepted():
+    """Touching or crossing centre lines are accepted (SPEC 2: the release does; the Decision that
+    refused them is withdrawn); the release's limb rule is placement-time only (mutation moves
+    subtrees unchecked), so parse_body does not require it either. random_geometry draws trees
+    inside every range of their scenario, so parse_body must accept every one of them, and many
+    of them touch."""
+    seen = {"accepted": 0, "touching": 0}
+
+    @settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
+    @given(data=random_geometry())
+    def check(data):
+        body = parse_body(data)  # a refusal (MorphologyError) fails the test with its example
+        seen["accepted"] += 1
+        if first_crossing(body) is not None:
+            seen["touching"] += 1
+            event("accepted, touching")
+
+    check()
+    # every drawn tree accepted, and enough of them touching (518 of 600 here) that a parse_body
+    # refusing touching limbs fails
+    assert seen["accepted"] >= 500 and seen["touching"] >= seen["accepted"] // 4, seen
 
 
-def test_a_limb_on_top_of_another_is_accepted():
+def test_a_limb_on_top_of_another_is_accepted(tmp_path):
+    """A body file is checked for structure and ranges, not for where its limbs lie (docs/
+    reliability.md); `python -m tame_warp.check placement=true` applies the release's rule."""
+    from tame_warp import check
+
     data = __import__("bodies").walker().to_dict()
     data["nodes"].append(copy.deepcopy(data["nodes"][3]))  # a second foot exactly on top of node 3
     body = parse_body(data)
     assert first_crossing(body).startswith("node 3: its centre line touches node 4's")
+    path = tmp_path / "twofeet.json"
+    path.write_text(json.dumps(data))
+
+    def run(*words):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = check.main(list(words))
+        return code, out.getvalue().splitlines(), err.getvalue().splitlines()
+
+    code, lines, _ = run(str(path))
+    assert code == 0 and "placement: not checked" in lines[3] and "touching centre lines (accepted): node 3" in lines[4]
+    code, lines, _ = run(str(path), "placement=true")
+    # the foot lies on node 4's centre line from its start: no trim lets the release accept it
+    assert code == 1 and lines[3].startswith("placement: fails: node 3: limb comes within 0.0000 of node 4's")
+    walker = tmp_path / "walker.json"
+    walker.write_text(json.dumps(__import__("bodies").walker().to_dict()))
+    assert run(f"body={walker}", "placement=true")[:2] == (
+        0,
+        [
+            "walker: a 2d body, 4 nodes, 3 joints",
+            "structure: ok (the JSON contract: fields, types, parents before children, finite numbers)",
+            "ranges: ok (scenario 2d: extents, radii, attachments, joint types, limits, gears)",
+            "placement: ok (the release's rule, order-free)",
+            "touching centre lines: none",
+        ],
+    )
+    data["nodes"][2]["radius"] = 0.5
+    path.write_text(json.dumps(data))
+    code, lines, err = run(str(path), "placement=true")
+    assert code == 2 and not lines and len(err) == 1 and err[0].startswith("error: node 2.radius: 0.5 is out of range")
 
 
 def test_load_json_of_a_bad_file_is_one_line(tmp_path):
