@@ -18,25 +18,11 @@ T_START = time.perf_counter()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
 from collections import defaultdict  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 PHASES = ("build", "upload", "data", "capture", "step", "gather")
 RECORDS = ("outputs", "checkpoint")  # after each generation's row: outside its `seconds`
-
-
-def commit() -> str:
-    """HEAD's commit, or TAME_COMMIT where the tree has no .git (the GPU machine's copy)."""
-    import os
-
-    if os.environ.get("TAME_COMMIT"):
-        return os.environ["TAME_COMMIT"]
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main() -> None:
@@ -54,6 +40,7 @@ def main() -> None:
     import tame_warp.evolve.tame as tame
     import tame_warp.fitness as fitness_module
     from tame_warp.evolve.command import main as evolve
+    from tame_warp.experiment import provenance
 
     imports = time.perf_counter() - t0
 
@@ -122,8 +109,7 @@ def main() -> None:
     warm_capture = sorted(per_gen[g].get("capture", 0.0) for g in gens)[len(gens) // 2] if gens else 0.0
     gen_seconds = sum(r["seconds"] for r in rows)
     result = {
-        "command": " ".join([sys.executable, *sys.argv]),
-        "commit": commit(),
+        "provenance": provenance(),
         "device": device_name(a.words),
         "generations": len(rows),
         "interrupted": interrupted,
@@ -144,7 +130,7 @@ def main() -> None:
     }
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(result, indent=1))
-    print(f"{result['device']}: {' '.join(a.words)}; commit {result['commit'][:10]}")
+    print(f"{result['device']}: {' '.join(a.words)}; commit {result['provenance']['commit'][:10]}")
     print("| phase | total (s) | per generation (s) |\n|---|---|---|")
     for p, v in total.items():
         print(f"| {p} | {v:.1f} | {v / max(1, len(gens)):.3f} |")
