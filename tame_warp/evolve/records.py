@@ -265,8 +265,9 @@ class Records:
         self.tb.flush()
 
     def close(self) -> None:
-        """The run's end: the plot brought up to its last generation, TensorBoard closed."""
-        if self.generations and self.plotted_rows != len(self.generations):
+        """The run's end: the plot `write_outputs` drew brought up to the last generation,
+        TensorBoard closed."""
+        if self.plotted_at is not None and self.plotted_rows != len(self.generations):
             self.plot()
         if self.tb is not None:
             self.tb.close()
