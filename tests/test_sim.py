@@ -67,3 +67,21 @@ def test_capture_and_launch_replay_the_step():
         runs.append(s.data.qpos.numpy().copy())
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.abs(runs[0] - pm.model.qpos0).max() > 1e-4  # the body moved
+
+
+def test_episode_states_do_not_depend_on_the_graph_chunk(monkeypatch):
+    """The episode replayed as 5-step graphs (the default) or as one 10-step graph: the same
+    kernels in the same order, so the same final states to the bit (Warp CPU device)."""
+    from tame_warp import rollout
+
+    sc = load_scenario("2d", ["rollout.steps=10", "terrain.kind=none"])
+    bodies = [walker(), walker()]
+    labels = [np.array([[0, 1, 2], [3, 2, 1]]), np.array([[1, 1, 0], [2, 3, 3]])]
+    runs = []
+    for most in (5, 10):
+        monkeypatch.setattr(rollout, "graph_chunk", lambda steps, most=most: sim.graph_chunk(steps, most))
+        r = rollout.collect(bodies, sc, 2, np.random.default_rng(0), backend="mjwarp", device="cpu", labels=labels)
+        assert r.graph_captured
+        runs.append(np.stack(r.states))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.abs(runs[0][:, 0] - runs[0][:, 1]).max() > 1e-3  # other primitives, other ends: it stepped
