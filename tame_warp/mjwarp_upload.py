@@ -57,6 +57,8 @@ UPSTREAM_SOURCE = {
 }
 NXN_PAIR_LIMIT = 250_000  # upstream's put_model picks the NXN broadphase below this many kept pairs
 
+Pairs = tuple[np.ndarray, np.ndarray]  # (geom1, geom2) index arrays, geom1 < geom2
+
 _lock = threading.Lock()  # `swapped` changes module globals of mujoco_warp's io for one call
 _checked: bool | None = None
 
@@ -94,7 +96,7 @@ def dof_geoms(mjm: mujoco.MjModel) -> np.ndarray:
     return mjm.body_dofnum[mjm.body_weldid[mjm.geom_bodyid]] > 0
 
 
-def candidate_pairs(mjm: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+def candidate_pairs(mjm: mujoco.MjModel) -> Pairs:
     """(geom1, geom2), geom1 < geom2, in upstream's order (row-major upper triangle): every pair
     whose contype and conaffinity share a bit one way or the other and of which at least one geom
     has dofs. A superset of the pairs put_model keeps, found bit by bit."""
@@ -134,7 +136,7 @@ def handled(mjm: mujoco.MjModel) -> bool:
 class _NumpyWithPairList:
     """numpy, except that `triu_indices(ngeom, k=1)` answers the candidate pairs."""
 
-    def __init__(self, ngeom: int, pairs: tuple[np.ndarray, np.ndarray]):
+    def __init__(self, ngeom: int, pairs: Pairs):
         self.ngeom_, self.pairs_ = ngeom, pairs
 
     def __getattr__(self, name):
@@ -144,9 +146,6 @@ class _NumpyWithPairList:
         if n == self.ngeom_ and k == 1 and m is None:
             return self.pairs_
         return np.triu_indices(n, k, m)
-
-
-Pairs = tuple[np.ndarray, np.ndarray]
 
 
 @functools.cache

@@ -206,3 +206,14 @@ def test_one_way_bits_match_upstream():
     kept = {tuple(p) for p in theirs["nxn_geom_pair_filtered"].tolist()}
     # floor (contype 1) with a and b (conaffinity 1); wall (conaffinity 2) with a (contype 2); c with d (8)
     assert kept == {(0, 3), (0, 4), (1, 3), (5, 6)}
+
+
+def test_too_many_kept_pairs_for_nxn_upload_upstreams_model(monkeypatch, pm):
+    """Upstream picks a SAP broadphase at NXN_PAIR_LIMIT kept pairs, and SAP reads the full
+    triangle: then the upload is upstream's own (shown with the limit lowered below this model's)."""
+    with wp.ScopedDevice("cpu"):
+        kept = mjwarp_upload.put_model(pm.model).nxn_geom_pair_filtered.shape[0]
+        monkeypatch.setattr(mjwarp_upload, "NXN_PAIR_LIMIT", kept)
+        model = mjwarp_upload.put_model(pm.model)
+    n = pm.model.ngeom
+    assert model.nxn_geom_pair.shape[0] == n * (n - 1) // 2
