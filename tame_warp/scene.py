@@ -555,7 +555,7 @@ class ColumnTemplate:
     21,600 columns: ~1.3 s, most of a generation's build), while setting a held geom's size and
     place is cheap and `MjSpec.copy` is linear. So the columns are added once, and each population
     starts from a copy taken after its heights were set: the spec that compiles is the one a
-    build from scratch makes (tests/test_scene.py compares every field of the two models)."""
+    build from scratch makes (tests/test_population_build.py compares every field of the two models)."""
 
     def __init__(self, sc: Scenario, slots: int):
         self.sc, self.slots = sc, slots
