@@ -1,9 +1,12 @@
 config:
-  out: /work/main/studies/paper_cpu
+  out: studies/paper_cpu
   scenarios:
-  - 2d
+  - push
   algos:
+  - random
+  - human
   - tamr
+  - tame
   seeds:
   - 0
   - 1
@@ -25,43 +28,157 @@ config:
   video: false
   fresh_worker: true
 runs:
-- id: 2d-tamr-s0
-  scenario: 2d
+- id: push-random-s0
+  scenario: push
+  method: random
+  algo: random
+  ablation: null
+  seed: 0
+  evolve_words:
+  - scenario=push
+  - algo=random
+  - seed=0
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-random-s1
+  scenario: push
+  method: random
+  algo: random
+  ablation: null
+  seed: 1
+  evolve_words:
+  - scenario=push
+  - algo=random
+  - seed=1
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-random-s2
+  scenario: push
+  method: random
+  algo: random
+  ablation: null
+  seed: 2
+  evolve_words:
+  - scenario=push
+  - algo=random
+  - seed=2
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-human-s0
+  scenario: push
+  method: human
+  algo: human
+  ablation: null
+  seed: 0
+  evolve_words: null
+  body: reacher
+  eval:
+    envs: 64
+- id: push-human-s1
+  scenario: push
+  method: human
+  algo: human
+  ablation: null
+  seed: 1
+  evolve_words: null
+  body: reacher
+  eval:
+    envs: 64
+- id: push-human-s2
+  scenario: push
+  method: human
+  algo: human
+  ablation: null
+  seed: 2
+  evolve_words: null
+  body: reacher
+  eval:
+    envs: 64
+- id: push-tamr-s0
+  scenario: push
   method: tamr
   algo: tamr
   ablation: null
   seed: 0
   evolve_words:
-  - scenario=2d
+  - scenario=push
   - algo=tamr
   - seed=0
   - progress=false
   body: null
   eval:
     envs: 64
-- id: 2d-tamr-s1
-  scenario: 2d
+- id: push-tamr-s1
+  scenario: push
   method: tamr
   algo: tamr
   ablation: null
   seed: 1
   evolve_words:
-  - scenario=2d
+  - scenario=push
   - algo=tamr
   - seed=1
   - progress=false
   body: null
   eval:
     envs: 64
-- id: 2d-tamr-s2
-  scenario: 2d
+- id: push-tamr-s2
+  scenario: push
   method: tamr
   algo: tamr
   ablation: null
   seed: 2
   evolve_words:
-  - scenario=2d
+  - scenario=push
   - algo=tamr
+  - seed=2
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-tame-s0
+  scenario: push
+  method: tame
+  algo: tame
+  ablation: null
+  seed: 0
+  evolve_words:
+  - scenario=push
+  - algo=tame
+  - seed=0
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-tame-s1
+  scenario: push
+  method: tame
+  algo: tame
+  ablation: null
+  seed: 1
+  evolve_words:
+  - scenario=push
+  - algo=tame
+  - seed=1
+  - progress=false
+  body: null
+  eval:
+    envs: 64
+- id: push-tame-s2
+  scenario: push
+  method: tame
+  algo: tame
+  ablation: null
+  seed: 2
+  evolve_words:
+  - scenario=push
+  - algo=tame
   - seed=2
   - progress=false
   body: null
