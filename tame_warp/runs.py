@@ -29,7 +29,8 @@ import yaml
 
 from . import experiment, faults
 from .atomic import atomic_write_text
-from .morphology import Morphology, MorphologyError, cheetah, parse_body, reacher
+from .morphology import Morphology, MorphologyError, parse_body
+from .morphology.predefined import predefined
 from .scenarios import ConfigError, Scenario, load_scenario
 
 CHECKPOINT = "checkpoint.pt"
@@ -445,18 +446,19 @@ def load_checkpoint(out: Path, warn=print) -> dict[str, Any]:
 
 
 # ---- reading run directories and body sources -------------------------------------------------
-PREDEFINED = {"cheetah": "cheetah", "reacher": "reach"}
-"""The hand-designed bodies by name, with the scenario each is shown in by default."""
+PREDEFINED = {"cheetah": "cheetah", "reacher": "reach", "cheetah_release": "cheetah", "reacher_release": "reach"}
+"""The hand-designed bodies by name, with the scenario each is shown in by default (`cheetah`,
+`reacher`: ours; `*_release`: the authors' release's, the paper's Human rows)."""
 
 
 def predefined_body(name: str, scenario: str | None = None) -> tuple[Morphology, str]:
-    """-> (body, scenario name) of a predefined body; the reacher is an arm (reach or push)."""
-    if name == "cheetah":
-        return cheetah(), scenario or "cheetah"
-    sc = scenario or PREDEFINED["reacher"]
+    """-> (body, scenario name) of a predefined body; a reacher is an arm (reach or push)."""
+    if PREDEFINED[name] == "cheetah":
+        return predefined(name, "cheetah"), scenario or "cheetah"
+    sc = scenario or PREDEFINED[name]
     if load_scenario(sc).kind != "arm":
-        raise ConfigError(f"scenario: the reacher is an arm; use an arm scenario (reach, push), not {sc!r}")
-    return reacher(sc), sc
+        raise ConfigError(f"scenario: the {name} is an arm; use an arm scenario (reach, push), not {sc!r}")
+    return predefined(name, sc), sc
 
 
 def is_finished(cell: Path) -> bool:
@@ -605,7 +607,9 @@ def load_body(spec: str | Path | Morphology, scenario: str | None = None) -> tup
     if path.is_dir():
         path = RunDir(path).best
     if not path.is_file():
-        raise ConfigError(f"body: {s!r} is not a file, a run directory with best.json, cheetah or reacher")
+        raise ConfigError(
+            f"body: {s!r} is not a file, a run directory with best.json, or one of {', '.join(PREDEFINED)}"
+        )
     made = experiment.read_record(RunDir(path.parent).config)  # a run's best.json: say if it is an old run's
     if made is not None:
         experiment.note_if_old(path.parent, made)

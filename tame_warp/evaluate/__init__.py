@@ -26,11 +26,9 @@ from ..atomic import atomic_write_bytes
 from ..cli import main_guard
 from ..runs import load_body
 from ..scenarios import ConfigError, load_scenario, scenario_names
-from ..schema import from_pairs, key, keys_of, pairs_from_words
-from .ppo import PPOConfig
+from ..schema import from_pairs, key, keys_of, pairs_from_words, specs
+from .ppo import PPOConfig, paper_ppo, with_preset
 from .tasks import Task, resolve
-
-DEFAULT_ENVS = PPOConfig().envs
 
 
 def _task_words(name: str, value: Any) -> Any:
@@ -89,6 +87,8 @@ KEYS = keys_of(EvalConfig, NESTED)
 def config_from_pairs(pairs: Sequence[tuple[str, Any]] | dict[str, Any]) -> EvalConfig:
     """(key, value) pairs or a dict (the study's eval keys) -> a checked EvalConfig."""
     cfg = from_pairs(EvalConfig, pairs, "one value expected (sweeps: use tame_warp.study)", NESTED)
+    given = {k for k, _ in (pairs.items() if isinstance(pairs, dict) else pairs)} & set(specs(PPOConfig))
+    cfg.ppo = with_preset(cfg.ppo, given)
     if cfg.body is None:
         raise ConfigError("body: required; a best.json, a morphology JSON, a run directory, cheetah or reacher")
     if cfg.steps is not None and cfg.scale is not None:
@@ -115,7 +115,7 @@ def evaluate(
     tasks=None,
     steps: int | None = None,
     scale: float | None = None,
-    envs: int = DEFAULT_ENVS,
+    envs: int | None = None,
     seed: int = 0,
     device: str | None = None,
     ppo: PPOConfig | None = None,
@@ -132,7 +132,9 @@ def evaluate(
     morph, sc_name, label = load_body(body, scenario)
     sc = load_scenario(sc_name)
     task_list = resolve(sc, tasks)
-    cfg = dataclasses.replace(ppo or PPOConfig(), envs=int(envs))
+    cfg = ppo or PPOConfig()
+    if envs is not None:
+        cfg = dataclasses.replace(cfg, envs=int(envs))
     out = Path(out) if out is not None else Path("evals") / f"{label}-{sc_name}-s{seed}"
     settings: dict[str, Any] = {
         "scenario": sc_name,
@@ -335,4 +337,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     return main_guard(_run, argv, __doc__, KEYS, (runs.RunDirError, ValueError))
 
 
-__all__ = ["EvalConfig", "PPOConfig", "config_from_pairs", "config_from_words", "evaluate", "load_body", "main"]
+__all__ = [
+    "EvalConfig",
+    "PPOConfig",
+    "paper_ppo",
+    "config_from_pairs",
+    "config_from_words",
+    "evaluate",
+    "load_body",
+    "main",
+]

@@ -13,6 +13,7 @@ the random start lengths that spread the worlds over the episode, so it is left 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import math
 import time
@@ -29,11 +30,22 @@ from .env import BodyVecEnv
 MA_WINDOW = 25
 
 
+PPO_PRESETS = ("rsl", "paper")
+
+
 @dataclass
 class PPOConfig:
-    """rsl-rl PPO settings tuned for many parallel worlds (SPEC 6 lists the paper's one-env SB3
-    settings: those do not carry over to batches of thousands of steps)."""
+    """rsl-rl PPO settings. `ppo=rsl` (the default): tuned for many parallel worlds; `ppo=paper`
+    (`paper_ppo`): the paper's Stable-Baselines3 PPO on one environment (SPEC 6), as near as
+    rsl-rl comes to it. Keys given beside the preset override it."""
 
+    ppo: str = key(
+        "rsl",
+        "PPO settings: `rsl` (rsl-rl's for many worlds: the keys below) or `paper` (the paper's SB3 "
+        "PPO on one env: n_steps 1000, 8 minibatches, 8 epochs, lr 3e-4 fixed, no observation "
+        "normalisation; keys given beside it override it)",
+        choices=PPO_PRESETS,
+    )
     envs: int = key(64, 'parallel worlds (see "How many worlds" below)', lo=1, hi=65536)
     steps_per_env: int = key(32, "PPO rollout length per iteration; batch = envs x steps_per_env", lo=1, hi=10000)
     epochs: int = key(5, "PPO learning epochs per iteration", lo=1, hi=100)
@@ -41,7 +53,7 @@ class PPOConfig:
     lr: float = key(
         1e-3, "PPO learning rate (adaptive: it follows the KL to desired_kl)", lo=1e-7, hi=1.0, shown="`1e-3`"
     )
-    schedule: str = "adaptive"  # rsl-rl: lr follows the KL to desired_kl
+    schedule: str = "adaptive"  # rsl-rl: lr follows the KL to desired_kl; "fixed": it stays at lr
     desired_kl: float = 0.01
     gamma: float = 0.99
     lam: float = 0.95
@@ -53,6 +65,11 @@ class PPOConfig:
     activation: str = "elu"
     init_std: float = 1.0
     obs_normalization: bool = True
+    clipped_value_loss: bool = True  # rsl-rl's; SB3's default (clip_range_vf=None) has none
+    advantage_per_minibatch: bool = False  # normalise advantages per minibatch (SB3) or per batch (rsl-rl)
+    # A time-out's reward gets gamma * V(s) (rsl-rl). SB3 0.8 (the paper's) treats the time
+    # limit as a termination and bootstraps nothing.
+    bootstrap_timeouts: bool = True
 
     def rsl_cfg(self) -> dict:
         mlp = {
@@ -77,11 +94,56 @@ class PPOConfig:
                 "max_grad_norm": self.max_grad_norm,
                 "schedule": self.schedule,
                 "desired_kl": self.desired_kl,
+                "use_clipped_value_loss": self.clipped_value_loss,
+                "normalize_advantage_per_mini_batch": self.advantage_per_minibatch,
             },
             "actor": {**mlp, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
             "critic": dict(mlp),
             "multi_gpu": None,
+            "bootstrap_timeouts": self.bootstrap_timeouts,
         }
+
+
+def paper_ppo() -> PPOConfig:
+    """The paper's PPO (SPEC 6; the release's configs/*/*_eval.yaml: SB3 0.8 PPO with n_steps
+    1000, batch_size 128, n_epochs 8, learning_rate 3e-4, ent_coef 0.001, net_arch [256, 256],
+    and SB3's defaults gamma 0.99, gae_lambda 0.95, clip 0.2, vf_coef 0.5, max_grad_norm 0.5,
+    tanh, log_std 0, no value clipping, advantages normalised per minibatch) on rsl-rl.
+
+    One world, so the episodes finish one after another as in SB3's single env. rsl-rl splits a
+    batch into equal minibatches: 1000 steps in 8 make minibatches of 125 where SB3 takes seven of
+    128 and one of 104. What rsl-rl cannot do: SB3's net_arch [256, 256] is one trunk shared by
+    the policy and the value head; rsl-rl's actor and critic are separate 2 x 256 networks."""
+    return PPOConfig(
+        ppo="paper",
+        envs=1,
+        steps_per_env=1000,
+        epochs=8,
+        minibatches=8,
+        lr=3e-4,
+        schedule="fixed",
+        gamma=0.99,
+        lam=0.95,
+        clip=0.2,
+        entropy=0.001,
+        value_coef=0.5,
+        max_grad_norm=0.5,
+        hidden=(256, 256),
+        activation="tanh",
+        init_std=1.0,
+        obs_normalization=False,
+        clipped_value_loss=False,
+        advantage_per_minibatch=True,
+        bootstrap_timeouts=False,
+    )
+
+
+def with_preset(cfg: PPOConfig, given: set[str]) -> PPOConfig:
+    """`cfg` with its preset's settings under the keys in `given` (the ones the user set)."""
+    if cfg.ppo == "rsl":
+        return cfg
+    base = paper_ppo()
+    return dataclasses.replace(base, **{k: getattr(cfg, k) for k in given if k != "ppo"})
 
 
 def max_moving_average(returns: np.ndarray, window: int = MA_WINDOW) -> tuple[float, float]:
@@ -102,6 +164,7 @@ def construct_algorithm(env: BodyVecEnv, rsl: dict):
     """rsl-rl's PPO from its config dict (`PPOConfig.rsl_cfg` layout) on the env's device."""
     from rsl_rl.algorithms import PPO
 
+    rsl = {k: v for k, v in rsl.items() if k != "bootstrap_timeouts"}  # the loop's, not rsl-rl's
     with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
         return PPO.construct_algorithm(env.get_observations(), env, rsl, env.device)
 
@@ -184,6 +247,7 @@ def run_ppo(
         start(alg)
     device = env.device
     T, N = int(rsl["num_steps_per_env"]), env.num_envs
+    bootstrap = bool(rsl.get("bootstrap_timeouts", True))
     per_iter = N * T
     iterations = max(1, math.ceil(steps / per_iter))
     if spread_starts:
@@ -211,6 +275,8 @@ def run_ppo(
                 tb = time.perf_counter()
                 obs, rew, dones, extras = env.step(actions)
                 tc = time.perf_counter()
+                if not bootstrap:
+                    extras = {k: v for k, v in extras.items() if k != "time_outs"}
                 alg.process_env_step(obs, rew, dones, extras)
                 d = dones > 0
                 done_buf[s] = d & seen_first
@@ -251,8 +317,9 @@ def run_ppo(
 def train(
     env: BodyVecEnv, steps: int, cfg: PPOConfig, *, seed: int = 0, writer=None, tag: str = "", progress=None
 ) -> tuple[PPORun, Any]:
-    """Train a fresh PPO policy for at least `steps` environment steps (the evaluation: worlds
-    spread over the episode, first episodes left out). -> (result, algorithm)."""
+    """Train a fresh PPO policy for at least `steps` environment steps (the evaluation: several
+    worlds are spread over the episode and their first episodes left out; one world is not).
+    -> (result, algorithm)."""
     per_iter = env.num_envs * cfg.steps_per_env
 
     def report(it: int, iterations: int, fin: np.ndarray, loss: dict) -> None:
@@ -265,8 +332,11 @@ def train(
         if progress is not None:
             progress(it, iterations, fin)
 
+    # one world runs its episodes one after another from a reset, as SB3's single env does: no
+    # spread to make, and its first episode is a whole one that counts
+    spread = env.num_envs > 1
     return run_ppo(
-        env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=True, skip_first_episodes=True, on_iteration=report
+        env, cfg.rsl_cfg(), steps, seed=seed, spread_starts=spread, skip_first_episodes=spread, on_iteration=report
     )
 
 
@@ -285,11 +355,14 @@ def policy_rollout(env: BodyVecEnv, alg, steps: int) -> np.ndarray:
 
 __all__ = [
     "MA_WINDOW",
+    "PPO_PRESETS",
     "PPOConfig",
     "PPORun",
     "construct_algorithm",
     "max_moving_average",
+    "paper_ppo",
     "policy_rollout",
     "run_ppo",
     "train",
+    "with_preset",
 ]

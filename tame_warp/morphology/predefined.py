@@ -67,9 +67,50 @@ def reacher(scenario: str = "reach") -> Morphology:
     return Morphology(scenario, [base] + [Node(p, np.array([x, 0.0, 0.0]), 0.05, 1.0, j) for p, x, j in spec])
 
 
+def cheetah_release() -> Morphology:
+    """The authors' release's half-cheetah (its ``morphology.predefined.cheetah``, the body of
+    the paper's Human cheetah row), node for node in the release's order: torso 0.999 along x;
+    head fixed at the front end; back thigh, shin, foot from the back end; front thigh, shin,
+    foot from the front end. Symmetric limits 45/50/100/30/60/30 deg and gears 110/90/60/90/60/50
+    (back thigh to front foot); radius 0.046 everywhere. The release's physics for it are the
+    cheetah scenario's (total mass 14, friction 0.4, damping 3.75, stiffness 160, armature 0.1).
+    It differs from `cheetah` (DM Control's geometry with DM's widest limits) in the limb
+    extents, the limits and the two thigh gears (docs/evaluation.md measures what that costs).
+    """
+
+    def hinge(limit: float, gear: float) -> Joint:
+        return Joint("hinge_y", limit, gear)
+
+    spec = [
+        (-1, (0.999, 0.0, 0.0), 0.0, None),
+        (0, (0.1928, 0.0, 0.2298), 1.0, Joint("fixed", 0.0, 50.0)),
+        (0, (0.17854, 0.0, -0.2285), 0.0, hinge(45.0, 110.0)),
+        (2, (-0.26964, 0.0, -0.13152), 1.0, hinge(50.0, 90.0)),
+        (3, (0.0491756, 0.0, -0.183526), 1.0, hinge(100.0, 60.0)),
+        (0, (-0.133, 0.0, -0.23036), 1.0, hinge(30.0, 90.0)),
+        (5, (0.118548, 0.0, -0.17576), 1.0, hinge(60.0, 60.0)),
+        (6, (0.078288, 0.0, -0.116066), 1.0, hinge(30.0, 50.0)),
+    ]
+    return Morphology("cheetah", [Node(p, np.array(e, dtype=np.float64), _R, a, j) for p, e, a, j in spec])
+
+
+def reacher_release(scenario: str = "reach") -> Morphology:
+    """The authors' release's reacher (its ``morphology.predefined.reacher``, the paper's Human
+    reach row): the arm base, two links of 0.7 m (radius 0.04) and a 1 mm end link (radius
+    0.05), all hinged about z with limit 140 deg and gear 80. `scenario`: reach or push."""
+    links = [(0, 0.7, 0.04), (1, 0.7, 0.04), (2, 0.001, 0.05)]
+    base = Node(-1, np.array(ARM_BASE_EXTENT, dtype=np.float64), ARM_BASE_RADIUS, 0.0, None)
+    return Morphology(
+        scenario,
+        [base] + [Node(p, np.array([x, 0.0, 0.0]), r, 1.0, Joint("hinge_z", 140.0, 80.0)) for p, x, r in links],
+    )
+
+
 PREDEFINED_BODIES: dict[str, Callable[[str], Morphology]] = {
     "cheetah": lambda scenario: cheetah(),
     "reacher": reacher,
+    "cheetah_release": lambda scenario: cheetah_release(),
+    "reacher_release": reacher_release,
 }
 """The hand-designed bodies by name (a scenario's `evaluation.human` names one): name -> a
 function of the scenario name the body is made for."""
