@@ -1,0 +1,252 @@
+"""The evaluation's scale against the authors' release (issue 34): the paper's PPO preset reaches
+rsl-rl as given, and bodies written in the release's format read back the same, through our
+reader and through the release's own (``Morphology.load`` in its venv; skipped without it).
+
+The release's venv is found by TAME_RELEASE_PYTHON (a python that imports ``optimal_agents``:
+shared/release/README.md says how to build it); the round trip through it is skipped without it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pickle
+import subprocess
+import sys
+import textwrap
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from tame_warp.evaluate import config_from_words
+from tame_warp.evaluate import tasks as T
+from tame_warp.evaluate.env import BodyVecEnv
+from tame_warp.evaluate.ppo import PPOConfig, construct_algorithm, paper_ppo, run_ppo
+from tame_warp.morphology import Morphology, MorphologyError, cheetah, reacher, sample
+from tame_warp.morphology.predefined import cheetah_release, reacher_release
+from tame_warp.morphology.release_format import (
+    from_release_bytes,
+    release_body_bytes,
+    release_kwargs,
+    write_release_body,
+)
+from tame_warp.scenarios import ConfigError, load_scenario
+from tame_warp.scene import body_model
+
+
+@pytest.fixture(scope="module")
+def one_cheetah_world():
+    sc = load_scenario("cheetah")
+    env = BodyVecEnv(cheetah(), sc, T.resolve(sc, ["forward"]), 1, device="cpu", seed=0)
+    yield env
+    env.close()
+
+
+def test_paper_preset_reaches_rsl_rl(one_cheetah_world):
+    cfg = config_from_words(["body=cheetah", "ppo=paper"]).ppo
+    assert cfg == paper_ppo()
+    alg = construct_algorithm(one_cheetah_world, cfg.rsl_cfg())
+    # read back from rsl-rl's objects, not from our config
+    assert alg.storage.num_envs == 1 and alg.storage.num_transitions_per_env == 1000
+    assert alg.num_learning_epochs == 8 and alg.num_mini_batches == 8  # 1000 / 8 = 125 a minibatch
+    assert alg.learning_rate == pytest.approx(3e-4) and alg.schedule == "fixed"
+    assert all(g["lr"] == pytest.approx(3e-4) for g in alg.optimizer.param_groups)
+    assert (alg.gamma, alg.lam, alg.clip_param) == pytest.approx((0.99, 0.95, 0.2))
+    assert alg.entropy_coef == pytest.approx(0.001) and alg.value_loss_coef == pytest.approx(0.5)
+    assert alg.max_grad_norm == pytest.approx(0.5)
+    assert alg.use_clipped_value_loss is False and alg.normalize_advantage_per_mini_batch is True
+    for model in (alg.actor, alg.critic):
+        linears = [m for m in model.modules() if isinstance(m, torch.nn.Linear)]
+        assert [m.out_features for m in linears[:-1]] == [256, 256]
+        assert any(isinstance(m, torch.nn.Tanh) for m in model.modules())
+        assert not any(isinstance(m, torch.nn.ELU) for m in model.modules())
+        assert not model.obs_normalization  # the paper's SB3 normalises nothing
+    assert float(alg.actor.distribution.std_param.detach().mean()) == pytest.approx(1.0)
+
+
+def test_paper_preset_keeps_lr_fixed_and_does_not_bootstrap_time_outs(one_cheetah_world):
+    env = one_cheetah_world
+    cfg = PPOConfig(**{**paper_ppo().__dict__, "steps_per_env": 1000})
+    seen: list[dict] = []
+    original = None
+
+    def spy(alg):
+        nonlocal original
+        original = alg.process_env_step
+
+        def step(obs, rew, dones, extras):
+            seen.append({"time_outs": "time_outs" in extras, "done": bool(dones.any())})
+            return original(obs, rew, dones, extras)
+
+        alg.process_env_step = step
+
+    run, alg = run_ppo(env, cfg.rsl_cfg(), 1000, seed=0, start=spy)
+    # one world from a reset: its first 1000-step episode ends at the last step, and counts
+    assert run.episodes == 1 and seen[-1]["done"] and len(seen) == 1000
+    assert not any(s["time_outs"] for s in seen)  # SB3 0.8 takes the time limit as a termination
+    assert alg.learning_rate == pytest.approx(3e-4)  # after an update: no adaptive schedule
+    rsl, _ = run_ppo(env, PPOConfig(envs=1, steps_per_env=1000).rsl_cfg(), 1000, seed=0)
+    assert rsl.episodes == 1
+
+
+def test_preset_keys_given_beside_it_win_and_bad_values_are_refused():
+    cfg = config_from_words(["body=cheetah", "ppo=paper", "lr=1e-4", "envs=2"]).ppo
+    assert cfg.lr == pytest.approx(1e-4) and cfg.envs == 2 and cfg.schedule == "fixed" and cfg.epochs == 8
+    assert config_from_words(["body=cheetah"]).ppo == PPOConfig()  # the default stays rsl-rl's
+    with pytest.raises(ConfigError, match="ppo: 'sb3' is not one of rsl, paper"):
+        config_from_words(["body=cheetah", "ppo=sb3"])
+    p = subprocess.run(
+        [sys.executable, "-m", "tame_warp.evaluate", "body=cheetah", "ppo=sb3"], capture_output=True, text=True
+    )
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith("Warp CUDA")]
+    assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ppo:"), p.stderr
+
+
+def _bodies() -> list[Morphology]:
+    rng = np.random.default_rng(5)
+    out = [cheetah(), cheetah_release(), reacher(), reacher_release(), reacher_release("push")]
+    for sc in ("2d", "3d", "reach"):
+        out += [sample(load_scenario(sc), rng) for _ in range(3)]
+    return out
+
+
+def _same_tree(a: Morphology, b: Morphology) -> None:
+    """Equal bodies up to node order: our order may be any topological one, the release's is
+    depth first, so compare in depth-first order."""
+
+    def dfs(m: Morphology) -> list[tuple]:
+        out: list[tuple] = []
+
+        def walk(i: int, parent_pos: int) -> None:
+            n = m.nodes[i]
+            j = None if n.joint is None else (n.joint.type, float(n.joint.limit), float(n.joint.gear))
+            pos = len(out)
+            out.append((parent_pos, tuple(float(v) for v in n.extent), float(n.radius), float(n.attachment), j))
+            for c in m.children(i):
+                walk(c, pos)
+
+        walk(0, -1)
+        return out
+
+    assert dfs(a) == dfs(b)
+
+
+@pytest.mark.parametrize("body", _bodies(), ids=lambda b: b.scenario)
+def test_release_format_round_trips_through_our_reader(body, tmp_path):
+    path = write_release_body(body, tmp_path / "body")  # the release appends .pkl; so do we
+    assert path.name == "body.pkl"
+    _same_tree(from_release_bytes(path.read_bytes(), body.scenario), body)
+
+
+def test_release_format_reader_refuses_other_code():
+    evil = pickle.dumps(os.system)  # a global that no release body names
+    with pytest.raises(MorphologyError, match="body: not a release body pickle"):
+        from_release_bytes(evil, "2d")
+
+
+def test_release_kwargs_are_the_releases_values():
+    kw = release_kwargs(load_scenario("2d"))
+    assert kw["two_dim"] and not kw["one_dim"]
+    assert kw["geom_kwargs"]["friction"] == [0.6, 0.1, 0.1] and kw["joint_kwargs"] == {
+        "damping": 3.5,
+        "armature": 0.2,
+        "stiffness": 100.0,
+    }
+    assert kw["node_kwargs"]["gear_range"] == (50.0, 90.0) and kw["node_kwargs"]["joint_range"] == (30.0, 70.0)
+    arm = release_kwargs(load_scenario("reach"))
+    assert arm["one_dim"] and arm["global_kwargs"]["option.integrator"] == "RK4" and arm["node_kwargs"]["only_end"]
+    assert release_kwargs(load_scenario("cheetah"))["global_kwargs"]["compiler.settotalmass"] == 14.0
+
+
+RELEASE_PYTHON = os.environ.get("TAME_RELEASE_PYTHON")
+
+# Runs in the release's venv: its own reader and MJCF builder on our files, and its predefined
+# bodies written by its own Morphology.save.
+RELEASE_SIDE = textwrap.dedent(
+    """
+    import json, sys
+    import numpy as np
+    from dm_control import mjcf
+    import optimal_agents.morphology as om
+    from optimal_agents.morphology import Morphology
+    out = {}
+    for name, path in json.loads(sys.argv[1]).items():
+        m = Morphology.load(path)
+        model = mjcf.Physics.from_mjcf_model(m.construct()).model
+        hinge = model.jnt_type == 3
+        hinge[:3 if m.two_dim else 0] = False  # the 2d root's hinge (rooty) is not a limb joint
+        out[name] = {
+            "nodes": [[list(map(float, n.extent)), float(n.radius), float(n._attachment_point), int(n.joint),
+                       float(n.joint_limit), float(n.gear)] for n in m.root],
+            "num_joints": int(m.num_joints),
+            "gear": sorted(float(g) for g in model.actuator_gear[:, 0]),
+            "range": sorted(float(r) for r in model.jnt_range[hinge, 1]),
+            "mass": float(model.body_mass.sum()),
+            "damping": sorted(float(d) for d in model.dof_damping[model.jnt_dofadr[hinge]]),
+            "timestep": float(model.opt.timestep),
+            "integrator": int(model.opt.integrator),
+        }
+    om.cheetah(mutation_kwargs={}).save(sys.argv[2] + "/cheetah")
+    om.reacher(mutation_kwargs={}).save(sys.argv[2] + "/reacher")
+    print(json.dumps(out))
+    """
+)
+
+
+@pytest.mark.skipif(not RELEASE_PYTHON, reason="TAME_RELEASE_PYTHON (the release's venv) is not set")
+def test_release_format_round_trips_through_the_releases_reader(tmp_path):
+    bodies = {f"{i}-{b.scenario}": b for i, b in enumerate(_bodies())}
+    paths = {k: str(write_release_body(b, tmp_path / k)) for k, b in bodies.items()}
+    p = subprocess.run(
+        [str(RELEASE_PYTHON), "-c", RELEASE_SIDE, json.dumps(paths), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MUJOCO_GL": "disable"},
+        cwd=tmp_path,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    codes = {"fixed": 0, "hinge_y": 2, "hinge_z": 3}
+    for k, body in bodies.items():
+        r = got[k]
+        ours = from_release_bytes(open(paths[k], "rb").read(), body.scenario)  # the release's node order
+        expect = [
+            [
+                [float(v) for v in n.extent],
+                float(n.radius),
+                r["nodes"][i][2] if n.joint is None else float(n.attachment),
+                0 if n.joint is None else codes[n.joint.type],
+                0.0 if n.joint is None else float(n.joint.limit),
+                0.0 if n.joint is None else float(n.joint.gear),
+            ]
+            for i, n in enumerate(ours.nodes)
+        ]
+        assert r["nodes"] == expect, k
+        assert r["num_joints"] == body.num_joints
+        # the release's compiled model against ours: the same joints, motors, mass and physics
+        sc = load_scenario(body.scenario)
+        m = body_model(body, sc).model
+        hinge = (m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) & (m.jnt_bodyid > 0)
+        if sc.morphology.root == "planar":
+            hinge &= np.array([m.joint(i).name.split("_")[-1] != "rooty" for i in range(m.njnt)])
+        hinge_ids = [i for i in range(m.njnt) if hinge[i] and m.jnt_limited[i]]
+        assert r["gear"] == pytest.approx(sorted(float(g) for g in m.actuator_gear[:, 0]))
+        assert r["range"] == pytest.approx(sorted(float(m.jnt_range[i, 1]) for i in hinge_ids))
+        assert r["damping"] == pytest.approx(sorted(float(m.dof_damping[m.jnt_dofadr[i]]) for i in hinge_ids))
+        assert r["timestep"] == pytest.approx(m.opt.timestep) and r["integrator"] == int(m.opt.integrator)
+        if sc.physics.total_mass is not None:
+            assert r["mass"] == pytest.approx(sc.physics.total_mass) and math.isclose(
+                float(m.body_mass.sum()), sc.physics.total_mass, rel_tol=1e-6
+            )
+    # the release's own predefined bodies, saved by the release, read by us: the paper's Human bodies
+    _same_tree(from_release_bytes((tmp_path / "cheetah.pkl").read_bytes(), "cheetah"), cheetah_release())
+    _same_tree(from_release_bytes((tmp_path / "reacher.pkl").read_bytes(), "reach"), reacher_release())
+
+
+def test_release_body_bytes_name_only_the_releases_classes():
+    data = release_body_bytes(cheetah())
+    assert b"optimal_agents.morphology.node" in data and b"optimal_agents.morphology.morphology" in data
+    assert b"tame_warp" not in data  # loading it in the release's venv needs nothing of ours
