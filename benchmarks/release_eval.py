@@ -121,7 +121,6 @@ def main() -> None:
         "total_timesteps": int(cfg["learn_kwargs"]["total_timesteps"]),
         "max_ma25_return": max_ma(returns),
         "episodes": len(returns),
-        "env_steps_counted": None,
         "seconds": seconds,
         "monitor": os.path.relpath(monitors[-1], a.out),
         "command": command,

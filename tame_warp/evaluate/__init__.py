@@ -2,8 +2,8 @@
 copies of the body, the paper's score = mean over tasks of the maximum 25-episode moving average
 of training episode return.
 
-    python -m tame_warp.evaluate body=<best.json | run dir | cheetah | reacher> [scenario=...]
-        [tasks=...] [steps=... | scale=...] [envs=...] [seed=...] [out=...] [device=...]
+    python -m tame_warp.evaluate body=<best.json | run dir | cheetah | reacher | *_release> [scenario=...]
+        [tasks=...] [steps=... | scale=...] [ppo=rsl | paper] [envs=...] [seed=...] [out=...] [device=...]
 
 See docs/evaluation.md. From Python: `evaluate(body, scenario, out, ...)` -> the eval.json dict.
 """
@@ -43,7 +43,8 @@ class EvalConfig:
     body: str | None = key(
         None,
         "a `best.json`, a morphology JSON (docs/morphology.md), a run directory (its "
-        "`best.json`), `cheetah` or `reacher`",
+        "`best.json`), `cheetah` or `reacher` (ours), `cheetah_release` or `reacher_release` (the "
+        "authors' release's, the paper's Human bodies)",
         shown="required",
         text="any",
     )
@@ -90,7 +91,9 @@ def config_from_pairs(pairs: Sequence[tuple[str, Any]] | dict[str, Any]) -> Eval
     given = {k for k, _ in (pairs.items() if isinstance(pairs, dict) else pairs)} & set(specs(PPOConfig))
     cfg.ppo = with_preset(cfg.ppo, given)
     if cfg.body is None:
-        raise ConfigError("body: required; a best.json, a morphology JSON, a run directory, cheetah or reacher")
+        raise ConfigError(
+            "body: required; a best.json, a morphology JSON, a run directory, or one of " + ", ".join(runs.PREDEFINED)
+        )
     if cfg.steps is not None and cfg.scale is not None:
         raise ConfigError("steps: give steps= or scale=, not both")
     return cfg

@@ -1,0 +1,210 @@
+"""The evaluation's scale (issue 34, docs/evaluation.md): the authors' evaluator (SB3 PPO) and ours
+(rsl-rl, `ppo=rsl` and `ppo=paper`) on the release's bodies and on ours, seeded, scored alike.
+
+    python benchmarks/eval_scale.py commands --root DIR --release-src SRC --release-python PY \
+        --code CODE [--seeds 0 1 2] [--set cheetah]     # the runs, one shell line each
+    python benchmarks/eval_scale.py collect --root DIR --set cheetah --out RESULT.json
+
+`commands` prints the runs of a set, in the order they were made here (one at a time, pinned to
+one core: `taskset -c 1 bash -c "<line>"`): for each seed, the release's evaluator
+(`benchmarks/release_eval.py`) on the release's body and on ours written in the release's format
+(`tame_warp.morphology.release_format`), then ours (`python -m tame_warp.evaluate`, run from CODE,
+an export of the commit measured). `collect` reads what they wrote under DIR (the release's
+DIR/rel/<body>/<task>-s<seed>/result.json, ours DIR/ours/<preset>/<body>-s<seed>/eval.json) and
+writes per cell (evaluator x body) the per-task max-MA25 returns per seed, the body's score per
+seed (mean over its tasks), and mean +- standard error over the seeds that finished every task.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import subprocess
+from pathlib import Path
+
+# our task names and the release's env classes, per scenario
+TASKS = {
+    "cheetah": [("forward", "XVel"), ("backward", "NegXVel"), ("jump", "ZVel")],
+    "2d": [("forward", "XVel"), ("backward", "NegXVel"), ("jump", "ZVel")],
+    "reach": [("reach", "ArmReach")],
+}
+RELEASE_CONFIG = {
+    "cheetah": "configs/locomotion2d/2d_eval.yaml",
+    "2d": "configs/locomotion2d/2d_eval.yaml",
+    "reach": "configs/reach/reach_eval.yaml",
+}
+# a set: scenario, then (label, the release's morphology argument or None, our body argument)
+SETS = {
+    "cheetah": (
+        "cheetah",
+        [("cheetah_release", "cheetah", "cheetah_release"), ("cheetah_ours", "ours_cheetah.pkl", "cheetah")],
+    ),
+    "reacher": (
+        "reach",
+        [("reacher_release", "reacher", "reacher_release"), ("reacher_ours", "ours_reacher.pkl", "reacher")],
+    ),
+}
+# the paper's budgets (SPEC 6); the release's reach_eval.yaml says 500k, the paper 1M
+STEPS = {"cheetah": 500_000, "2d": 500_000, "reach": 1_000_000}
+
+
+def commands(a: argparse.Namespace) -> list[str]:
+    scenario, bodies = SETS[a.set]
+    root = Path(a.root)
+    rel = f"{a.release_python} {Path(__file__).resolve().parent / 'release_eval.py'} --src {a.release_src}"
+    out = []
+    for seed in a.seeds:
+        for label, rel_body, _ in bodies:
+            morph = rel_body if not rel_body.endswith(".pkl") else str(root / "bodies" / rel_body)
+            for _, env in TASKS[scenario]:
+                out.append(
+                    f"{rel} --config {RELEASE_CONFIG[scenario]} --env {env} --morphology {morph} --seed {seed} "
+                    f"--steps {STEPS[scenario]} --out {root / 'rel' / label / f'{env}-s{seed}'} > /dev/null 2>&1"
+                )
+        for preset in ("rsl", "paper"):
+            for _, _, ours in bodies:
+                out.append(
+                    f"cd {a.code} && python -m tame_warp.evaluate body={ours} ppo={preset} seed={seed} device=cpu "
+                    f"video=false progress=false out={root / 'ours' / preset / f'{ours}-s{seed}'}"
+                )
+    return out
+
+
+def mean_se(xs: list[float]) -> tuple[float | None, float | None]:
+    if not xs:
+        return None, None
+    m = sum(xs) / len(xs)
+    if len(xs) < 2:
+        return m, None
+    var = sum((x - m) ** 2 for x in xs) / (len(xs) - 1)
+    return m, math.sqrt(var / len(xs))
+
+
+def collect(a: argparse.Namespace) -> dict:
+    scenario, bodies = SETS[a.set]
+    root = Path(a.root)
+    cells = []
+    for label, rel_body, ours in bodies:
+        # the release's evaluator
+        per_seed: dict[int, dict[str, float]] = {}
+        meta: dict[int, dict] = {}
+        for task, env in TASKS[scenario]:
+            for f in sorted((root / "rel" / label).glob(f"{env}-s*/result.json")):
+                r = json.loads(f.read_text())
+                per_seed.setdefault(r["seed"], {})[task] = r["max_ma25_return"]
+                meta.setdefault(r["seed"], {})[task] = {
+                    "episodes": r["episodes"],
+                    "seconds": r["seconds"],
+                    "steps": r["total_timesteps"],
+                    "command": r["command"],
+                    "git_commit": r["git_commit"],
+                }
+        cells.append(_cell("release (SB3 PPO)", label, rel_body, scenario, per_seed, meta))
+        for preset in ("rsl", "paper"):
+            per_seed, meta = {}, {}
+            for f in sorted((root / "ours" / preset).glob(f"{ours}-s*/eval.json")):
+                r = json.loads(f.read_text())
+                settings = json.loads((f.parent / "settings.json").read_text())
+                per_seed[r["seed"]] = {t: v["max_ma25_return"] for t, v in r["tasks"].items()}
+                meta[r["seed"]] = {
+                    t: {"episodes": v["episodes"], "seconds": v["seconds"], "steps": v["env_steps"]}
+                    for t, v in r["tasks"].items()
+                }
+                meta[r["seed"]]["ppo"] = settings["ppo"]
+                meta[r["seed"]]["experiment"] = settings.get("experiment", {}).get("version")
+            cells.append(_cell(f"ours (rsl-rl, ppo={preset})", label, ours, scenario, per_seed, meta))
+    return {
+        "set": a.set,
+        "scenario": scenario,
+        "machine": f"{platform.machine()}, {_cpu()}, one core (taskset -c 1), one torch thread",
+        "git_commit": _commit(),
+        "cells": cells,
+    }
+
+
+def _cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, meta: dict) -> dict:
+    names = [t for t, _ in TASKS[scenario]]
+    complete = sorted(s for s, v in per_seed.items() if all(t in v for t in names))
+    scores = {s: sum(per_seed[s][t] for t in names) / len(names) for s in complete}
+    tasks = {}
+    for t in names:
+        m, se = mean_se([per_seed[s][t] for s in sorted(per_seed) if t in per_seed[s]])
+        tasks[t] = {"mean": m, "se": se, "seeds": {s: per_seed[s][t] for s in sorted(per_seed) if t in per_seed[s]}}
+    m, se = mean_se(list(scores.values()))
+    return {
+        "evaluator": evaluator,
+        "body": label,
+        "body_arg": body,
+        "tasks": tasks,
+        "score": {"mean": m, "se": se, "seeds": scores},
+        "runs": {str(s): v for s, v in sorted(meta.items())},
+    }
+
+
+def _cpu() -> str:
+    try:
+        for ln in Path("/proc/cpuinfo").read_text().splitlines():
+            if ln.startswith("model name"):
+                return ln.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown cpu"
+
+
+def _commit() -> str | None:
+    try:
+        here = Path(__file__).resolve().parent
+        return subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def table(result: dict) -> str:
+    """A markdown table of a collected set: per cell the tasks' and the score's mean +- s.e."""
+    names = [t for t, _ in TASKS[result["scenario"]]]
+    rows = ["| evaluator | body | " + " | ".join(names) + " | score | seeds |", "|---" * (len(names) + 4) + "|"]
+
+    def f(m: float | None, se: float | None) -> str:
+        if m is None:
+            return "-"
+        return f"{m:.0f}" if se is None else f"{m:.0f} ± {se:.0f}"
+
+    for c in result["cells"]:
+        seeds = ",".join(str(s) for s in c["score"]["seeds"]) or "-"
+        cols = [f(c["tasks"][t]["mean"], c["tasks"][t]["se"]) for t in names]
+        rows.append(
+            f"| {c['evaluator']} | {c['body']} | " + " | ".join(cols) + f" | {f(c['score']['mean'], c['score']['se'])} "
+            f"| {seeds} |"
+        )
+    return "\n".join(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("commands")
+    c.add_argument("--root", required=True)
+    c.add_argument("--release-src", required=True)
+    c.add_argument("--release-python", required=True)
+    c.add_argument("--code", required=True, help="a checkout of the commit measured (tame_warp importable from it)")
+    c.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    c.add_argument("--set", choices=sorted(SETS), default="cheetah")
+    k = sub.add_parser("collect")
+    k.add_argument("--root", required=True)
+    k.add_argument("--set", choices=sorted(SETS), default="cheetah")
+    k.add_argument("--out", required=True)
+    a = ap.parse_args()
+    if a.cmd == "commands":
+        print("\n".join(commands(a)))
+        return
+    result = collect(a)
+    Path(a.out).write_text(json.dumps(result, indent=1) + "\n")
+    print(table(result))
+
+
+if __name__ == "__main__":
+    main()
