@@ -35,15 +35,26 @@ RELEASE_CONFIG = {
     "2d": "configs/locomotion2d/2d_eval.yaml",
     "reach": "configs/reach/reach_eval.yaml",
 }
-# a set: scenario, then (label, the release's morphology argument or None, our body argument)
+# a set: its tasks' scenario, then per body (label, the release's --morphology or None: not run
+# there, our evaluate words or None, the name of our evaluation's folder). The Human cheetah of our
+# Table 1 is `body=cheetah scenario=2d`: our geometry in the 2d scenario's physics (the study
+# evaluates a scenario's Human body in that scenario); `cheetah_2d.pkl` is the same body and
+# physics in the release's format (`write_release_body(Morphology("2d", cheetah().nodes), ...)`).
 SETS = {
     "cheetah": (
         "cheetah",
-        [("cheetah_release", "cheetah", "cheetah_release"), ("cheetah_ours", "ours_cheetah.pkl", "cheetah")],
+        [
+            ("cheetah_release", "cheetah", "body=cheetah_release", "cheetah_release"),
+            ("cheetah_ours_2d", "ours_cheetah_2d.pkl", "body=cheetah scenario=2d", "cheetah_2d"),
+            ("cheetah_ours", None, "body=cheetah", "cheetah"),
+        ],
     ),
     "reacher": (
         "reach",
-        [("reacher_release", "reacher", "reacher_release"), ("reacher_ours", "ours_reacher.pkl", "reacher")],
+        [
+            ("reacher_release", "reacher", "body=reacher_release", "reacher_release"),
+            ("reacher_ours", "ours_reacher.pkl", "body=reacher", "reacher"),
+        ],
     ),
 }
 # the paper's budgets (SPEC 6); the release's reach_eval.yaml says 500k, the paper 1M
@@ -56,7 +67,9 @@ def commands(a: argparse.Namespace) -> list[str]:
     rel = f"{a.release_python} {Path(__file__).resolve().parent / 'release_eval.py'} --src {a.release_src}"
     out = []
     for seed in a.seeds:
-        for label, rel_body, _ in bodies:
+        for label, rel_body, _, _ in bodies:
+            if rel_body is None:
+                continue
             morph = rel_body if not rel_body.endswith(".pkl") else str(root / "bodies" / rel_body)
             for _, env in TASKS[scenario]:
                 out.append(
@@ -64,10 +77,10 @@ def commands(a: argparse.Namespace) -> list[str]:
                     f"--steps {STEPS[scenario]} --out {root / 'rel' / label / f'{env}-s{seed}'} > /dev/null 2>&1"
                 )
         for preset in ("rsl", "paper"):
-            for _, _, ours in bodies:
+            for _, _, words, name in bodies:
                 out.append(
-                    f"cd {a.code} && python -m tame_warp.evaluate body={ours} ppo={preset} seed={seed} device=cpu "
-                    f"video=false progress=false out={root / 'ours' / preset / f'{ours}-s{seed}'}"
+                    f"cd {a.code} && python -m tame_warp.evaluate {words} ppo={preset} seed={seed} device=cpu "
+                    f"video=false progress=false out={root / 'ours' / preset / f'{name}-s{seed}'}"
                 )
     return out
 
@@ -86,7 +99,7 @@ def collect(a: argparse.Namespace) -> dict:
     scenario, bodies = SETS[a.set]
     root = Path(a.root)
     cells = []
-    for label, rel_body, ours in bodies:
+    for label, rel_body, words, name in bodies:
         # the release's evaluator
         per_seed: dict[int, dict[str, float]] = {}
         meta: dict[int, dict] = {}
@@ -101,10 +114,11 @@ def collect(a: argparse.Namespace) -> dict:
                     "command": r["command"],
                     "git_commit": r["git_commit"],
                 }
-        cells.append(_cell("release (SB3 PPO)", label, rel_body, scenario, per_seed, meta))
+        if rel_body is not None:
+            cells.append(_cell("release (SB3 PPO)", label, rel_body, scenario, per_seed, meta))
         for preset in ("rsl", "paper"):
             per_seed, meta = {}, {}
-            for f in sorted((root / "ours" / preset).glob(f"{ours}-s*/eval.json")):
+            for f in sorted((root / "ours" / preset).glob(f"{name}-s*/eval.json")):
                 r = json.loads(f.read_text())
                 settings = json.loads((f.parent / "settings.json").read_text())
                 per_seed[r["seed"]] = {t: v["max_ma25_return"] for t, v in r["tasks"].items()}
@@ -114,7 +128,8 @@ def collect(a: argparse.Namespace) -> dict:
                 }
                 meta[r["seed"]]["ppo"] = settings["ppo"]
                 meta[r["seed"]]["experiment"] = settings.get("experiment", {}).get("version")
-            cells.append(_cell(f"ours (rsl-rl, ppo={preset})", label, ours, scenario, per_seed, meta))
+            if per_seed:
+                cells.append(_cell(f"ours (rsl-rl, ppo={preset})", label, words, scenario, per_seed, meta))
     return {
         "set": a.set,
         "scenario": scenario,

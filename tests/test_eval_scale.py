@@ -107,7 +107,10 @@ def test_preset_keys_given_beside_it_win_and_bad_values_are_refused():
 
 def _bodies() -> list[Morphology]:
     rng = np.random.default_rng(5)
-    out = [cheetah(), cheetah_release(), reacher(), reacher_release(), reacher_release("push")]
+    # the cheetah in 2d's physics too: our Table 1's Human cheetah (outside 2d's ranges, which
+    # the writer widens for the release's asserts)
+    out = [cheetah(), Morphology("2d", cheetah().nodes), cheetah_release(), reacher(), reacher_release()]
+    out.append(reacher_release("push"))
     for sc in ("2d", "3d", "reach"):
         out += [sample(load_scenario(sc), rng) for _ in range(3)]
     return out
@@ -228,7 +231,8 @@ def test_release_format_round_trips_through_the_releases_reader(tmp_path):
         assert r["num_joints"] == body.num_joints
         # the release's compiled model against ours: the same joints, motors, mass and physics
         sc = load_scenario(body.scenario)
-        m = body_model(body, sc).model
+        pm = body_model(body, sc)
+        m = pm.model
         hinge = (m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) & (m.jnt_bodyid > 0)
         if sc.morphology.root == "planar":
             hinge &= np.array([m.joint(i).name.split("_")[-1] != "rooty" for i in range(m.njnt)])
@@ -237,10 +241,10 @@ def test_release_format_round_trips_through_the_releases_reader(tmp_path):
         assert r["range"] == pytest.approx(sorted(float(m.jnt_range[i, 1]) for i in hinge_ids))
         assert r["damping"] == pytest.approx(sorted(float(m.dof_damping[m.jnt_dofadr[i]]) for i in hinge_ids))
         assert r["timestep"] == pytest.approx(m.opt.timestep) and r["integrator"] == int(m.opt.integrator)
+        limbs = pm.limb_body[0][pm.node_active[0]]  # the body's limbs alone (push adds two boxes)
+        assert r["mass"] == pytest.approx(float(m.body_mass[limbs].sum()), rel=1e-6), k
         if sc.physics.total_mass is not None:
-            assert r["mass"] == pytest.approx(sc.physics.total_mass) and math.isclose(
-                float(m.body_mass.sum()), sc.physics.total_mass, rel_tol=1e-6
-            )
+            assert math.isclose(r["mass"], sc.physics.total_mass, rel_tol=1e-6)
     # the release's own predefined bodies, saved by the release, read by us: the paper's Human bodies
     _same_tree(from_release_bytes((tmp_path / "cheetah.pkl").read_bytes(), "cheetah"), cheetah_release())
     _same_tree(from_release_bytes((tmp_path / "reacher.pkl").read_bytes(), "reach"), reacher_release())

@@ -72,9 +72,13 @@ class _Call:
         return (self.cls, self.args) if self.state is None else (self.cls, self.args, self.state)
 
 
-def release_kwargs(sc: Scenario) -> dict[str, Any]:
+def release_kwargs(sc: Scenario, body: Morphology | None = None) -> dict[str, Any]:
     """The release's Morphology keyword arguments for scenario `sc` (its predefined functions'
-    values for 2d, 3d, the arms and the cheetah, derived from our scenario)."""
+    values for 2d, 3d, the arms and the cheetah, derived from our scenario). With `body`, the
+    node ranges are widened to hold it: the release asserts every node inside them, and a
+    hand-designed body (the cheetah in 2d's physics) is outside an evolved scenario's. The
+    ranges only scale the release's graph features and its mutation, which its MLP evaluation
+    never uses."""
     m, p = sc.morphology, sc.physics
     global_kwargs: dict[str, Any] = {"option.timestep": float(p.timestep)}
     if p.integrator == "rk4":
@@ -92,6 +96,21 @@ def release_kwargs(sc: Scenario) -> dict[str, Any]:
     }
     if m.chain and m.fixed_attachment is not None:
         node_kwargs["only_end"] = True
+    if body is not None:
+        joints = [n.joint for n in body.nodes if n.joint is not None and n.joint.actuated]
+        node_kwargs["extent_range"] = max(
+            node_kwargs["extent_range"], *(float(abs(v)) for n in body.nodes for v in n.extent)
+        )
+        radii = [float(n.radius) for n in body.nodes]
+        node_kwargs["radius_range"] = [
+            min(node_kwargs["radius_range"][0], *radii),
+            max(node_kwargs["radius_range"][1], *radii),
+        ]
+        if joints:
+            lo, hi = node_kwargs["joint_range"]
+            node_kwargs["joint_range"] = (min(lo, *(j.limit for j in joints)), max(hi, *(j.limit for j in joints)))
+            lo, hi = node_kwargs["gear_range"]
+            node_kwargs["gear_range"] = (min(lo, *(j.gear for j in joints)), max(hi, *(j.gear for j in joints)))
     return {
         "two_dim": m.root == "planar",
         "one_dim": m.root == "fixed_base",
@@ -133,9 +152,10 @@ def _release_node(body: Morphology, i: int, node_kwargs: dict[str, Any]) -> _Cal
 
 
 def release_body_bytes(body: Morphology, scenario: Scenario | None = None) -> bytes:
-    """`body` as the bytes of the release's pickled Morphology (see the module docstring)."""
+    """`body` as the bytes of the release's pickled Morphology (see the module docstring), with
+    the physics of `scenario` (default: the body's own)."""
     sc = scenario or load_scenario(body.scenario)
-    kw = release_kwargs(sc)
+    kw = release_kwargs(sc, body)
     root = _release_node(body, 0, kw["node_kwargs"])
     morph = _Call(
         _ClassRef(*RELEASE_MORPHOLOGY),
