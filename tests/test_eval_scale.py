@@ -189,6 +189,9 @@ RELEASE_SIDE = textwrap.dedent(
             "range": sorted(float(r) for r in model.jnt_range[hinge, 1]),
             "mass": float(model.body_mass.sum()),
             "damping": sorted(float(d) for d in model.dof_damping[model.jnt_dofadr[hinge]]),
+            "armature": sorted(float(d) for d in model.dof_armature[model.jnt_dofadr[hinge]]),
+            "stiffness": sorted(float(d) for d in model.jnt_stiffness[hinge]),
+            "friction": sorted(set(float(f) for f in model.geom_friction[1:, 0])),
             "timestep": float(model.opt.timestep),
             "integrator": int(model.opt.integrator),
         }
@@ -233,6 +236,7 @@ def test_release_format_round_trips_through_the_releases_reader(tmp_path):
         sc = load_scenario(body.scenario)
         pm = body_model(body, sc)
         m = pm.model
+        limbs = pm.limb_body[0][pm.node_active[0]]  # the body's limbs alone (push adds two boxes)
         hinge = (m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE) & (m.jnt_bodyid > 0)
         if sc.morphology.root == "planar":
             hinge &= np.array([m.joint(i).name.split("_")[-1] != "rooty" for i in range(m.njnt)])
@@ -240,8 +244,11 @@ def test_release_format_round_trips_through_the_releases_reader(tmp_path):
         assert r["gear"] == pytest.approx(sorted(float(g) for g in m.actuator_gear[:, 0]))
         assert r["range"] == pytest.approx(sorted(float(m.jnt_range[i, 1]) for i in hinge_ids))
         assert r["damping"] == pytest.approx(sorted(float(m.dof_damping[m.jnt_dofadr[i]]) for i in hinge_ids))
+        assert r["armature"] == pytest.approx(sorted(float(m.dof_armature[m.jnt_dofadr[i]]) for i in hinge_ids))
+        assert r["stiffness"] == pytest.approx(sorted(float(m.jnt_stiffness[i]) for i in hinge_ids))
+        limb_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in set(limbs.tolist())]
+        assert r["friction"] == pytest.approx(sorted({float(m.geom_friction[g, 0]) for g in limb_geoms}))
         assert r["timestep"] == pytest.approx(m.opt.timestep) and r["integrator"] == int(m.opt.integrator)
-        limbs = pm.limb_body[0][pm.node_active[0]]  # the body's limbs alone (push adds two boxes)
         assert r["mass"] == pytest.approx(float(m.body_mass[limbs].sum()), rel=1e-6), k
         if sc.physics.total_mass is not None:
             assert math.isclose(r["mass"], sc.physics.total_mass, rel_tol=1e-6)
