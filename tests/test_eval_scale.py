@@ -261,3 +261,23 @@ def test_release_body_bytes_name_only_the_releases_classes():
     data = release_body_bytes(cheetah())
     assert b"optimal_agents.morphology.node" in data and b"optimal_agents.morphology.morphology" in data
     assert b"tame_warp" not in data  # loading it in the release's venv needs nothing of ours
+
+
+def test_the_study_yaml_selects_the_preset_per_scenario():
+    from tame_warp import study
+    from tame_warp.evaluate import config_from_pairs
+
+    cfg = study.parse_study(
+        {
+            "scenarios": ["2d", "reach"],
+            "algos": ["human"],
+            "seeds": [0],
+            "per_scenario": {"2d": {"eval": {"ppo": "paper"}}},
+        }
+    )
+    specs = {s.id: s for s in study.plan(cfg)}
+    ppo_2d = config_from_pairs({**specs["2d-human-s0"].eval, "body": "cheetah"}).ppo
+    ppo_reach = config_from_pairs({**specs["reach-human-s0"].eval, "body": "reacher"}).ppo
+    assert ppo_2d == paper_ppo() and ppo_reach == PPOConfig()
+    with pytest.raises(ConfigError, match="eval.ppo: 'sb3' is not one of rsl, paper"):
+        study.plan(study.parse_study({"scenarios": ["2d"], "algos": ["human"], "eval": {"ppo": "sb3"}}))
