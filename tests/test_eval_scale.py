@@ -192,6 +192,7 @@ RELEASE_SIDE = textwrap.dedent(
             "armature": sorted(float(d) for d in model.dof_armature[model.jnt_dofadr[hinge]]),
             "stiffness": sorted(float(d) for d in model.jnt_stiffness[hinge]),
             "friction": sorted(set(float(f) for f in model.geom_friction[1:, 0])),
+            "axes": sorted([round(float(v), 6) + 0.0 for v in a] for a in model.jnt_axis[hinge]),
             "timestep": float(model.opt.timestep),
             "integrator": int(model.opt.integrator),
         }
@@ -246,6 +247,8 @@ def test_release_format_round_trips_through_the_releases_reader(tmp_path):
         assert r["damping"] == pytest.approx(sorted(float(m.dof_damping[m.jnt_dofadr[i]]) for i in hinge_ids))
         assert r["armature"] == pytest.approx(sorted(float(m.dof_armature[m.jnt_dofadr[i]]) for i in hinge_ids))
         assert r["stiffness"] == pytest.approx(sorted(float(m.jnt_stiffness[i]) for i in hinge_ids))
+        axes = sorted([round(float(v), 6) + 0.0 for v in m.jnt_axis[i]] for i in hinge_ids)
+        assert np.allclose(r["axes"], axes, atol=1e-5), k  # 3d: the parents' limb frames (SPEC 2)
         limb_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in set(limbs.tolist())]
         assert r["friction"] == pytest.approx(sorted({float(m.geom_friction[g, 0]) for g in limb_geoms}))
         assert r["timestep"] == pytest.approx(m.opt.timestep) and r["integrator"] == int(m.opt.integrator)
