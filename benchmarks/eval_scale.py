@@ -127,6 +127,8 @@ def collect(a: argparse.Namespace) -> dict:
                     for t, v in r["tasks"].items()
                 }
                 meta[r["seed"]]["ppo"] = settings["ppo"]
+                if (f.parent / "SOURCE.txt").is_file():  # an evaluation made elsewhere, copied here
+                    meta[r["seed"]]["source"] = (f.parent / "SOURCE.txt").read_text().strip()
                 meta[r["seed"]]["experiment"] = settings.get("experiment", {}).get("version")
             if per_seed:
                 cells.append(_cell(f"ours (rsl-rl, ppo={preset})", label, words, scenario, per_seed, meta))
