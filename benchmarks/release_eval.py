@@ -68,6 +68,13 @@ def main() -> None:
     ap.add_argument("--morphology", required=True, help="a predefined name of the release or a .pkl body")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=None, help="total_timesteps (default: the config's)")
+    ap.add_argument(
+        "--net-arch",
+        choices=("shared", "separate"),
+        default="shared",
+        help="shared: the config's net_arch [256, 256], one trunk for policy and value in SB3 0.8 (the "
+        "paper's); separate: [dict(pi=[256, 256], vf=[256, 256])], a diagnostic, not the paper's",
+    )
     a = ap.parse_args()
     a.out = os.path.abspath(a.out)
     morph = a.morphology if not a.morphology.endswith(".pkl") else os.path.abspath(a.morphology)
@@ -94,6 +101,9 @@ def main() -> None:
     if a.steps is not None:
         cfg["learn_kwargs"]["total_timesteps"] = int(a.steps)
     cfg.pop("seed", None)  # a non-zero seed crashes train_rl (README); this launcher seeds
+    if a.net_arch == "separate":
+        width = list(cfg["policy_kwargs"]["net_arch"])
+        cfg["policy_kwargs"]["net_arch"] = [{"pi": width, "vf": width}]
     cfg_path = os.path.join(a.out, "config.yaml")
     with open(cfg_path, "w") as f:
         yaml.safe_dump(cfg, f)
@@ -119,6 +129,7 @@ def main() -> None:
         "morphology": a.morphology,
         "seed": a.seed,
         "total_timesteps": int(cfg["learn_kwargs"]["total_timesteps"]),
+        "net_arch": cfg["policy_kwargs"]["net_arch"],
         "max_ma25_return": max_ma(returns),
         "episodes": len(returns),
         "seconds": seconds,
