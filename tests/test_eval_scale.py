@@ -59,12 +59,28 @@ def test_paper_preset_reaches_rsl_rl(one_cheetah_world):
     assert alg.max_grad_norm == pytest.approx(0.5)
     assert alg.use_clipped_value_loss is False and alg.normalize_advantage_per_mini_batch is True
     for model in (alg.actor, alg.critic):
-        linears = [m for m in model.modules() if isinstance(m, torch.nn.Linear)]
+        linears = [m for m in model.mlp if isinstance(m, torch.nn.Linear)]
         assert [m.out_features for m in linears[:-1]] == [256, 256]
         assert any(isinstance(m, torch.nn.Tanh) for m in model.modules())
         assert not any(isinstance(m, torch.nn.ELU) for m in model.modules())
         assert not model.obs_normalization  # the paper's SB3 normalises nothing
-    assert float(alg.actor.distribution.std_param.detach().mean()) == pytest.approx(1.0)
+    # SB3 0.8's net_arch [256, 256]: one trunk for both heads, one gradient clipped as a whole
+    a_lin = [m for m in alg.actor.mlp if isinstance(m, torch.nn.Linear)]
+    c_lin = [m for m in alg.critic.mlp if isinstance(m, torch.nn.Linear)]
+    assert all(a is c for a, c in zip(a_lin[:-1], c_lin[:-1])) and a_lin[-1] is not c_lin[-1]
+    actor_params = {id(p) for p in alg.actor.parameters()}
+    assert {id(p) for p in alg.critic.parameters()} <= actor_params  # rsl-rl's actor clip covers all
+    opt = [p for g in alg.optimizer.param_groups for p in g["params"]]
+    assert len(opt) == len({id(p) for p in opt}) == len(actor_params)  # each parameter once
+    assert alg.optimizer.defaults["eps"] == pytest.approx(1e-5)
+    # SB3's orthogonal init: singular values = the gain; biases 0; a learned log-std at 0
+    for layer, gain in ((a_lin[0], math.sqrt(2)), (a_lin[1], math.sqrt(2)), (a_lin[-1], 0.01), (c_lin[-1], 1.0)):
+        sv = torch.linalg.svdvals(layer.weight.detach())
+        assert torch.allclose(sv, torch.full_like(sv, gain), rtol=1e-4) and not layer.bias.detach().any()
+    assert float(alg.actor.distribution.log_std_param.detach().abs().max()) == 0.0
+    default = construct_algorithm(one_cheetah_world, PPOConfig(envs=1).rsl_cfg())
+    assert not any(p is q for p in default.actor.parameters() for q in default.critic.parameters())
+    assert default.optimizer.defaults["eps"] == pytest.approx(1e-8)
 
 
 def test_paper_preset_keeps_lr_fixed_and_does_not_bootstrap_time_outs(one_cheetah_world):

@@ -70,6 +70,14 @@ class PPOConfig:
     # A time-out's reward gets gamma * V(s) (rsl-rl). SB3 0.8 (the paper's) treats the time
     # limit as a termination and bootstraps nothing.
     bootstrap_timeouts: bool = True
+    # SB3's actor-critic (the paper's): one hidden trunk for the policy and the value head, its
+    # gradient clipped as one vector, Adam's eps 1e-5, orthogonal init (gains sqrt 2, 0.01 on the
+    # action head, 1 on the value head) and a learned log-std. rsl-rl: two networks, each clipped
+    # on its own, torch's Adam eps, torch's init, a learned std.
+    shared_trunk: bool = False
+    adam_eps: float = 1e-8
+    ortho_init: bool = False
+    std_type: str = "scalar"
 
     def rsl_cfg(self) -> dict:
         mlp = {
@@ -97,10 +105,19 @@ class PPOConfig:
                 "use_clipped_value_loss": self.clipped_value_loss,
                 "normalize_advantage_per_mini_batch": self.advantage_per_minibatch,
             },
-            "actor": {**mlp, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
+            "actor": {
+                **mlp,
+                "distribution_cfg": {
+                    "class_name": "GaussianDistribution",
+                    "init_std": self.init_std,
+                    "std_type": self.std_type,
+                },
+            },
             "critic": dict(mlp),
             "multi_gpu": None,
+            # what `construct_algorithm` and `run_ppo` do around rsl-rl (not rsl-rl's keys)
             "bootstrap_timeouts": self.bootstrap_timeouts,
+            "sb3_model": {"shared_trunk": self.shared_trunk, "adam_eps": self.adam_eps, "ortho_init": self.ortho_init},
         }
 
 
@@ -112,8 +129,9 @@ def paper_ppo() -> PPOConfig:
 
     One world, so the episodes finish one after another as in SB3's single env. rsl-rl splits a
     batch into equal minibatches: 1000 steps in 8 make minibatches of 125 where SB3 takes seven of
-    128 and one of 104. What rsl-rl cannot do: SB3's net_arch [256, 256] is one trunk shared by
-    the policy and the value head; rsl-rl's actor and critic are separate 2 x 256 networks."""
+    128 and one of 104. SB3 0.8's net_arch [256, 256] is one trunk shared by the policy and the
+    value head, clipped as one gradient: `construct_algorithm` ties rsl-rl's actor and critic
+    into that (`shared_trunk`)."""
     return PPOConfig(
         ppo="paper",
         envs=1,
@@ -135,6 +153,10 @@ def paper_ppo() -> PPOConfig:
         clipped_value_loss=False,
         advantage_per_minibatch=True,
         bootstrap_timeouts=False,
+        shared_trunk=True,
+        adam_eps=1e-5,
+        ortho_init=True,
+        std_type="log",
     )
 
 
@@ -161,12 +183,52 @@ def max_moving_average(returns: np.ndarray, window: int = MA_WINDOW) -> tuple[fl
 
 
 def construct_algorithm(env: BodyVecEnv, rsl: dict):
-    """rsl-rl's PPO from its config dict (`PPOConfig.rsl_cfg` layout) on the env's device."""
+    """rsl-rl's PPO from its config dict (`PPOConfig.rsl_cfg` layout) on the env's device, made
+    into SB3's actor-critic where ``rsl["sb3_model"]`` asks (`sb3_actor_critic`)."""
     from rsl_rl.algorithms import PPO
 
-    rsl = {k: v for k, v in rsl.items() if k != "bootstrap_timeouts"}  # the loop's, not rsl-rl's
+    sb3 = dict(rsl.get("sb3_model") or {})
+    rsl = {k: v for k, v in rsl.items() if k not in ("bootstrap_timeouts", "sb3_model")}  # ours, not rsl-rl's
     with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
-        return PPO.construct_algorithm(env.get_observations(), env, rsl, env.device)
+        alg = PPO.construct_algorithm(env.get_observations(), env, rsl, env.device)
+    sb3_actor_critic(alg, **sb3)
+    return alg
+
+
+def sb3_actor_critic(alg, shared_trunk: bool = False, adam_eps: float = 1e-8, ortho_init: bool = False) -> None:
+    """Make rsl-rl's PPO `alg` (MLP actor and critic) into SB3 0.8's actor-critic, in place.
+
+    shared_trunk: the critic's hidden layers become the actor's (one trunk, as SB3's net_arch
+    [256, 256]), and the value head is registered in the actor too, so rsl-rl's clipping of the
+    actor's gradient norm clips the whole gradient as one vector (SB3's max_grad_norm; its later
+    clip of the critic's part, a subset already within the limit, changes nothing). The optimizer
+    is rebuilt over each parameter once. ortho_init: SB3's orthogonal initialisation (hidden
+    layers gain sqrt 2, action mean 0.01, value 1; biases 0). adam_eps: SB3's Adam eps."""
+    import torch
+
+    actor, critic = alg.actor, alg.critic
+    linear = torch.nn.Linear
+    a_layers = [i for i, m in enumerate(actor.mlp) if isinstance(m, linear)]
+    c_layers = [i for i, m in enumerate(critic.mlp) if isinstance(m, linear)]
+    if shared_trunk:
+        if a_layers[:-1] != c_layers[:-1]:
+            raise ValueError("shared_trunk: the actor's and critic's hidden layers differ")
+        for i in a_layers[:-1]:
+            critic.mlp[i] = actor.mlp[i]
+        actor.add_module("sb3_value_head", critic.mlp[c_layers[-1]])
+    if ortho_init:
+        gains = [(actor.mlp[i], math.sqrt(2.0)) for i in a_layers[:-1]]
+        if not shared_trunk:
+            gains += [(critic.mlp[i], math.sqrt(2.0)) for i in c_layers[:-1]]
+        gains += [(actor.mlp[a_layers[-1]], 0.01), (critic.mlp[c_layers[-1]], 1.0)]
+        with torch.no_grad():
+            for layer, gain in gains:
+                torch.nn.init.orthogonal_(layer.weight, gain=gain)
+                layer.bias.zero_()
+    if shared_trunk or adam_eps != 1e-8:
+        # from the modules as they are now: the critic's own hidden layers are gone
+        params = list({id(p): p for p in (*actor.parameters(), *critic.parameters())}.values())
+        alg.optimizer = torch.optim.Adam(params, lr=alg.learning_rate, eps=adam_eps)
 
 
 @dataclass
@@ -363,6 +425,7 @@ __all__ = [
     "paper_ppo",
     "policy_rollout",
     "run_ppo",
+    "sb3_actor_critic",
     "train",
     "with_preset",
 ]
