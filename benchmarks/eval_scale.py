@@ -100,11 +100,34 @@ def collect(a: argparse.Namespace) -> dict:
     root = Path(a.root)
     cells = []
     for label, rel_body, words, name in bodies:
-        # the release's evaluator
-        per_seed: dict[int, dict[str, float]] = {}
-        meta: dict[int, dict] = {}
+        for folder, evaluator in RELEASE_RUNS.items():
+            _release_cell(cells, root / folder / label, evaluator, label, rel_body, scenario)
+        for preset, evaluator in OUR_RUNS.items():
+            _our_cell(cells, root / "ours" / preset, evaluator, label, words, name, scenario)
+    return {
+        "set": a.set,
+        "scenario": scenario,
+        "machine": f"{platform.machine()}, {_cpu()}, one core (taskset -c 1), one torch thread",
+        "git_commit": _commit(),
+        "cells": cells,
+    }
+
+
+# folders of the runs and what made them; the diagnostics are not the paper's settings
+RELEASE_RUNS = {"rel": "release (SB3 PPO)", "rel_sep": "release, SB3 with separate networks (diagnostic)"}
+OUR_RUNS = {
+    "rsl": "ours (rsl-rl, ppo=rsl)",
+    "paper": "ours (rsl-rl, ppo=paper)",
+    "paper_separate": "ours, ppo=paper without the shared trunk (diagnostic)",
+}
+
+
+def _release_cell(cells: list, where: Path, evaluator: str, label: str, rel_body, scenario: str) -> None:
+    per_seed: dict[int, dict[str, float]] = {}
+    meta: dict[int, dict] = {}
+    if rel_body is not None:
         for task, env in TASKS[scenario]:
-            for f in sorted((root / "rel" / label).glob(f"{env}-s*/result.json")):
+            for f in sorted(where.glob(f"{env}-s*/result.json")):
                 r = json.loads(f.read_text())
                 per_seed.setdefault(r["seed"], {})[task] = r["max_ma25_return"]
                 meta.setdefault(r["seed"], {})[task] = {
@@ -113,32 +136,39 @@ def collect(a: argparse.Namespace) -> dict:
                     "steps": r["total_timesteps"],
                     "command": r["command"],
                     "git_commit": r["git_commit"],
+                    "net_arch": r.get("net_arch"),
                 }
-        if rel_body is not None:
-            cells.append(_cell("release (SB3 PPO)", label, rel_body, scenario, per_seed, meta))
-        for preset in ("rsl", "paper"):
-            per_seed, meta = {}, {}
-            for f in sorted((root / "ours" / preset).glob(f"{name}-s*/eval.json")):
-                r = json.loads(f.read_text())
-                settings = json.loads((f.parent / "settings.json").read_text())
-                per_seed[r["seed"]] = {t: v["max_ma25_return"] for t, v in r["tasks"].items()}
-                meta[r["seed"]] = {
-                    t: {"episodes": v["episodes"], "seconds": v["seconds"], "steps": v["env_steps"]}
-                    for t, v in r["tasks"].items()
+    if per_seed:
+        cells.append(_cell(evaluator, label, rel_body, scenario, per_seed, meta))
+
+
+def _our_cell(cells: list, where: Path, evaluator: str, label: str, words, name: str, scenario: str) -> None:
+    """Our evaluations of one body; a task whose evaluation was stopped counts from its result.json."""
+    per_seed: dict[int, dict[str, float]] = {}
+    meta: dict[int, dict] = {}
+    for d in sorted(where.glob(f"{name}-s*")):
+        if not (d / "settings.json").is_file():
+            continue
+        settings = json.loads((d / "settings.json").read_text())
+        seed = int(settings["seed"])
+        report = json.loads((d / "eval.json").read_text()) if (d / "eval.json").is_file() else {"tasks": {}}
+        for t in settings["tasks"]:
+            f = d / "tasks" / t / "result.json"
+            r = report["tasks"].get(t) or (json.loads(f.read_text()) if f.is_file() else None)
+            if r is not None:
+                per_seed.setdefault(seed, {})[t] = r["max_ma25_return"]
+                meta.setdefault(seed, {})[t] = {
+                    "episodes": r["episodes"],
+                    "seconds": r["seconds"],
+                    "steps": r["env_steps"],
                 }
-                meta[r["seed"]]["ppo"] = settings["ppo"]
-                if (f.parent / "SOURCE.txt").is_file():  # an evaluation made elsewhere, copied here
-                    meta[r["seed"]]["source"] = (f.parent / "SOURCE.txt").read_text().strip()
-                meta[r["seed"]]["experiment"] = settings.get("experiment", {}).get("version")
-            if per_seed:
-                cells.append(_cell(f"ours (rsl-rl, ppo={preset})", label, words, scenario, per_seed, meta))
-    return {
-        "set": a.set,
-        "scenario": scenario,
-        "machine": f"{platform.machine()}, {_cpu()}, one core (taskset -c 1), one torch thread",
-        "git_commit": _commit(),
-        "cells": cells,
-    }
+        if seed in meta:
+            meta[seed]["ppo"] = settings["ppo"]
+            meta[seed]["experiment"] = settings.get("experiment", {}).get("version")
+            if (d / "SOURCE.txt").is_file():  # made elsewhere or stopped early: what it is
+                meta[seed]["source"] = (d / "SOURCE.txt").read_text().strip()
+    if per_seed:
+        cells.append(_cell(evaluator, label, words, scenario, per_seed, meta))
 
 
 def _cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, meta: dict) -> dict:
