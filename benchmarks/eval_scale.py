@@ -56,6 +56,16 @@ SETS = {
             ("reacher_ours", "ours_reacher.pkl", "body=reacher", "reacher"),
         ],
     ),
+    # our TAME seed-0 best bodies (studies/record/paper_cpu), written in the release's format as
+    # <root>/bodies/<run>.pkl (`write_release_body(load_body(<run dir>)[0], ...)`)
+    "2d_tame": (
+        "2d",
+        [("2d-tame-s0", "2d-tame-s0.pkl", "body=studies/record/paper_cpu/runs/2d-tame-s0", "2d-tame-s0")],
+    ),
+    "reach_tame": (
+        "reach",
+        [("reach-tame-s0", "reach-tame-s0.pkl", "body=studies/record/paper_cpu/runs/reach-tame-s0", "reach-tame-s0")],
+    ),
 }
 # the paper's budgets (SPEC 6); the release's reach_eval.yaml says 500k, the paper 1M
 STEPS = {"cheetah": 500_000, "2d": 500_000, "reach": 1_000_000}
