@@ -240,6 +240,29 @@ def table(result: dict) -> str:
     return "\n".join(rows)
 
 
+PAPER_HUMAN = {"cheetah": 847.0}  # Table 1 (SPEC 7): the Human cheetah, on the cheetah and 2d rows
+
+
+def gap_steps(result: dict) -> str:
+    """The cheetah's path from the paper's Human score to our Table 1's, one factor a step, on the
+    mean scores of a collected set: a markdown table with each step's share of the gap."""
+    score = {(c["evaluator"], c["body"]): c["score"]["mean"] for c in result["cells"]}
+    rel, ours = "release (SB3 PPO)", "ours (rsl-rl, ppo=rsl)"
+    path = [
+        ("the paper's Human (Table 1)", PAPER_HUMAN["cheetah"]),
+        ("the release's own evaluator and body, run here today", score[(rel, "cheetah_release")]),
+        ("our evaluator (`ppo=rsl`) on the release's body", score[(ours, "cheetah_release")]),
+        ("our body and physics as Table 1 evaluates it (our evaluator)", score[(ours, "cheetah_ours_2d")]),
+    ]
+    gap = path[-1][1] - path[0][1]
+    rows = [f"| step | score | change | share of the {gap:.0f} |", "|---|---|---|---|"]
+    rows.append(f"| {path[0][0]} | {path[0][1]:.0f} | | |")
+    for (_, before), (name, after) in zip(path, path[1:]):
+        d = after - before
+        rows.append(f"| {name} | {after:.0f} | {d:+.0f} | {100 * d / gap:+.0f}% |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -254,6 +277,7 @@ def main() -> None:
     k.add_argument("--root", required=True)
     k.add_argument("--set", choices=sorted(SETS), default="cheetah")
     k.add_argument("--out", required=True)
+    k.add_argument("--gap", action="store_true", help="also print the cheetah's gap, step by step")
     a = ap.parse_args()
     if a.cmd == "commands":
         print("\n".join(commands(a)))
@@ -261,6 +285,9 @@ def main() -> None:
     result = collect(a)
     Path(a.out).write_text(json.dumps(result, indent=1) + "\n")
     print(table(result))
+    if a.gap:
+        print()
+        print(gap_steps(result))
 
 
 if __name__ == "__main__":
