@@ -147,7 +147,7 @@ class StudyDir:
     """A study folder (`tame_warp.study`): its cells and its own records."""
 
     RUNS, STATUS, FAILURES, ERRORS, RESOLVED = "runs", "status.json", "failures.jsonl", "errors", "study.resolved.yaml"
-    RESULTS_MD, RESULTS_CSV, RUNS_CSV = "results.md", "results.csv", "runs.csv"
+    RESULTS_MD, RESULTS_CSV, RUNS_CSV, RESULTS_PNG = "results.md", "results.csv", "runs.csv", "results.png"
     RECORD_FILES = (RESOLVED, STATUS, FAILURES)
     """The study's own files a committed record keeps (besides its table and cells)."""
 
@@ -161,6 +161,7 @@ class StudyDir:
         self.results_md = self.path / self.RESULTS_MD
         self.results_csv = self.path / self.RESULTS_CSV
         self.runs_csv = self.path / self.RUNS_CSV
+        self.results_png = self.path / self.RESULTS_PNG
 
     def error_file(self, name: str) -> Path:
         return self.errors / name

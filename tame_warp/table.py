@@ -6,8 +6,10 @@ Reads every run directory under `<study dir>/runs/` (or `<study dir>` itself), r
 run's method and ablation from its own files (config.yaml of the evolution: algo, primitive,
 same_primitive, terrain, reset_every, lam; `eval/eval.json` for the score; a run with no
 config.yaml whose body is the cheetah or the reacher is the "Human" design), and writes
-`results.md`, `results.csv` (one row per table cell) and `runs.csv` (one row per run). A cell is
-mean +- standard error over seeds (n = runs with a score); cells without runs are empty.
+`results.md`, `results.csv` (one row per table cell), `runs.csv` (one row per run) and
+`results.png` (Table 1 as bars per scenario, ours beside the paper's, each with its standard
+error). A cell is mean +- standard error over seeds (n = runs with a score); cells without runs are
+empty. results.md also ranks the evolved bodies' TAME fitness against their PPO scores (Spearman).
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .atomic import atomic_write_bytes, atomic_write_text
 from .cli import main_guard
 from .config import flat_run
 from .experiment import EXPERIMENT_VERSION, is_old, read_record
 from .morphology.predefined import PREDEFINED_BODIES
-from .runs import RunDir, StudyDir, atomic_write_text, evolve_seconds, read_json, read_yaml
+from .runs import RunDir, StudyDir, evolve_seconds, read_json, read_yaml
 from .scenarios import ConfigError, load_scenario
 from .schema import key, parse_words, specs
 
@@ -45,7 +48,11 @@ class TableArgs:
         text="any",
     )
     out: str | None = key(
-        None, "where results.md, results.csv and runs.csv go", shown="the study folder", text="any", refine=_non_empty
+        None,
+        "where results.md, results.csv, runs.csv and results.png go",
+        shown="the study folder",
+        text="any",
+        refine=_non_empty,
     )
 
 
@@ -69,6 +76,8 @@ ABLATION_NAMES = {
     "no_resets": "no resets",
     "lambda_1": "lambda = 1",
 }
+# algorithms whose best body's fitness is TAME's (SPEC 4): those the rank correlation pools
+TAME_FITNESS = ("tame", "tamr")
 ABLATION_ROWS = ("tame", "swapped_primitive", "same_primitive", "no_terrain", "no_resets", "lambda_1", "varea")
 
 # SPEC section 7 (the paper's Table 1, mean +- s.e.)
@@ -316,6 +325,88 @@ def cells(runs: list[Run]) -> list[dict[str, Any]]:
     return rows
 
 
+def ranks(xs: Sequence[float]) -> list[float]:
+    """1-based ranks, ties given their mean rank."""
+    order = sorted(range(len(xs)), key=lambda i: xs[i])
+    out = [0.0] * len(xs)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and xs[order[j + 1]] == xs[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            out[order[k]] = (i + j) / 2 + 1
+        i = j + 1
+    return out
+
+
+def spearman(x: Sequence[float], y: Sequence[float]) -> float | None:
+    """Spearman's rank correlation (Pearson's on tie-averaged ranks); None below 3 pairs or when
+    either side has a single rank."""
+    if len(x) != len(y) or len(x) < 3:
+        return None
+    rx, ry = ranks(x), ranks(y)
+    mx, my = sum(rx) / len(rx), sum(ry) / len(ry)
+    sxy = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
+    sxx, syy = sum((a - mx) ** 2 for a in rx), sum((b - my) ** 2 for b in ry)
+    return sxy / math.sqrt(sxx * syy) if sxx > 0 and syy > 0 else None
+
+
+def fitness_against_score(runs: list[Run]) -> list[dict[str, Any]]:
+    """Per scenario, then over all of them: Spearman's rho between an evolved best body's TAME
+    fitness and its PPO score, over the finished runs of TAME-fitness algorithms (TAME, TAMR and
+    TAME's ablations) with both. "all" ranks within each scenario first (scores of different
+    scenarios are not on one scale) and correlates the within-scenario ranks, scaled to [0, 1]."""
+    pairs: dict[str, list[tuple[float, float]]] = {}
+    for r in runs:
+        if r.method in TAME_FITNESS and r.finished and r.score is not None and r.best_fitness is not None:
+            pairs.setdefault(r.scenario, []).append((r.best_fitness, r.score))
+    rows, pooled = [], []
+    for env in [e for e in ENVS if e in pairs] + sorted(e for e in pairs if e not in ENVS):
+        f, sc = [p[0] for p in pairs[env]], [p[1] for p in pairs[env]]
+        rows.append({"env": env, "n": len(f), "rho": spearman(f, sc)})
+        if len(f) > 1:
+            rf, rs = ranks(f), ranks(sc)
+            pooled += [((a - 1) / (len(f) - 1), (b - 1) / (len(f) - 1)) for a, b in zip(rf, rs)]
+    if len(rows) > 1:
+        rows.append({"env": "all", "n": len(pooled), "rho": spearman([p[0] for p in pooled], [p[1] for p in pooled])})
+    return rows
+
+
+def figure_png(rows: list[dict[str, Any]]) -> bytes:
+    """Table 1 as a figure: a panel per scenario, a pair of bars per method (ours: mean with its
+    standard error over seeds, n in its label; the paper's beside it, lighter), empty where either
+    has no number."""
+    from matplotlib.figure import Figure  # no pyplot: no global backend
+
+    t1 = [r for r in rows if r["table"] == "table1"]
+    envs = [e for e in dict.fromkeys(r["env"] for r in t1)]
+    methods = list(dict.fromkeys(r["method"] for r in t1))
+    get = {(r["env"], r["method"]): r for r in t1}
+    fig = Figure(figsize=(3.2 * len(envs), 3.6), dpi=110, layout="constrained")
+    axes = fig.subplots(1, len(envs), squeeze=False)[0]
+    x = list(range(len(methods)))
+    for ax, env in zip(axes, envs):
+        ours = [get[(env, m)] for m in methods]
+        om = [c["mean"] if c["mean"] is not None else math.nan for c in ours]
+        oe = [c["se"] or 0.0 for c in ours]
+        pm = [c["paper_mean"] if c["paper_mean"] is not None else math.nan for c in ours]
+        pe = [c["paper_se"] or 0.0 for c in ours]
+        ax.bar([i - 0.2 for i in x], om, 0.4, yerr=oe, capsize=2, color="tab:blue", label="ours")
+        ax.bar([i + 0.2 for i in x], pm, 0.4, yerr=pe, capsize=2, color="tab:blue", alpha=0.35, label="paper")
+        ax.axhline(0, color="black", lw=0.6)
+        names = [_label(m) + (f" (n={c['n']})" if c["n"] else "") for m, c in zip(methods, ours)]
+        ax.set_xticks(x, names, rotation=45, ha="right", fontsize=7)
+        ax.set_title(env, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("PPO score (max MA25)", fontsize=8)
+    axes[0].legend(fontsize=7, loc="best")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
 def _label(m: str) -> str:
     if m in NAMES:
         return NAMES[m]
@@ -393,6 +484,21 @@ def markdown(study: Path, runs: list[Run], rows: list[dict[str, Any]]) -> str:
             ref = PAPER_VAREA.get(e) if m == "varea" else PAPER.get(e, {}).get("tame") if m == "tame" else None
             cs.append(f"{ours or ' '} / {_paper(ref)}")
         out.append(f"| {_label(m)} | " + " | ".join(cs) + " |")
+    # fitness against score
+    corr = fitness_against_score(runs)
+    if corr:
+        out += [
+            "",
+            "## TAME fitness against PPO score",
+            "",
+            "Spearman's rank correlation between an evolved best body's TAME fitness (best.json) and its PPO "
+            "score, over the finished TAME and TAMR runs (their ablations too) of each scenario; `all` correlates "
+            "the within-scenario ranks. Fewer than 3 bodies: no value (-).",
+            "",
+            "| env | bodies | Spearman rho |",
+            "|---|---|---|",
+        ]
+        out += [f"| {c['env']} | {c['n']} | {_fmt(c['rho'], 2)} |" for c in corr]
     # per-task
     fin = [r for r in runs if r.finished]
     if fin:
@@ -423,7 +529,7 @@ def _hours(h: float | None) -> str:
 
 
 def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
-    """Write results.md, results.csv and runs.csv into `out` (default: the study folder)."""
+    """Write results.md, results.csv, runs.csv and results.png into `out` (default: the study folder)."""
     study = Path(study)
     out = Path(out) if out is not None else study
     out.mkdir(parents=True, exist_ok=True)
@@ -435,6 +541,8 @@ def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
     for path, data in ((where.results_csv, rows), (where.runs_csv, [_run_row(r) for r in runs])):
         atomic_write_text(path, _csv(data))
         paths.append(path)
+    atomic_write_bytes(where.results_png, figure_png(rows))
+    paths.append(where.results_png)
     return paths
 
 

@@ -221,7 +221,7 @@ RUN_FILES = {
     "config.json", "config.yaml", "generations.jsonl", "bodies.jsonl", "best.json", "best.xml", "faults.json",
     "fitness.png", "gallery.png", "checkpoint.pt", "checkpoint.prev.pt", "study.json", "evolved.json", "study.log",
     "eval.json", "settings.json", "result.json", "policy.pt", "policy.mp4", "returns.npy", "status.json",
-    "failures.jsonl", "study.resolved.yaml", "results.md", "results.csv", "runs.csv", "index.html",
+    "failures.jsonl", "study.resolved.yaml", "results.md", "results.csv", "runs.csv", "results.png", "index.html",
 }  # fmt: skip
 SCENARIO_NAMES = {"2d", "3d", "reach", "push", "cheetah"}
 ALGO_NAMES = {"tame", "tamr", "random", "varea", "nge", "nge_prune"}

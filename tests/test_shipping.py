@@ -167,7 +167,7 @@ def test_record_holds_the_finished_cells_small_files_and_no_checkpoints(tmp_path
     assert shipping.record(src, rec) == [DONE]
     got = set(_files(rec))
     cell = {f"runs/{DONE}/{f}" for f in shipping.RECORD_CELL_FILES}
-    assert got == cell | set(shipping.RECORD_STUDY_FILES) | {"results.md", "results.csv", "runs.csv"}
+    assert got == cell | set(shipping.RECORD_STUDY_FILES) | {"results.md", "results.csv", "runs.csv", "results.png"}
     assert not any(k.endswith((".pt", ".npy", "bodies.jsonl")) for k in got)
     assert study.is_finished(rec / "runs" / DONE)
     runs = table.collect(rec)

@@ -1,0 +1,88 @@
+"""tame_warp.table's figure and its fitness-against-score rank correlation (issue 33)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tame_warp import table
+from tame_warp.runs import RunDir
+
+
+def test_ranks_average_ties():
+    assert table.ranks([3.0, 1.0, 2.0, 2.0]) == [4.0, 1.0, 2.5, 2.5]
+    assert table.ranks([5.0, 5.0, 5.0]) == [2.0, 2.0, 2.0]
+
+
+def test_spearman_by_hand_and_against_scipy():
+    # d = rank differences 0, 1, -1, 0: rho = 1 - 6 * 2 / (4 * (16 - 1)) = 0.8
+    assert table.spearman([1, 2, 3, 4], [1, 3, 2, 4]) == pytest.approx(0.8)
+    assert table.spearman([1, 2, 3], [9, 8, 7]) == pytest.approx(-1.0)
+    assert table.spearman([1, 2], [1, 2]) is None  # too few bodies to rank
+    assert table.spearman([1, 1, 1], [1, 2, 3]) is None  # one rank on a side
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        n = int(rng.integers(3, 12))
+        x = rng.integers(0, 4, n).astype(float)  # ties
+        y = rng.normal(size=n)
+        if len(set(x)) < 2:
+            continue
+        assert table.spearman(list(x), list(y)) == pytest.approx(stats.spearmanr(x, y).statistic)
+
+
+def _run(root, name, algo, scenario, seed, fitness, score):
+    rd = root / "runs" / name
+    (rd / "eval").mkdir(parents=True)
+    (rd / "config.yaml").write_text(json.dumps({"run": {"scenario": scenario, "algo": algo, "seed": seed}}))
+    (rd / "eval" / "eval.json").write_text(
+        json.dumps({"scenario": scenario, "body": name, "score": score, "tasks": {"t": {"max_ma25_return": score}}})
+    )
+    if fitness is not None:
+        RunDir(rd).best.write_text(json.dumps({"fitness": fitness}))
+
+
+def test_fitness_against_score_per_scenario_and_pooled(tmp_path):
+    for s, (f, sc) in enumerate([(1.0, 100.0), (1.2, 300.0), (1.1, 200.0)]):
+        _run(tmp_path, f"2d-tame-s{s}", "tame", "2d", s, f, sc)
+    _run(tmp_path, "2d-tamr-s0", "tamr", "2d", 0, 0.2, 50.0)  # TAMR's fitness is TAME's too
+    _run(tmp_path, "2d-random-s0", "random", "2d", 0, None, 999.0)  # no fitness: not ranked
+    for s, (f, sc) in enumerate([(1.0, 3.0), (2.0, 2.0), (3.0, 1.0)]):
+        _run(tmp_path, f"reach-tame-s{s}", "tame", "reach", s, f, sc)
+    runs = table.collect(tmp_path)
+    got = {r["env"]: r for r in table.fitness_against_score(runs)}
+    assert got["2d"]["n"] == 4 and got["2d"]["rho"] == pytest.approx(1.0)
+    assert got["reach"]["n"] == 3 and got["reach"]["rho"] == pytest.approx(-1.0)
+    # pooled: within-scenario ranks scaled to [0, 1], i.e. 2d's (k/3, k/3) and reach's (k/2, 1 - k/2)
+    x = [0, 1 / 3, 2 / 3, 1, 0, 0.5, 1]
+    y = [0, 1 / 3, 2 / 3, 1, 1, 0.5, 0]
+    assert got["all"]["n"] == 7 and got["all"]["rho"] == pytest.approx(stats.spearmanr(x, y).statistic)
+    paths = table.write(tmp_path)
+    md = (tmp_path / "results.md").read_text()
+    assert "## TAME fitness against PPO score" in md and "| 2d | 4 | 1.00 |" in md and "| reach | 3 | -1.00 |" in md
+    png = tmp_path / "results.png"
+    assert png in paths and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_has_a_panel_per_scenario_and_bars_for_ours_and_the_paper(monkeypatch):
+    from matplotlib.figure import Figure
+
+    saved = {}
+    real = Figure.savefig
+
+    def keep(self, *a, **k):
+        saved["fig"] = self
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    rows = table.cells([])  # no runs: the paper's bars only
+    table.figure_png(rows)
+    axes = saved["fig"].axes
+    assert [a.get_title() for a in axes] == list(table.ENVS)
+    reach = axes[table.ENVS.index("reach")]
+    heights = [p.get_height() for p in reach.patches]
+    methods = len(table.METHODS)
+    assert np.isnan(heights[:methods]).all()  # ours: nothing run
+    assert heights[methods:] == pytest.approx([table.PAPER["reach"].get(m, (np.nan,))[0] for m in table.METHODS])
