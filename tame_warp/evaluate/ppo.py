@@ -206,7 +206,11 @@ def sb3_actor_critic(alg, shared_trunk: bool = False, adam_eps: float = 1e-8, or
     layers gain sqrt 2, action mean 0.01, value 1; biases 0). adam_eps: SB3's Adam eps."""
     import torch
 
+    if not (shared_trunk or ortho_init or adam_eps != 1e-8):
+        return  # rsl-rl's own model as built (NGE's graph policy included)
     actor, critic = alg.actor, alg.critic
+    if not (hasattr(actor, "mlp") and hasattr(critic, "mlp")):
+        raise ValueError(f"ppo: SB3's actor-critic needs rsl-rl's MLP models, not {type(actor).__name__}")
     linear = torch.nn.Linear
     a_layers = [i for i, m in enumerate(actor.mlp) if isinstance(m, linear)]
     c_layers = [i for i, m in enumerate(critic.mlp) if isinstance(m, linear)]
