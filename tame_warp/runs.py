@@ -379,12 +379,22 @@ def state_digest(state: dict[str, Any]) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(out: Path, state: dict[str, Any]) -> None:
+PICKLED = "pickled"
+"""The key of a packed entry: {PICKLED: bytes} holds a value pickle stored on its own."""
+
+
+def save_checkpoint(out: Path, state: dict[str, Any], plain: tuple[str, ...] = ()) -> None:
     """Write ``checkpoint.pt``: the new one goes to a temporary file first (fsynced), then the
     current one, if it is readable, becomes ``checkpoint.prev.pt`` and the new one moves into
     place. A kill or a full disk at any point leaves at least one good checkpoint, and a corrupt
-    current one is never rotated into the previous one's place."""
+    current one is never rotated into the previous one's place.
+
+    plain: keys whose values hold no tensors; each is stored pickled on its own, because
+    torch.save's pickler runs Python for every object (a full run's ~250k body-record objects:
+    0.28 s of a save, against 0.02 s for pickle's C pickler). load_checkpoint unpacks them."""
     state = dict(state)
+    for k in plain:
+        state[k] = {PICKLED: pickle.dumps(state[k], protocol=4)}
     state[INTEGRITY] = {"sha256": state_digest(state)}
     buf = io.BytesIO()
     torch.save(state, buf)
@@ -456,6 +466,9 @@ def _load_one(path: Path, warn=None) -> dict[str, Any]:
             warn(f"checkpoint {path} has no digest (written before digests were added); loaded unverified")
     elif not isinstance(integrity, dict) or integrity.get("sha256") != state_digest(state):
         raise ValueError("its SHA-256 digest does not match its contents (corrupted bytes)")
+    for k, v in state.items():
+        if isinstance(v, dict) and len(v) == 1 and isinstance(v.get(PICKLED), bytes):
+            state[k] = pickle.loads(v[PICKLED])
     return state
 
 

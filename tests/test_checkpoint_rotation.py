@@ -45,3 +45,21 @@ def test_a_checkpoint_not_as_written_is_loaded_before_rotation(tmp_path, monkeyp
     loads = count_loads(monkeypatch)
     runs.save_checkpoint(tmp_path, dict(state, next_generation=2))
     assert loads == [str(ck)]
+
+
+def test_plain_entries_are_stored_pickled_and_come_back_as_they_were(tmp_path):
+    bodies = [
+        {"id": i, "fitness_history": [[g, g / 10] for g in range(5)], "morphology": {"nodes": [1, 2]}} for i in range(9)
+    ]
+    state = {"next_generation": 3, "bodies": bodies, "w": torch.arange(4.0)}
+    runs.save_checkpoint(tmp_path, state, plain=("bodies",))
+    raw = torch.load(tmp_path / runs.CHECKPOINT, weights_only=False)
+    assert set(raw["bodies"]) == {runs.PICKLED} and isinstance(raw["bodies"][runs.PICKLED], bytes)
+    back = runs.load_checkpoint(tmp_path)
+    assert back["bodies"] == bodies and torch.equal(back["w"], state["w"]) and runs.INTEGRITY not in back
+    # the digest covers the pickled bytes: one flipped byte in them is caught, not unpickled into a wrong body
+    raw["bodies"][runs.PICKLED] = raw["bodies"][runs.PICKLED].replace(b"fitness_history", b"fitness_histerx")
+    torch.save(raw, tmp_path / runs.CHECKPOINT)
+    (tmp_path / runs.CHECKPOINT_PREV).unlink(missing_ok=True)
+    with pytest.raises(runs.RunDirError, match="digest"):
+        runs.load_checkpoint(tmp_path, warn=lambda m: None)

@@ -53,7 +53,7 @@ class Evolution:
         self.strategy.load_state_dict(state)
 
     def checkpoint(self) -> None:
-        runs.save_checkpoint(self.out, self.state_dict())
+        runs.save_checkpoint(self.out, self.state_dict(), plain=("bodies",))
 
     def write_outputs(self) -> None:
         self.records.write_outputs(self.strategy.rolled_out(), self.strategy.tb_keys)
