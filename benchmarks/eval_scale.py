@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import platform
 import subprocess
 import sys
 from pathlib import Path
 
 from tame_warp import experiment
+from tame_warp.table import mean_se
 
 # our task names and the release's env classes, per scenario
 TASKS = {
@@ -96,16 +96,6 @@ def commands(a: argparse.Namespace) -> list[str]:
                     f"video=false progress=false out={root / 'ours' / preset / f'{name}-s{seed}'}"
                 )
     return out
-
-
-def mean_se(xs: list[float]) -> tuple[float | None, float | None]:
-    if not xs:
-        return None, None
-    m = sum(xs) / len(xs)
-    if len(xs) < 2:
-        return m, None
-    var = sum((x - m) ** 2 for x in xs) / (len(xs) - 1)
-    return m, math.sqrt(var / len(xs))
 
 
 def collect(a: argparse.Namespace) -> dict:
@@ -190,9 +180,9 @@ def _cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, 
     scores = {s: sum(per_seed[s][t] for t in names) / len(names) for s in complete}
     tasks = {}
     for t in names:
-        m, se = mean_se([per_seed[s][t] for s in sorted(per_seed) if t in per_seed[s]])
+        m, se, _ = mean_se([per_seed[s][t] for s in sorted(per_seed) if t in per_seed[s]])
         tasks[t] = {"mean": m, "se": se, "seeds": {s: per_seed[s][t] for s in sorted(per_seed) if t in per_seed[s]}}
-    m, se = mean_se(list(scores.values()))
+    m, se, _ = mean_se(list(scores.values()))
     return {
         "evaluator": evaluator,
         "body": label,

@@ -380,7 +380,7 @@ def figure_png(rows: list[dict[str, Any]]) -> bytes:
     from matplotlib.figure import Figure  # no pyplot: no global backend
 
     t1 = [r for r in rows if r["table"] == "table1"]
-    envs = [e for e in dict.fromkeys(r["env"] for r in t1)]
+    envs = list(dict.fromkeys(r["env"] for r in t1))
     methods = list(dict.fromkeys(r["method"] for r in t1))
     get = {(r["env"], r["method"]): r for r in t1}
     fig = Figure(figsize=(3.2 * len(envs), 3.6), dpi=110, layout="constrained")
