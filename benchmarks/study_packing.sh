@@ -10,6 +10,7 @@ OUT=${1:-/tmp/packing}
 GENS=${GENS:-3}
 STEPS=${STEPS:-100000}
 KS=${KS:-"1 2 4 8"}
+WARM=${WARM:-1}   # 0: the Warp kernel cache is already warm (an earlier call on this machine)
 CPUS=${CPUS:-2}
 mkdir -p "$OUT"
 # the command line and the code's commit first (benchmarks/README.md)
@@ -28,14 +29,26 @@ cpus_per_run: $CPUS
 runs_per_gpu: $2
 EOF
   rm -rf "/tmp/pack_$1"
+  # GPU utilisation and memory every 0.5 s while the grid runs (no nvidia-smi: no samples)
+  nvidia-smi --query-gpu=utilization.gpu,memory.used --format=csv,noheader,nounits -lms 500 \
+    > "/tmp/pack_$1.smi" 2>/dev/null &
+  local smi=$!
   local t0=$(date +%s.%N)
   python3 -m tame_warp.study "/tmp/pack_$1.yaml" > "$OUT/pack_$1.log" 2>&1
   local rc=$?
   local t1=$(date +%s.%N)
+  kill $smi 2>/dev/null
   python3 - "$1" "$2" "$t0" "$t1" "$rc" <<'PY' | tee -a "$OUT/packing.jsonl"
 import json, sys, glob
 name, k, t0, t1, rc = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
 wall = t1 - t0
+smi = []
+for line in open(f"/tmp/pack_{name}.smi"):
+    try:
+        smi.append([float(x) for x in line.split(",")])
+    except ValueError:
+        pass
+util = sorted(u for u, _ in smi)
 runs = []
 for f in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/generations.jsonl")):
     rows = [json.loads(x) for x in open(f)]
@@ -43,9 +56,12 @@ for f in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/generations.jsonl")):
     runs.append({"evolve_s": sum(r["seconds"] + r.get("initial_sim_seconds", 0) for r in rows),
                  "eval_s": sum(t["seconds"] for t in ev.get("tasks", {}).values()), "score": ev.get("score")})
 print(json.dumps({"grid": name, "k": k, "rc": rc, "wall_s": round(wall, 1), "runs_per_hour": round(3600 * k / wall, 1)
-                  if rc == 0 else None, "runs": runs}))
+                  if rc == 0 else None,
+                  "gpu_util_mean": round(sum(util) / len(util), 1) if util else None,
+                  "gpu_util_p90": util[int(0.9 * (len(util) - 1))] if util else None,
+                  "gpu_mem_max_mib": max(m for _, m in smi) if smi else None, "runs": runs}))
 PY
 }
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
-grid warm 1
+[ "$WARM" = 1 ] && grid warm 1
 for k in $KS; do grid "k$k" "$k"; done
