@@ -4,6 +4,8 @@
 # PPO on the forward task for $STEPS steps at 512 envs) at once with runs_per_gpu = k, and time the
 # grid: runs per hour = k / wall time. A first k = 1 grid warms Warp's kernel cache and is not counted.
 # Usage (GPU machine with Ray, after benchmarks/device_env.sh): bash benchmarks/study_packing.sh [OUT_DIR]
+# ALGO=human times evaluations alone (the body is the scenario's predefined one; TASKS, STEPS, ENVS
+# set the PPO budget), the default ALGO=tame evolutions with a short evaluation.
 # A dry run of the script on a CPU: DEVICE=cpu GENS=1 STEPS=2048 KS="1 2" CPUS=1 ENVS=16 bash benchmarks/study_packing.sh
 set -uo pipefail
 OUT=${1:-/tmp/packing}
@@ -20,10 +22,10 @@ grid() {  # grid <name> <k>
   cat > "/tmp/pack_$1.yaml" <<EOF
 out: /tmp/pack_$1
 scenarios: [2d]
-algos: [tame]
+algos: [${ALGO:-tame}]
 seeds: $2
 evolve: {generations: $GENS}
-eval: {tasks: [forward], steps: $STEPS, envs: ${ENVS:-512}}
+eval: {tasks: [${TASKS:-forward}], steps: $STEPS, envs: ${ENVS:-512}}
 device: ${DEVICE:-cuda}
 cpus_per_run: $CPUS
 runs_per_gpu: $2
@@ -50,9 +52,10 @@ for line in open(f"/tmp/pack_{name}.smi"):
         pass
 util = sorted(u for u, _ in smi)
 runs = []
-for f in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/generations.jsonl")):
-    rows = [json.loads(x) for x in open(f)]
-    ev = json.load(open(f.replace("generations.jsonl", "eval/eval.json"))) if rc == 0 else {}
+for d in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/")):
+    gens = glob.glob(d + "generations.jsonl")  # none for a human cell: evaluation only
+    rows = [json.loads(x) for x in open(gens[0])] if gens else []
+    ev = json.load(open(d + "eval/eval.json")) if rc == 0 else {}
     runs.append({"evolve_s": sum(r["seconds"] + r.get("initial_sim_seconds", 0) for r in rows),
                  "eval_s": sum(t["seconds"] for t in ev.get("tasks", {}).values()), "score": ev.get("score")})
 print(json.dumps({"grid": name, "k": k, "rc": rc, "wall_s": round(wall, 1), "runs_per_hour": round(3600 * k / wall, 1)
@@ -64,4 +67,5 @@ PY
 }
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 [ "$WARM" = 1 ] && grid warm 1
-for k in $KS; do grid "k$k" "$k"; done
+tag=""; [ "${ALGO:-tame}" != tame ] && tag="${ALGO}_"
+for k in $KS; do grid "${tag}k$k" "$k"; done

@@ -4,7 +4,7 @@ out: studies/gpu_2d_reach
 scenarios: [reach, 2d]
 algos: [tame, tamr, random, human]
 seeds: 3
-eval: {envs: 512}
+eval: {envs: 64}         # 512 would count no 1000-step episode at 500k steps (eval.envs refuses it)
 device: cuda
 cpus_per_run: 2
 runs_per_gpu: 4

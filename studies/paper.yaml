@@ -7,7 +7,7 @@ algos: [tame, tamr, random, human]   # add nge, nge_prune once evolve has them
 seeds: 3
 ablations: [swapped_primitive, same_primitive, no_terrain, no_resets, lambda_1, varea]
 ablation_scenarios: [2d, reach]
-eval: {envs: 512}
+eval: {envs: 64}         # 512 would count no 1000-step episode at 500k steps (eval.envs refuses it)
 device: auto
 cpus_per_run: 2
 runs_per_gpu: 4      # pending measurement (docs/results.md)

@@ -37,7 +37,7 @@ from . import runs, table
 from .cli import main_guard
 from .config import build
 from .evaluate import KEYS as EVAL_SCHEMA
-from .evaluate import config_from_pairs, evaluate
+from .evaluate import budget, check_envs, config_from_pairs, evaluate
 from .evaluate.tasks import resolve
 from .morphology.predefined import PREDEFINED_BODIES
 from .registry import ALGORITHMS
@@ -315,8 +315,9 @@ def _check_eval(where: str, keys: dict[str, Any], scenario: str) -> None:
         if k not in EVAL_KEYS:
             raise ConfigError(f"{where}.{k}: unknown key; allowed: {', '.join(EVAL_KEYS)}")
     try:
-        config_from_pairs({"body": "cheetah", **keys})
-        resolve(scenario, keys.get("tasks"))
+        ecfg = config_from_pairs({"body": "cheetah", **keys})
+        task_list = resolve(scenario, keys.get("tasks"))
+        check_envs(task_list, {t.name: budget(t, ecfg.steps, ecfg.scale) for t in task_list}, ecfg.ppo)
     except ConfigError as exc:
         raise ConfigError(f"{where}.{exc}") from None
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import torch
 
-from tame_warp.evaluate import config_from_words, evaluate, load_body
+from tame_warp.evaluate import check_envs, config_from_words, counted_episodes_floor, evaluate, load_body
 from tame_warp.evaluate import tasks as T
 from tame_warp.evaluate.env import BodyVecEnv
 from tame_warp.evaluate.ppo import PPOConfig, max_moving_average, train
@@ -439,6 +439,7 @@ def test_bodies_and_tasks_resolve(tmp_path):
         (["body=/nonexistent.json"], "body"),
         (["body=cheetah", "tasks=[forward,fly]"], "tasks"),
         (["body=cheetah", "steps=10", "scale=0.5"], "steps"),
+        (["body=cheetah", "envs=512"], "envs"),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(words, field):
@@ -446,3 +447,21 @@ def test_cli_bad_input_is_one_line_exit_2(words, field):
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith("Warp CUDA")]
     assert len(lines) == 1 and lines[0].startswith(f"error: {field}:"), p.stderr
+
+
+def test_counted_episodes_floor_by_hand():
+    forward = T.resolve(load_scenario("2d"), ["forward"])[0]  # 1000-step episodes
+    push = T.resolve(load_scenario("push"), None)[0]  # 400-step episodes, 200k steps
+    # 64 worlds x 32 steps: 245 iterations = 7,840 steps a world; 7 whole episodes, the first left out
+    assert counted_episodes_floor(forward, 500_000, 64, 32) == 64 * 6
+    # 512 worlds: 31 iterations = 992 steps a world, not one whole episode after the first
+    assert counted_episodes_floor(forward, 500_000, 512, 32) == 0
+    # one world counts from its reset: 500 episodes, as SB3's single environment
+    assert counted_episodes_floor(forward, 500_000, 1, 1000) == 500
+    # push at 512 worlds: 13 iterations = 416 steps a world (the GPU study of 2026-12-22 counted 14-26)
+    assert counted_episodes_floor(push, 200_000, 512, 32) == 0
+    check_envs([forward], {"forward": 500_000}, PPOConfig(envs=252))
+    with pytest.raises(ConfigError, match=r"^envs: 253 worlds .* allowed: an integer in \[1, 252\]$"):
+        check_envs([forward], {"forward": 500_000}, PPOConfig(envs=253))
+    with pytest.raises(ConfigError, match=r"allowed: none"):
+        check_envs([forward], {"forward": 1_000}, PPOConfig(envs=2))

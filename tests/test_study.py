@@ -248,6 +248,8 @@ def test_plan_grid_ablations_and_human():
         ("evolve: {nope: 3}", "evolve.nope"),
         ("eval: {steps: 0}", "eval.steps"),
         ("eval: {speed: 1}", "eval.speed"),
+        ("eval: {envs: 512}", "eval.envs"),  # 992 steps a world at 500k: no whole 1000-step episode counts
+        ("per_scenario: {2d: {eval: {envs: 300}}}", "per_scenario.2d.eval.envs"),
         ("per_scenario: {3d: {}}", "per_scenario.3d"),
         ("per_scenario: {2d: {eval: {tasks: [fly]}}}", "per_scenario.2d.eval.tasks"),
         ("ablations: [no_legs]", "ablations"),

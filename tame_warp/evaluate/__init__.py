@@ -27,7 +27,7 @@ from ..cli import main_guard
 from ..runs import load_body
 from ..scenarios import ConfigError, load_scenario, scenario_names
 from ..schema import from_pairs, key, keys_of, pairs_from_words, specs
-from .ppo import PPOConfig, paper_ppo, with_preset
+from .ppo import MA_WINDOW, PPOConfig, paper_ppo, with_preset
 from .tasks import Task, resolve
 
 
@@ -110,6 +110,35 @@ def budget(task: Task, steps: int | None, scale: float | None) -> int:
     return max(1, int(round(task.steps * (scale if scale is not None else 1.0))))
 
 
+def counted_episodes_floor(task: Task, steps: int, envs: int, steps_per_env: int) -> int:
+    """The fewest training episodes a task's score can count at this budget and world count, with
+    no episode ended early: PPO runs whole iterations of `steps_per_env` steps on every world; with
+    several worlds each starts spread over the episode and its first, cut-short episode is left out
+    (`ppo.train`), so a world counts whole episodes after its first one ends (at the latest after
+    one episode length); one world counts every episode from its reset."""
+    per_world = max(1, -(-int(steps) // (int(envs) * int(steps_per_env)))) * int(steps_per_env)
+    whole = per_world // int(task.episode_length)
+    return int(envs) * (whole if envs == 1 else max(0, whole - 1))
+
+
+def check_envs(task_list: Sequence[Task], budgets: dict[str, int], cfg: PPOConfig, where: str = "envs") -> None:
+    """Refuse a world count at which some task's score would average fewer than MA_WINDOW
+    episodes: the moving-average maximum would then be a mean of a few early, cut-short-start
+    episodes (512 worlds at the 2d budget of 500k steps count none: 992 steps a world, episodes
+    of 1000), not the paper's metric (docs/evaluation.md, "How many worlds")."""
+    for t in task_list:
+        steps = budgets[t.name]
+        if counted_episodes_floor(t, steps, cfg.envs, cfg.steps_per_env) >= MA_WINDOW:
+            continue
+        ok = [n for n in range(1, cfg.envs) if counted_episodes_floor(t, steps, n, cfg.steps_per_env) >= MA_WINDOW]
+        allowed = f"an integer in [1, {max(ok)}]" if ok else "none (raise the task's steps)"
+        raise ConfigError(
+            f"{where}: {cfg.envs} worlds leave task {t.name!r} fewer than {MA_WINDOW} counted episodes "
+            f"({steps} steps, episodes of {t.episode_length}, {cfg.steps_per_env} steps per iteration); "
+            f"allowed: {allowed}"
+        )
+
+
 def evaluate(
     body,
     scenario: str | None = None,
@@ -138,6 +167,7 @@ def evaluate(
     cfg = ppo or PPOConfig()
     if envs is not None:
         cfg = dataclasses.replace(cfg, envs=int(envs))
+    check_envs(task_list, {t.name: budget(t, steps, scale) for t in task_list}, cfg)
     out = Path(out) if out is not None else Path("evals") / f"{label}-{sc_name}-s{seed}"
     settings: dict[str, Any] = {
         "scenario": sc_name,
