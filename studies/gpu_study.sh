@@ -16,6 +16,9 @@
 #   WORK      where the study folder lives on this machine; default /tmp/gpu_study/<name>
 #   MARGIN    seconds kept for stopping, packing and the record; default 60
 #   PYTHON    default python3
+#   MPS       1: run the study under CUDA MPS (a control daemon for this call, stopped at the end), so
+#             that the runs sharing the GPU run their kernels side by side instead of in turns
+#             (docs/benchmarks.md, "Packing study runs on one GPU": 8.1x at 16 runs, 1.8x without)
 #
 # In $OUT: state.manifest.json + state.part00.. (the pack, fit=true: it always fits), record.tar.gz
 # (the record of every finished cell: extract it into studies/record/), gpu_study.log (the study's
@@ -54,6 +57,13 @@ else
 fi
 if [ -d "$record/runs" ]; then  # cells finished elsewhere (another machine, the CPU) are not redone
     $py -m tame_warp.shipping restore "$record" "$yaml" "out=$work" "$@" || exit 2
+fi
+
+if [ "${MPS:-0}" = 1 ]; then
+    export CUDA_MPS_PIPE_DIRECTORY=${CUDA_MPS_PIPE_DIRECTORY:-/tmp/mps_pipe} CUDA_MPS_LOG_DIRECTORY=${CUDA_MPS_LOG_DIRECTORY:-/tmp/mps_log}
+    mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
+    echo get_server_list | nvidia-cuda-mps-control >/dev/null 2>&1 || nvidia-cuda-mps-control -d \
+        || die "MPS: nvidia-cuda-mps-control -d failed (run without MPS=1)"
 fi
 
 # the study in a session of its own, so that it and every Ray process it starts can be found and killed
@@ -96,5 +106,6 @@ m = json.load(open(sys.argv[1]))
 print("cells:", ", ".join(f"{k} {v}" for k, v in sorted(m["status"].items())),
       "| left out unfinished:", ", ".join(m["dropped_cells"]) or "none")
 EOF
+[ "${MPS:-0}" = 1 ] && (echo quit | nvidia-cuda-mps-control >/dev/null 2>&1)
 echo "call: $(( $(date +%s) - t0 )) s of $budget, study exit $rc"
 exit "$rc"
