@@ -14,7 +14,14 @@ STEPS=${STEPS:-100000}
 KS=${KS:-"1 2 4 8"}
 WARM=${WARM:-1}   # 0: the Warp kernel cache is already warm (an earlier call on this machine)
 CPUS=${CPUS:-2}
+MPS=${MPS:-0}     # 1: under CUDA MPS (a control daemon for this script, stopped at its end)
 mkdir -p "$OUT"
+if [ "$MPS" = 1 ]; then
+  export CUDA_MPS_PIPE_DIRECTORY=${CUDA_MPS_PIPE_DIRECTORY:-/tmp/mps_pipe} CUDA_MPS_LOG_DIRECTORY=${CUDA_MPS_LOG_DIRECTORY:-/tmp/mps_log}
+  mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
+  nvidia-cuda-mps-control -d || { echo "error: MPS: nvidia-cuda-mps-control -d failed" >&2; exit 2; }
+  trap 'echo quit | nvidia-cuda-mps-control' EXIT
+fi
 # the command line and the code's commit first (benchmarks/README.md)
 python3 -c 'import json, sys; from tame_warp.experiment import provenance; print(json.dumps({"provenance": provenance(sys.argv[1:], "bash")}))' \
   "$0" "$@" >> "$OUT/packing.jsonl"
@@ -40,9 +47,10 @@ EOF
   local rc=$?
   local t1=$(date +%s.%N)
   kill $smi 2>/dev/null
-  python3 - "$1" "$2" "$t0" "$t1" "$rc" <<'PY' | tee -a "$OUT/packing.jsonl"
+  python3 - "$1" "$2" "$t0" "$t1" "$rc" "$MPS" <<'PY' | tee -a "$OUT/packing.jsonl"
 import json, sys, glob
 name, k, t0, t1, rc = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+mps = sys.argv[6] == "1"
 wall = t1 - t0
 smi = []
 for line in open(f"/tmp/pack_{name}.smi"):
@@ -58,7 +66,7 @@ for d in sorted(glob.glob(f"/tmp/pack_{name}/runs/*/")):
     ev = json.load(open(d + "eval/eval.json")) if rc == 0 else {}
     runs.append({"evolve_s": sum(r["seconds"] + r.get("initial_sim_seconds", 0) for r in rows),
                  "eval_s": sum(t["seconds"] for t in ev.get("tasks", {}).values()), "score": ev.get("score")})
-print(json.dumps({"grid": name, "k": k, "rc": rc, "wall_s": round(wall, 1), "runs_per_hour": round(3600 * k / wall, 1)
+print(json.dumps({"grid": name, "k": k, "mps": mps, "rc": rc, "wall_s": round(wall, 1), "runs_per_hour": round(3600 * k / wall, 1)
                   if rc == 0 else None,
                   "gpu_util_mean": round(sum(util) / len(util), 1) if util else None,
                   "gpu_util_p90": util[int(0.9 * (len(util) - 1))] if util else None,

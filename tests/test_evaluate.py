@@ -395,12 +395,12 @@ def test_ppo_learns_to_reach():
 
 def test_evaluate_writes_eval_json_and_resumes(tmp_path):
     out = tmp_path / "ev"
-    kw = dict(tasks=["reach"], steps=2 * 8 * 32, envs=8, seed=1, video=False, log=lambda *_: None)
-    # 400-step reach episodes end early on success; with 512 steps a few may finish
+    # 2 worlds x 800 steps: at least one whole 400-step reach episode each after the first (check_envs)
+    kw = dict(tasks=["reach"], steps=2 * 25 * 32, envs=2, seed=1, video=False, log=lambda *_: None)
     rep = evaluate("reacher", "reach", out, **kw)
     on_disk = json.loads((out / "eval.json").read_text())
     assert on_disk["scenario"] == "reach" and on_disk["body"] == "reacher"
-    assert set(on_disk["tasks"]) == {"reach"} and on_disk["tasks"]["reach"]["env_steps"] == 512
+    assert set(on_disk["tasks"]) == {"reach"} and on_disk["tasks"]["reach"]["env_steps"] == 1600
     assert (out / "tasks" / "reach" / "policy.pt").is_file()
     assert on_disk["score"] == rep["score"]
     stamp = (out / "tasks" / "reach" / "result.json").stat().st_mtime_ns
@@ -461,7 +461,12 @@ def test_counted_episodes_floor_by_hand():
     # push at 512 worlds: 13 iterations = 416 steps a world (the GPU study of 2026-12-22 counted 14-26)
     assert counted_episodes_floor(push, 200_000, 512, 32) == 0
     check_envs([forward], {"forward": 500_000}, PPOConfig(envs=252))
-    with pytest.raises(ConfigError, match=r"^envs: 253 worlds .* allowed: an integer in \[1, 252\]$"):
+    with pytest.raises(
+        ConfigError, match=r"^envs: 253 worlds may count no episode .* allowed: an integer in \[1, 252\]$"
+    ):
         check_envs([forward], {"forward": 500_000}, PPOConfig(envs=253))
-    with pytest.raises(ConfigError, match=r"allowed: none"):
+    with pytest.raises(ConfigError, match=r"allowed: an integer in \[1, 1\]$"):  # 2 worlds: 512 steps each
         check_envs([forward], {"forward": 1_000}, PPOConfig(envs=2))
+    with pytest.raises(ConfigError, match=r"allowed: none"):  # one world: 512 steps, half an episode
+        check_envs([forward], {"forward": 500}, PPOConfig(envs=2))
+    check_envs([forward], {"forward": 1_000}, PPOConfig(envs=1, steps_per_env=1000))  # one world: from its reset

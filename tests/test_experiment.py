@@ -136,7 +136,7 @@ def test_evaluation_of_another_version_is_refused(tmp_path, capsys):
     out = tmp_path / "ev"
     out.mkdir()
     (out / "settings.json").write_text(json.dumps({"scenario": "reach", "body": "reacher", "seed": 0}))
-    assert evaluate_main(["body=reacher", "scenario=reach", f"out={out}", "tasks=[reach]", "steps=8"]) == 2
+    assert evaluate_main(["body=reacher", "scenario=reach", f"out={out}", "tasks=[reach]", "steps=400", "envs=1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"was made with experiment version none: made before {CURRENT}" in err[0]
     # same version, other numpy: a warning, and the settings compare as before (equal: resumed)

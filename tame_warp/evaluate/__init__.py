@@ -27,7 +27,7 @@ from ..cli import main_guard
 from ..runs import load_body
 from ..scenarios import ConfigError, load_scenario, scenario_names
 from ..schema import from_pairs, key, keys_of, pairs_from_words, specs
-from .ppo import MA_WINDOW, PPOConfig, paper_ppo, with_preset
+from .ppo import PPOConfig, paper_ppo, with_preset
 from .tasks import Task, resolve
 
 
@@ -122,20 +122,20 @@ def counted_episodes_floor(task: Task, steps: int, envs: int, steps_per_env: int
 
 
 def check_envs(task_list: Sequence[Task], budgets: dict[str, int], cfg: PPOConfig, where: str = "envs") -> None:
-    """Refuse a world count at which some task's score would average fewer than MA_WINDOW
-    episodes: the moving-average maximum would then be a mean of a few early, cut-short-start
-    episodes (512 worlds at the 2d budget of 500k steps count none: 992 steps a world, episodes
-    of 1000), not the paper's metric (docs/evaluation.md, "How many worlds")."""
+    """Refuse a world count at which some task may count no training episode at all, its score
+    null by construction: 512 worlds at the 2d budget of 500k steps run 992 steps a world, less
+    than the one whole episode of 1000 that would count after each world's first (docs/evaluation.md,
+    "How many worlds"). Episodes that end early (falls, reaching) only add counted ones; with fewer
+    than MA_WINDOW counted the moving-average maximum is their mean (`ppo.max_moving_average`)."""
     for t in task_list:
         steps = budgets[t.name]
-        if counted_episodes_floor(t, steps, cfg.envs, cfg.steps_per_env) >= MA_WINDOW:
+        if counted_episodes_floor(t, steps, cfg.envs, cfg.steps_per_env) >= 1:
             continue
-        ok = [n for n in range(1, cfg.envs) if counted_episodes_floor(t, steps, n, cfg.steps_per_env) >= MA_WINDOW]
+        ok = [n for n in range(1, cfg.envs) if counted_episodes_floor(t, steps, n, cfg.steps_per_env) >= 1]
         allowed = f"an integer in [1, {max(ok)}]" if ok else "none (raise the task's steps)"
         raise ConfigError(
-            f"{where}: {cfg.envs} worlds leave task {t.name!r} fewer than {MA_WINDOW} counted episodes "
-            f"({steps} steps, episodes of {t.episode_length}, {cfg.steps_per_env} steps per iteration); "
-            f"allowed: {allowed}"
+            f"{where}: {cfg.envs} worlds may count no episode of task {t.name!r} ({steps} steps, episodes of "
+            f"{t.episode_length}, {cfg.steps_per_env} steps per iteration: its score would be null); allowed: {allowed}"
         )
 
 
