@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# How many study runs share one GPU best (docs/results.md, "Packing"): for k = 1, 2, 4, 8, run k
-# identical-size runs (2d TAME, the paper's population 24 and 32 episodes, $GENS generations, then
-# PPO on the forward task for $STEPS steps at 512 envs) at once with runs_per_gpu = k, and time the
-# grid: runs per hour = k / wall time. A first k = 1 grid warms Warp's kernel cache and is not counted.
+# How many study runs share one GPU best (docs/benchmarks.md, "Packing study runs on one GPU"): for
+# k in $KS, run k identical-size runs (2d TAME, the paper's population 24 and 32 episodes, $GENS
+# generations, then PPO on the forward task for $STEPS steps at $ENVS envs, default 32 so that
+# episodes count) at once with runs_per_gpu = k, and time the grid: runs per hour = k / wall time,
+# and each run's evolution and evaluation seconds. A first k = 1 grid warms Warp's kernel cache.
 # Usage (GPU machine with Ray, after benchmarks/device_env.sh): bash benchmarks/study_packing.sh [OUT_DIR]
 # ALGO=human times evaluations alone (the body is the scenario's predefined one; TASKS, STEPS, ENVS
 # set the PPO budget), the default ALGO=tame evolutions with a short evaluation.
-# A dry run of the script on a CPU: DEVICE=cpu GENS=1 STEPS=2048 KS="1 2" CPUS=1 ENVS=16 bash benchmarks/study_packing.sh
+# A dry run of the script on a CPU: DEVICE=cpu GENS=1 STEPS=4096 KS="1 2" CPUS=1 ENVS=2 bash benchmarks/study_packing.sh
 set -uo pipefail
 OUT=${1:-/tmp/packing}
 GENS=${GENS:-3}
@@ -32,7 +33,7 @@ scenarios: [2d]
 algos: [${ALGO:-tame}]
 seeds: $2
 evolve: {generations: $GENS}
-eval: {tasks: [${TASKS:-forward}], steps: $STEPS, envs: ${ENVS:-512}}
+eval: {tasks: [${TASKS:-forward}], steps: $STEPS, envs: ${ENVS:-32}}
 device: ${DEVICE:-cuda}
 cpus_per_run: $CPUS
 runs_per_gpu: $2

@@ -6,5 +6,5 @@ algos: [tame, tamr, random, human]
 seeds: 3
 eval: {envs: 64}         # 512 would count no 1000-step episode at 500k steps (eval.envs refuses it)
 device: cuda
-cpus_per_run: 2
-runs_per_gpu: 4
+cpus_per_run: 1
+runs_per_gpu: 16     # measured best under CUDA MPS (docs/benchmarks.md); studies/gpu_study.sh MPS=1

@@ -9,5 +9,5 @@ ablations: [swapped_primitive, same_primitive, no_terrain, no_resets, lambda_1, 
 ablation_scenarios: [2d, reach]
 eval: {envs: 64}         # 512 would count no 1000-step episode at 500k steps (eval.envs refuses it)
 device: auto
-cpus_per_run: 2
-runs_per_gpu: 4      # pending measurement (docs/results.md)
+cpus_per_run: 1
+runs_per_gpu: 16     # measured best under CUDA MPS (docs/benchmarks.md); studies/gpu_study.sh MPS=1

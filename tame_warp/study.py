@@ -61,7 +61,9 @@ STUDY_SET = ("scenario", "algo", "seed", "out", "resume", "progress")  # evolve 
 STUDY_EVAL_SET = ("body", "scenario", "seed", "out", "device", "video", "progress")  # evaluate keys the study sets
 EVAL_KEYS = tuple(k for k in EVAL_SCHEMA if k not in STUDY_EVAL_SET)  # the study YAML's eval: keys
 DEVICES = ("auto", "cpu", "cuda")
-DEFAULT_RUNS_PER_GPU = 4  # pending measurement on a GPU machine (docs/results.md)
+# measured on an H100 (docs/benchmarks.md, "Packing study runs on one GPU"): 16 runs evolve 8.1x as
+# many bodies per GPU-second as one under CUDA MPS (1.8x without MPS), and more did not fit 16 cores
+DEFAULT_RUNS_PER_GPU = 16
 
 
 def study_methods() -> tuple[str, ...]:
@@ -160,7 +162,7 @@ class StudyConfig:
     )
     runs_per_gpu: int = key(
         DEFAULT_RUNS_PER_GPU,
-        "runs sharing one GPU: each run asks for `1/runs_per_gpu` GPU (pending measurement, below)",
+        "runs sharing one GPU: each run asks for `1/runs_per_gpu` GPU (measured best with CUDA MPS, below)",
         lo=1,
         hi=256,
         refusal="an integer in [1, 256]",
