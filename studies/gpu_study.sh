@@ -46,6 +46,15 @@ log=$OUT/gpu_study.log
 t0=$(date +%s)
 deadline=$((t0 + budget - margin))
 
+# before anything is unpacked: a machine without MPS is refused at once, not after the restore
+if [ "${MPS:-0}" = 1 ]; then
+    command -v nvidia-cuda-mps-control >/dev/null || die "MPS: no nvidia-cuda-mps-control on this machine (run without MPS=1)"
+    export CUDA_MPS_PIPE_DIRECTORY=${CUDA_MPS_PIPE_DIRECTORY:-/tmp/mps_pipe} CUDA_MPS_LOG_DIRECTORY=${CUDA_MPS_LOG_DIRECTORY:-/tmp/mps_log}
+    mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
+    echo get_server_list | nvidia-cuda-mps-control >/dev/null 2>&1 || nvidia-cuda-mps-control -d >/dev/null 2>&1 \
+        || die "MPS: nvidia-cuda-mps-control -d failed (run without MPS=1)"
+fi
+
 # the carried pack is the state the last call ended with: it replaces whatever this machine holds
 if [ -f "$state_in/state.manifest.json" ]; then
     rm -rf "$work"
@@ -57,13 +66,6 @@ else
 fi
 if [ -d "$record/runs" ]; then  # cells finished elsewhere (another machine, the CPU) are not redone
     $py -m tame_warp.shipping restore "$record" "$yaml" "out=$work" "$@" || exit 2
-fi
-
-if [ "${MPS:-0}" = 1 ]; then
-    export CUDA_MPS_PIPE_DIRECTORY=${CUDA_MPS_PIPE_DIRECTORY:-/tmp/mps_pipe} CUDA_MPS_LOG_DIRECTORY=${CUDA_MPS_LOG_DIRECTORY:-/tmp/mps_log}
-    mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
-    echo get_server_list | nvidia-cuda-mps-control >/dev/null 2>&1 || nvidia-cuda-mps-control -d \
-        || die "MPS: nvidia-cuda-mps-control -d failed (run without MPS=1)"
 fi
 
 # the study in a session of its own, so that it and every Ray process it starts can be found and killed

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -262,4 +263,19 @@ def test_script_refuses_bad_input_before_anything_runs(tmp_path):
         timeout=60,
     )
     assert r.returncode == 2 and r.stderr.startswith("error: OUT: ")
-    assert list(tmp_path.iterdir()) == []
+    # MPS=1 on a machine without CUDA MPS (no nvidia-cuda-mps-control on PATH): refused before the study
+    bare = tmp_path / "bin"
+    bare.mkdir()
+    for tool in ("awk", "date", "basename", "mkdir", "python3"):
+        if shutil.which(tool):
+            (bare / tool).symlink_to(shutil.which(tool))
+    r = subprocess.run(
+        [shutil.which("bash"), str(script), "studies/smoke.yaml", "100"],
+        cwd=REPO,
+        env={**env, "MPS": "1", "PATH": str(bare), "WORK": str(tmp_path / "work"), "STATE_IN": str(tmp_path / "none")},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and r.stderr.startswith("error: MPS: "), r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bin"]
