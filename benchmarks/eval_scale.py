@@ -3,7 +3,8 @@
 
     python benchmarks/eval_scale.py commands --root DIR --release-src SRC --release-python PY \
         --code CODE [--seeds 0 1 2] [--set cheetah]     # the runs, one shell line each
-    python benchmarks/eval_scale.py collect --root DIR --set cheetah --out RESULT.json
+    python benchmarks/eval_scale.py bodies --root DIR          # our bodies in the release's format
+    python benchmarks/eval_scale.py collect --root DIR --set cheetah --out RESULT.json [--merge OLD.json]
 
 `commands` prints the runs of a set, in the order they were made here (one at a time, pinned to
 one core: `taskset -c 1 bash -c "<line>"`): for each seed, the release's evaluator
@@ -13,6 +14,8 @@ an export of the commit measured). `collect` reads what they wrote under DIR (th
 DIR/rel/<body>/<task>-s<seed>/result.json, ours DIR/ours/<preset>/<body>-s<seed>/eval.json) and
 writes per cell (evaluator x body) the per-task max-MA25 returns per seed, the body's score per
 seed (mean over its tasks), and mean +- standard error over the seeds that finished every task.
+`--merge OLD.json` keeps the (seed, task) results of an earlier collection that DIR lacks (a run
+made on a machine since lost), so a set grows over machines; DIR's own results win.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ import sys
 from pathlib import Path
 
 from tame_warp import experiment
+from tame_warp.morphology.release_format import write_release_body
+from tame_warp.runs import load_body
 from tame_warp.table import mean_se
 
 # our task names and the release's env classes, per scenario
@@ -98,6 +103,32 @@ def commands(a: argparse.Namespace) -> list[str]:
     return out
 
 
+def our_body_files() -> dict[str, tuple[str, str]]:
+    """Per release-format file name, the body it holds as our evaluate words give it: (body,
+    scenario)."""
+    files = {}
+    for scenario, bodies in SETS.values():
+        for _, rel_body, words, _ in bodies:
+            if rel_body is None or not rel_body.endswith(".pkl"):
+                continue
+            kv = dict(w.split("=", 1) for w in words.split())
+            files[rel_body] = (kv["body"], kv.get("scenario", scenario))
+    return files
+
+
+def write_bodies(root: Path) -> list[Path]:
+    """Write every set's bodies of ours in the release's format under root/bodies (run
+    directories are named from the repository's root)."""
+    (root / "bodies").mkdir(parents=True, exist_ok=True)
+    repo = Path(__file__).resolve().parents[1]
+    written = []
+    for name, (spec, scenario) in our_body_files().items():
+        where = repo / spec
+        body = load_body(where if where.is_dir() else spec, scenario)[0]
+        written.append(write_release_body(body, root / "bodies" / name))
+    return written
+
+
 def collect(a: argparse.Namespace) -> dict:
     scenario, bodies = SETS[a.set]
     root = Path(a.root)
@@ -107,12 +138,18 @@ def collect(a: argparse.Namespace) -> dict:
             _release_cell(cells, root / folder / label, evaluator, label, rel_body, scenario)
         for preset, evaluator in OUR_RUNS.items():
             _our_cell(cells, root / "ours" / preset, evaluator, label, words, name, scenario)
+    notes: list[str] = []
+    if getattr(a, "merge", None):
+        earlier = json.loads(Path(a.merge).read_text())
+        cells = merge_cells(cells, earlier["cells"], scenario)
+        notes = earlier.get("notes", []) + [f"merged with the results of {earlier.get('provenance', {}).get('utc')}"]
     return {
         "set": a.set,
         "scenario": scenario,
         "machine": f"{platform.machine()}, {_cpu()}, one core (taskset -c 1), one torch thread",
         "git_commit": _commit(),
         "cells": cells,
+        "notes": notes,
     }
 
 
@@ -121,6 +158,8 @@ RELEASE_RUNS = {"rel": "release (SB3 PPO)", "rel_sep": "release, SB3 with separa
 OUR_RUNS = {
     "rsl": "ours (rsl-rl, ppo=rsl)",
     "paper": "ours (rsl-rl, ppo=paper)",
+    # ppo=paper before it drew SB3's minibatches (f7f857d: rsl-rl's one permutation, 8 x 125)
+    "paper_rsl_minibatches": "ours, ppo=paper with rsl-rl's minibatches (f7f857d)",
     "paper_separate": "ours, ppo=paper without the shared trunk (diagnostic)",
 }
 
@@ -172,6 +211,31 @@ def _our_cell(cells: list, where: Path, evaluator: str, label: str, words, name:
                 meta[seed]["source"] = (d / "SOURCE.txt").read_text().strip()
     if per_seed:
         cells.append(_cell(evaluator, label, words, scenario, per_seed, meta))
+
+
+def merge_cells(new: list[dict], old: list[dict], scenario: str) -> list[dict]:
+    """The cells of `new` with every (seed, task) result of `old` that `new` lacks; new wins."""
+    names = {t for t, _ in TASKS[scenario]}
+    merged: dict[tuple[str, str], tuple[str, dict, dict]] = {}
+    for cells in (old, new):
+        for c in cells:
+            key = (c["evaluator"], c["body"])
+            _, per_seed, meta = merged.setdefault(key, (c["body_arg"], {}, {}))
+            merged[key] = (c["body_arg"], per_seed, meta)
+            fresh: dict[int, dict] = {}
+            for t, v in c["tasks"].items():
+                for s, x in v["seeds"].items():
+                    fresh.setdefault(int(s), {})[t] = x
+            for s, tasks in fresh.items():
+                run = c["runs"].get(str(s), {})
+                for t, x in tasks.items():
+                    per_seed.setdefault(s, {})[t] = x
+                    if t in run:
+                        meta.setdefault(s, {})[t] = run[t]
+                for k, v in run.items():  # the run's own keys (ppo, experiment, source)
+                    if k not in names:
+                        meta.setdefault(s, {})[k] = v
+    return [_cell(ev, label, arg, scenario, ps, mt) for (ev, label), (arg, ps, mt) in merged.items()]
 
 
 def _cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, meta: dict) -> dict:
@@ -270,10 +334,16 @@ def main() -> None:
     k.add_argument("--root", required=True)
     k.add_argument("--set", choices=sorted(SETS), default="cheetah")
     k.add_argument("--out", required=True)
+    k.add_argument("--merge", help="an earlier collection of the set whose results the root lacks")
     k.add_argument("--gap", action="store_true", help="also print the cheetah's gap, step by step")
+    b = sub.add_parser("bodies")
+    b.add_argument("--root", required=True)
     a = ap.parse_args()
     if a.cmd == "commands":
         print("\n".join(commands(a)))
+        return
+    if a.cmd == "bodies":
+        print("\n".join(str(p) for p in write_bodies(Path(a.root))))
         return
     result = collect(a)
     result["provenance"] = experiment.provenance(sys.argv)

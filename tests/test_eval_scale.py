@@ -8,6 +8,7 @@ shared/release/README.md says how to build it); the round trip through it is ski
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -15,6 +16,7 @@ import pickle
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -24,17 +26,21 @@ import torch
 from tame_warp.evaluate import config_from_words
 from tame_warp.evaluate import tasks as T
 from tame_warp.evaluate.env import BodyVecEnv
-from tame_warp.evaluate.ppo import PPOConfig, construct_algorithm, paper_ppo, run_ppo
+from tame_warp.evaluate.ppo import PPOConfig, construct_algorithm, paper_ppo, run_ppo, sb3_minibatch_indices
 from tame_warp.morphology import Morphology, MorphologyError, cheetah, reacher, sample
 from tame_warp.morphology.predefined import cheetah_release, reacher_release
 from tame_warp.morphology.release_format import (
     from_release_bytes,
+    read_release_body,
     release_body_bytes,
     release_kwargs,
     write_release_body,
 )
+from tame_warp.runs import load_body
 from tame_warp.scenarios import ConfigError, load_scenario
 from tame_warp.scene import body_model
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +57,7 @@ def test_paper_preset_reaches_rsl_rl(one_cheetah_world):
     alg = construct_algorithm(one_cheetah_world, cfg.rsl_cfg())
     # read back from rsl-rl's objects, not from our config
     assert alg.storage.num_envs == 1 and alg.storage.num_transitions_per_env == 1000
-    assert alg.num_learning_epochs == 8 and alg.num_mini_batches == 8  # 1000 / 8 = 125 a minibatch
+    assert alg.num_learning_epochs == 8 and alg.num_mini_batches == 8  # 1000 in 128s: 7 + 1 of 104
     assert alg.learning_rate == pytest.approx(3e-4) and alg.schedule == "fixed"
     assert all(g["lr"] == pytest.approx(3e-4) for g in alg.optimizer.param_groups)
     assert (alg.gamma, alg.lam, alg.clip_param) == pytest.approx((0.99, 0.95, 0.2))
@@ -108,9 +114,45 @@ def test_paper_preset_keeps_lr_fixed_and_does_not_bootstrap_time_outs(one_cheeta
     assert rsl.episodes == 1
 
 
+def test_paper_preset_draws_sb3s_minibatches(one_cheetah_world):
+    """SB3 0.8's order: every epoch a fresh permutation of the 1000 steps, seven minibatches of
+    128 and one of the 104 left (rsl-rl's own: one permutation reused by every epoch)."""
+    env = one_cheetah_world
+    _, alg = run_ppo(env, paper_ppo().rsl_cfg(), 1000, seed=0)  # one rollout and update through it
+    st = alg.storage
+    # the rollout's observations overwritten to say which step they were
+    st.observations["policy"][:] = torch.arange(1000, dtype=torch.float32).view(1000, 1, 1)
+    torch.manual_seed(3)
+    batches = list(st.mini_batch_generator(alg.num_mini_batches, alg.num_learning_epochs))
+    sizes = [b.observations["policy"].shape[0] for b in batches]
+    assert sizes == [128] * 7 + [104] + [128] * 7 + [104] + ([128] * 7 + [104]) * 6
+    epochs = [torch.cat([b.observations["policy"][:, 0] for b in batches[8 * e : 8 * e + 8]]).long() for e in range(8)]
+    for order in epochs:  # each epoch covers every step exactly once
+        assert torch.equal(order.sort().values, torch.arange(1000))
+    assert not torch.equal(epochs[0], epochs[1])  # and is reshuffled
+    # the other fields come from the same steps
+    b = batches[3]
+    assert torch.equal(b.actions, st.actions.flatten(0, 1)[b.observations["policy"][:, 0].long()])
+    # rsl-rl's own generator, for contrast: the same order every epoch
+    _, plain = run_ppo(env, PPOConfig(**{**paper_ppo().__dict__, "minibatch_size": 0}).rsl_cfg(), 1000, seed=0)
+    plain.storage.observations["policy"][:] = torch.arange(1000, dtype=torch.float32).view(1000, 1, 1)
+    pb = list(plain.storage.mini_batch_generator(8, 8))
+    assert [x.observations["policy"].shape[0] for x in pb] == [125] * 64
+    assert torch.equal(pb[0].observations["policy"], pb[8].observations["policy"])
+
+
+def test_sb3_minibatch_indices_split_as_sb3():
+    idx = sb3_minibatch_indices(300, 128, 2, generator=torch.Generator().manual_seed(0))
+    assert [len(i) for i in idx] == [128, 128, 44, 128, 128, 44]
+    assert torch.equal(torch.cat(idx[:3]).sort().values, torch.arange(300))
+
+
 def test_preset_keys_given_beside_it_win_and_bad_values_are_refused():
     cfg = config_from_words(["body=cheetah", "ppo=paper", "lr=1e-4", "envs=2"]).ppo
     assert cfg.lr == pytest.approx(1e-4) and cfg.envs == 2 and cfg.schedule == "fixed" and cfg.epochs == 8
+    assert cfg.minibatch_size == 128 and cfg.num_minibatches() == 16  # 2 x 1000 steps in 128s
+    given = config_from_words(["body=cheetah", "ppo=paper", "minibatches=4"]).ppo
+    assert given.minibatch_size == 0 and given.num_minibatches() == 4  # rsl-rl's equal split, as asked
     assert config_from_words(["body=cheetah"]).ppo == PPOConfig()  # the default stays rsl-rl's
     with pytest.raises(ConfigError, match="ppo: 'sb3' is not one of rsl, paper"):
         config_from_words(["body=cheetah", "ppo=sb3"])
@@ -300,3 +342,39 @@ def test_the_study_yaml_selects_the_preset_per_scenario():
     assert ppo_2d == paper_ppo() and ppo_reach == PPOConfig()
     with pytest.raises(ConfigError, match="eval.ppo: 'sb3' is not one of rsl, paper"):
         study.plan(study.parse_study({"scenarios": ["2d"], "algos": ["human"], "eval": {"ppo": "sb3"}}))
+
+
+def _eval_scale():
+    spec = importlib.util.spec_from_file_location("eval_scale", ROOT / "benchmarks" / "eval_scale.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_eval_scale_merge_keeps_an_earlier_machines_seeds_and_lets_the_new_win():
+    es = _eval_scale()
+
+    def cell(per_seed: dict) -> dict:
+        meta = {s: {t: {"episodes": 1} for t in v} | {"ppo": "paper"} for s, v in per_seed.items()}
+        return es._cell("ours", "b", "body=b", "reach", per_seed, meta)
+
+    old = [cell({0: {"reach": 10.0}, 1: {"reach": 20.0}})]
+    new = [cell({1: {"reach": 30.0}, 2: {"reach": 50.0}})]
+    (m,) = es.merge_cells(new, old, "reach")
+    assert m["tasks"]["reach"]["seeds"] == {0: 10.0, 1: 30.0, 2: 50.0}
+    assert m["score"]["mean"] == pytest.approx(30.0) and m["score"]["se"] == pytest.approx(20.0 / math.sqrt(3))
+    assert m["runs"]["0"] == {"reach": {"episodes": 1}, "ppo": "paper"}
+    # what a collection wrote and read back merges to itself
+    again = json.loads(json.dumps(new))
+    assert json.loads(json.dumps(es.merge_cells(again, again, "reach"))) == again
+
+
+def test_eval_scale_writes_every_sets_body_of_ours(tmp_path):
+    es = _eval_scale()
+    written = {p.name: p for p in es.write_bodies(tmp_path)}
+    pkls = {b[1] for _, bodies in es.SETS.values() for b in bodies if b[1] and b[1].endswith(".pkl")}
+    assert set(written) == pkls
+    for name, (spec, scenario) in es.our_body_files().items():
+        where = ROOT / spec
+        want = load_body(where if where.is_dir() else spec, scenario)[0]
+        _same_tree(read_release_body(written[name], want.scenario), want)

@@ -42,8 +42,8 @@ class PPOConfig:
     ppo: str = key(
         "rsl",
         "PPO settings: `rsl` (rsl-rl's for many worlds: the keys below) or `paper` (the paper's SB3 "
-        "PPO on one env: n_steps 1000, 8 minibatches, 8 epochs, lr 3e-4 fixed, no observation "
-        "normalisation; keys given beside it override it)",
+        "PPO on one env: n_steps 1000, minibatches of 128 reshuffled every epoch, 8 epochs, lr 3e-4 "
+        "fixed, no observation normalisation; keys given beside it override it)",
         choices=PPO_PRESETS,
     )
     envs: int = key(64, 'parallel worlds (see "How many worlds" below)', lo=1, hi=65536)
@@ -78,6 +78,16 @@ class PPOConfig:
     adam_eps: float = 1e-8
     ortho_init: bool = False
     std_type: str = "scalar"
+    # SB3's minibatches: a fresh permutation every epoch, cut into minibatches of this many steps
+    # and a last one of the rest (SB3 0.8's batch_size). 0: rsl-rl's, one permutation for all
+    # epochs cut into `minibatches` equal parts (the remainder unused).
+    minibatch_size: int = 0
+
+    def num_minibatches(self) -> int:
+        """Minibatches per epoch, as rsl-rl's loss averages count them."""
+        if self.minibatch_size:
+            return math.ceil(self.envs * self.steps_per_env / self.minibatch_size)
+        return self.minibatches
 
     def rsl_cfg(self) -> dict:
         mlp = {
@@ -92,7 +102,7 @@ class PPOConfig:
             "algorithm": {
                 "class_name": "PPO",
                 "num_learning_epochs": self.epochs,
-                "num_mini_batches": self.minibatches,
+                "num_mini_batches": self.num_minibatches(),
                 "clip_param": self.clip,
                 "gamma": self.gamma,
                 "lam": self.lam,
@@ -118,6 +128,7 @@ class PPOConfig:
             # what `construct_algorithm` and `run_ppo` do around rsl-rl (not rsl-rl's keys)
             "bootstrap_timeouts": self.bootstrap_timeouts,
             "sb3_model": {"shared_trunk": self.shared_trunk, "adam_eps": self.adam_eps, "ortho_init": self.ortho_init},
+            "sb3_minibatch_size": self.minibatch_size,
         }
 
 
@@ -127,9 +138,9 @@ def paper_ppo() -> PPOConfig:
     and SB3's defaults gamma 0.99, gae_lambda 0.95, clip 0.2, vf_coef 0.5, max_grad_norm 0.5,
     tanh, log_std 0, no value clipping, advantages normalised per minibatch) on rsl-rl.
 
-    One world, so the episodes finish one after another as in SB3's single env. rsl-rl splits a
-    batch into equal minibatches: 1000 steps in 8 make minibatches of 125 where SB3 takes seven of
-    128 and one of 104. SB3 0.8's net_arch [256, 256] is one trunk shared by the policy and the
+    One world, so the episodes finish one after another as in SB3's single env. Minibatches as
+    SB3's (`minibatch_size` 128, `sb3_minibatches`): each epoch reshuffles the 1000 steps into
+    seven of 128 and one of 104. SB3 0.8's net_arch [256, 256] is one trunk shared by the policy and the
     value head, clipped as one gradient: `construct_algorithm` ties rsl-rl's actor and critic
     into that (`shared_trunk`)."""
     return PPOConfig(
@@ -157,6 +168,7 @@ def paper_ppo() -> PPOConfig:
         adam_eps=1e-5,
         ortho_init=True,
         std_type="log",
+        minibatch_size=128,
     )
 
 
@@ -165,6 +177,8 @@ def with_preset(cfg: PPOConfig, given: set[str]) -> PPOConfig:
     if cfg.ppo == "rsl":
         return cfg
     base = paper_ppo()
+    if "minibatches" in given:  # the user's count of equal minibatches, rsl-rl's way
+        base = dataclasses.replace(base, minibatch_size=0)
     return dataclasses.replace(base, **{k: getattr(cfg, k) for k in given if k != "ppo"})
 
 
@@ -188,11 +202,56 @@ def construct_algorithm(env: BodyVecEnv, rsl: dict):
     from rsl_rl.algorithms import PPO
 
     sb3 = dict(rsl.get("sb3_model") or {})
-    rsl = {k: v for k, v in rsl.items() if k not in ("bootstrap_timeouts", "sb3_model")}  # ours, not rsl-rl's
+    size = int(rsl.get("sb3_minibatch_size") or 0)
+    ours = ("bootstrap_timeouts", "sb3_model", "sb3_minibatch_size")  # what we do around rsl-rl
+    rsl = {k: v for k, v in rsl.items() if k not in ours}
     with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints both models
         alg = PPO.construct_algorithm(env.get_observations(), env, rsl, env.device)
     sb3_actor_critic(alg, **sb3)
+    if size:
+        sb3_minibatches(alg, size)
     return alg
+
+
+def sb3_minibatch_indices(n: int, size: int, epochs: int, generator=None) -> list:
+    """SB3's minibatch order over a batch of `n` steps: per epoch a fresh permutation, cut into
+    minibatches of `size` and a last one of the rest. -> one index tensor per minibatch."""
+    import torch
+
+    out = []
+    for _ in range(epochs):
+        perm = torch.randperm(n, generator=generator)
+        out += list(torch.split(perm, size))
+    return out
+
+
+def sb3_minibatches(alg, size: int) -> None:
+    """Make the feed-forward minibatches of rsl-rl's PPO `alg` SB3's (`sb3_minibatch_indices`),
+    in place: its storage's generator is replaced by one over the same flattened rollout."""
+    storage = alg.storage
+    Batch = type(storage).Batch
+
+    def generator(num_mini_batches: int, num_epochs: int = 8):
+        n = storage.num_envs * storage.num_transitions_per_env
+        if num_mini_batches != -(-n // size):
+            raise ValueError(f"minibatch_size: {n} steps make {-(-n // size)} minibatches, not {num_mini_batches}")
+        flat = {
+            "observations": storage.observations.flatten(0, 1),
+            "actions": storage.actions.flatten(0, 1),
+            "values": storage.values.flatten(0, 1),
+            "advantages": storage.advantages.flatten(0, 1),
+            "returns": storage.returns.flatten(0, 1),
+            "old_actions_log_prob": storage.actions_log_prob.flatten(0, 1),
+        }
+        params = tuple(p.flatten(0, 1) for p in storage.distribution_params)
+        for idx in sb3_minibatch_indices(n, size, num_epochs):
+            idx = idx.to(storage.device)
+            yield Batch(
+                **{k: v[idx] for k, v in flat.items()},
+                old_distribution_params=tuple(p[idx] for p in params),
+            )
+
+    storage.mini_batch_generator = generator
 
 
 def sb3_actor_critic(alg, shared_trunk: bool = False, adam_eps: float = 1e-8, ortho_init: bool = False) -> None:
@@ -427,6 +486,8 @@ __all__ = [
     "construct_algorithm",
     "max_moving_average",
     "paper_ppo",
+    "sb3_minibatch_indices",
+    "sb3_minibatches",
     "policy_rollout",
     "run_ppo",
     "sb3_actor_critic",
