@@ -13,6 +13,9 @@
 #   STATE_IN  a folder holding a pack (state.manifest.json, state.partNN) from an earlier call;
 #             default .gpustate (carried in), unused when it holds no manifest
 #   RECORD    a committed record whose finished cells the study skips; default studies/record/<name>
+#   EVOLVED   committed records (space-separated) whose finished evolutions the study evaluates
+#             without evolving them again (`shipping restore-evolved`: same evolution, any eval);
+#             e.g. studies/record/gpu_paper_envs512, whose 512-world scores were null; default none
 #   WORK      where the study folder lives on this machine; default /tmp/gpu_study/<name>
 #   MARGIN    seconds kept for stopping, packing and the record; default 60
 #   PYTHON    default python3
@@ -67,6 +70,9 @@ fi
 if [ -d "$record/runs" ]; then  # cells finished elsewhere (another machine, the CPU) are not redone
     $py -m tame_warp.shipping restore "$record" "$yaml" "out=$work" "$@" || exit 2
 fi
+for evolved in ${EVOLVED:-}; do  # evolutions finished elsewhere: only their evaluation is left
+    $py -m tame_warp.shipping restore-evolved "$evolved" "$yaml" "out=$work" "$@" || exit 2
+done
 
 # the study in a session of its own, so that it and every Ray process it starts can be found and killed
 setsid $py -u -m tame_warp.study "$yaml" "out=$work" "$@" >>"$log" 2>&1 &

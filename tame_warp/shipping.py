@@ -4,6 +4,7 @@
     python -m tame_warp.shipping unpack <in dir> <study dir>
     python -m tame_warp.shipping record <study dir> <record dir>
     python -m tame_warp.shipping restore <record dir> <study.yaml> [key=value ...]
+    python -m tame_warp.shipping restore-evolved <record dir> <study.yaml> [key=value ...]
 
 A GPU call lasts at most 10 minutes and brings back at most 8 files of 16 MiB (docs/results.md,
 "Runs across device calls"). `pack` writes what the study needs to resume or skip each cell as
@@ -24,7 +25,11 @@ naming the largest files.
 config, study.json; no checkpoints) and the study's resolved YAML and status into a folder meant
 to be committed (studies/record/<study>/); `python -m tame_warp.table <record dir>` reads it, and
 `restore` copies its finished cells into the study folder a YAML names, where the study skips
-them (`tame_warp.runs.is_finished`). Bad input: one line `error: <field>: <allowed>`, exit 2.
+them (`tame_warp.runs.is_finished`). `restore-evolved` copies only the finished *evolutions* of
+a record's cells (their `evolved.json` and the files beside it, not their `eval/`) into a study
+that plans them with the same evolution and perhaps another `eval` (more worlds, another PPO):
+the study then evaluates those bodies without evolving them again. Bad input: one line
+`error: <field>: <allowed>`, exit 2.
 """
 
 from __future__ import annotations
@@ -546,9 +551,59 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
     return [rd.name for rd in todo]
 
 
+def _evaluation_of(cell: Path):
+    """copytree's ignore for a cell: its evaluation folder and its spec, nothing below them."""
+
+    def ignore(where: str, names: list[str]) -> list[str]:
+        return [n for n in names if Path(where) == cell and n in (RunDir.EVAL, RunDir.CELL)]
+
+    return ignore
+
+
+def restore_evolved(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = ()) -> list[str]:
+    """Copy the finished evolutions of a record's cells (without their evaluation) into the out
+    folder of the study `yaml_path` (+ overrides), which must plan each with the same spec apart
+    from `eval`; the study evaluates them under its own `eval`. Returns the cells copied (a cell
+    whose evolution finished there already is kept as it is)."""
+    from .study import load_study, plan
+
+    src = Path(src)
+    if not StudyDir(src).runs.is_dir():
+        raise ShippingError(f"record_dir: {str(src)!r} is not a record (no {StudyDir.RUNS}/ folder)")
+    cfg = load_study(yaml_path, overrides)
+    specs = {s.id: json.loads(json.dumps(s.to_dict())) for s in plan(cfg)}
+    out = Path(cfg.out)
+    todo = []
+    for rd in (c.path for c in StudyDir(src).cells()):
+        if not RunDir(rd).evolved.is_file() or rd.name not in specs:
+            continue
+        spec = _spec(rd)
+        made = None if spec is None else {k: v for k, v in spec.items() if k != "eval"}
+        planned = {k: v for k, v in specs[rd.name].items() if k != "eval"}
+        if made is None or made != planned:
+            what = f"no {RunDir.CELL}" if made is None else f"another {_first_difference(made, planned)!r}"
+            raise ShippingError(
+                f"record_dir: runs/{rd.name} was evolved with {what} than this study plans; "
+                "restore it into a study with the record's evolution settings"
+            )
+        if not RunDir(StudyDir(out).cell(rd.name).path).evolved.is_file():
+            todo.append(rd)
+    for rd in todo:
+        target = StudyDir(out).cell(rd.name).path
+        tmp = StudyDir(out).runs / f".{rd.name}.restore"
+        shutil.rmtree(tmp, ignore_errors=True)
+        # the evaluation and the cell's spec are the study's to write
+        shutil.copytree(rd, tmp, ignore=_evaluation_of(rd))
+        if target.exists():  # an unfinished attempt there is superseded by the finished evolution
+            shutil.rmtree(target)
+        os.replace(tmp, target)
+    return [rd.name for rd in todo]
+
+
 # ---- the command -----------------------------------------------------------------------------
 
-USAGE = "usage: python -m tame_warp.shipping {pack,unpack,record,restore} ... (see --help)"
+VERBS = ("pack", "unpack", "record", "restore", "restore-evolved")
+USAGE = f"usage: python -m tame_warp.shipping {{{','.join(VERBS)}}} ... (see --help)"
 
 
 @dataclass
@@ -574,8 +629,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if argv else 2
     verb, args = argv[0], argv[1:]
     try:
-        if verb not in ("pack", "unpack", "record", "restore"):
-            raise ShippingError(f"command: {verb!r}; allowed: pack, unpack, record, restore")
+        if verb not in VERBS:
+            raise ShippingError(f"command: {verb!r}; allowed: {', '.join(VERBS)}")
         if len(args) < 2 or (verb in ("unpack", "record") and len(args) != 2):
             raise ShippingError(f"{verb}: expected two folders ({USAGE})")
         if verb == "pack":
@@ -593,9 +648,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif verb == "record":
             cells = record(args[0], args[1])
             print(f"recorded {len(cells)} finished cell(s) in {args[1]}")
-        else:
+        elif verb == "restore":
             cells = restore(args[0], args[1], args[2:])
             print(f"restored {len(cells)} finished cell(s){': ' + ', '.join(cells) if cells else ''}")
+        else:
+            cells = restore_evolved(args[0], args[1], args[2:])
+            print(f"restored {len(cells)} finished evolution(s), to evaluate{': ' + ', '.join(cells) if cells else ''}")
     except (ShippingError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -211,6 +211,41 @@ def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
     assert not (tmp_path / "fourth").exists()
 
 
+def test_restore_evolved_leaves_the_evaluation_to_the_study(tmp_path):
+    _, src = _make_study(tmp_path)
+    rec = tmp_path / "record"
+    shipping.record(src, rec)
+    yaml2 = tmp_path / "other.yaml"
+    yaml2.write_text(YAML)
+    out2 = tmp_path / "more_worlds"
+    # another eval (the 512-world GPU record re-evaluated at 64): the evolution is kept, not its score
+    assert shipping.restore_evolved(rec, yaml2, [f"out={out2}", "eval.envs=1"]) == [DONE]
+    cell = out2 / "runs" / DONE
+    assert (cell / "evolved.json").is_file() and (cell / "best.json").is_file()
+    assert not (cell / "eval").exists() and not (cell / "study.json").exists() and not study.is_finished(cell)
+    want = {k: v for k, v in _files(rec / "runs" / DONE).items() if not k.startswith("eval/") and k != "study.json"}
+    assert _files(cell) == want
+    assert shipping.restore_evolved(rec, yaml2, [f"out={out2}", "eval.envs=1"]) == []  # evolved there: kept
+    # the study evaluates the copied body and evolves nothing
+    cfg = study.load_study(yaml2, [f"out={out2}", "eval.envs=1"])
+    calls: list[str] = []
+    spec = next(s for s in study.plan(cfg) if s.id == DONE)
+    orig_evolve, orig_eval = study._evolve, study._evaluate
+    try:
+        study._evolve = lambda *a, **k: calls.append("evolve")
+        study._evaluate = lambda *a, **k: calls.append("eval") or {"score": 1.0}
+        info = study.run_one(spec, str(cell), "cpu", 1, False)
+    finally:
+        study._evolve, study._evaluate = orig_evolve, orig_eval
+    assert info["ok"] and calls == ["eval"]
+    # another evolution is refused in one line, and nothing is copied
+    with pytest.raises(
+        shipping.ShippingError, match=f"^record_dir: runs/{DONE} was evolved with another 'evolve_words'"
+    ):
+        shipping.restore_evolved(rec, yaml2, [f"out={tmp_path / 'fifth'}", "evolve.generations=4"])
+    assert not (tmp_path / "fifth").exists()
+
+
 @pytest.mark.parametrize(
     "args, field",
     [
@@ -229,6 +264,8 @@ def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
         (["restore", "{tmp}", "{tmp}/s.yaml"], "record_dir"),
         (["restore", "{tmp}/rec", "{tmp}/missing.yaml"], "study"),
         (["restore", "{tmp}/rec", "{tmp}/s.yaml", "seeds=zero"], "seeds"),
+        (["restore-evolved", "{tmp}", "{tmp}/s.yaml"], "record_dir"),
+        (["restore-evolved", "{tmp}/rec"], "restore-evolved"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, field):
