@@ -1,12 +1,10 @@
 config:
   out: studies/paper_cpu
   scenarios:
-  - push
+  - reach
+  - 2d
   algos:
-  - random
-  - human
   - tamr
-  - tame
   seeds:
   - 0
   - 1
@@ -19,7 +17,7 @@ config:
   per_scenario: {}
   device: cpu
   cpus_per_run: 1.0
-  runs_per_gpu: 4
+  runs_per_gpu: 16
   retries: 1
   address: null
   num_cpus: 1
@@ -28,157 +26,85 @@ config:
   video: false
   fresh_worker: true
 runs:
-- id: push-random-s0
-  scenario: push
-  method: random
-  algo: random
-  ablation: null
-  seed: 0
-  evolve_words:
-  - scenario=push
-  - algo=random
-  - seed=0
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: push-random-s1
-  scenario: push
-  method: random
-  algo: random
-  ablation: null
-  seed: 1
-  evolve_words:
-  - scenario=push
-  - algo=random
-  - seed=1
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: push-random-s2
-  scenario: push
-  method: random
-  algo: random
-  ablation: null
-  seed: 2
-  evolve_words:
-  - scenario=push
-  - algo=random
-  - seed=2
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: push-human-s0
-  scenario: push
-  method: human
-  algo: human
-  ablation: null
-  seed: 0
-  evolve_words: null
-  body: reacher
-  eval:
-    envs: 64
-- id: push-human-s1
-  scenario: push
-  method: human
-  algo: human
-  ablation: null
-  seed: 1
-  evolve_words: null
-  body: reacher
-  eval:
-    envs: 64
-- id: push-human-s2
-  scenario: push
-  method: human
-  algo: human
-  ablation: null
-  seed: 2
-  evolve_words: null
-  body: reacher
-  eval:
-    envs: 64
-- id: push-tamr-s0
-  scenario: push
+- id: reach-tamr-s0
+  scenario: reach
   method: tamr
   algo: tamr
   ablation: null
   seed: 0
   evolve_words:
-  - scenario=push
+  - scenario=reach
   - algo=tamr
   - seed=0
   - progress=false
   body: null
   eval:
     envs: 64
-- id: push-tamr-s1
-  scenario: push
+- id: reach-tamr-s1
+  scenario: reach
   method: tamr
   algo: tamr
   ablation: null
   seed: 1
   evolve_words:
-  - scenario=push
+  - scenario=reach
   - algo=tamr
   - seed=1
   - progress=false
   body: null
   eval:
     envs: 64
-- id: push-tamr-s2
-  scenario: push
+- id: reach-tamr-s2
+  scenario: reach
   method: tamr
   algo: tamr
   ablation: null
   seed: 2
   evolve_words:
-  - scenario=push
+  - scenario=reach
   - algo=tamr
   - seed=2
   - progress=false
   body: null
   eval:
     envs: 64
-- id: push-tame-s0
-  scenario: push
-  method: tame
-  algo: tame
+- id: 2d-tamr-s0
+  scenario: 2d
+  method: tamr
+  algo: tamr
   ablation: null
   seed: 0
   evolve_words:
-  - scenario=push
-  - algo=tame
+  - scenario=2d
+  - algo=tamr
   - seed=0
   - progress=false
   body: null
   eval:
     envs: 64
-- id: push-tame-s1
-  scenario: push
-  method: tame
-  algo: tame
+- id: 2d-tamr-s1
+  scenario: 2d
+  method: tamr
+  algo: tamr
   ablation: null
   seed: 1
   evolve_words:
-  - scenario=push
-  - algo=tame
+  - scenario=2d
+  - algo=tamr
   - seed=1
   - progress=false
   body: null
   eval:
     envs: 64
-- id: push-tame-s2
-  scenario: push
-  method: tame
-  algo: tame
+- id: 2d-tamr-s2
+  scenario: 2d
+  method: tamr
+  algo: tamr
   ablation: null
   seed: 2
   evolve_words:
-  - scenario=push
-  - algo=tame
+  - scenario=2d
+  - algo=tamr
   - seed=2
   - progress=false
   body: null
