@@ -60,8 +60,16 @@ def version_for(scenario: str | None) -> str:
 
 
 def environment(scenario: str | None = None) -> dict[str, Any]:
-    """The record a run directory keeps: {"version", "python", "packages": {name: version}}."""
-    return {"version": version_for(scenario), "python": platform.python_version(), "packages": dict(_packages())}
+    """The record a run directory keeps: {"version", "python", "packages": {name: version},
+    "machine"}. The machine is recorded, not enforced: torch's float kernels differ between CPUs
+    (AVX-512 and AVX2 sum in other orders), so a PPO run re-made elsewhere at the same seed and
+    code need not repeat its bits; the machine is the first thing to compare."""
+    return {
+        "version": version_for(scenario),
+        "python": platform.python_version(),
+        "packages": dict(_packages()),
+        "machine": machine(),
+    }
 
 
 COMMIT_ENV = "TAME_WARP_COMMIT"
@@ -108,20 +116,25 @@ def provenance(argv: list[str] | None = None, runner: str = "python") -> dict[st
     }
 
 
-def machine() -> str:
-    """The CPU's model and core count, and the GPU's name where this process already uses torch
-    with CUDA (nothing is imported to ask)."""
+def machine(cpuinfo: str | None = None) -> str:
+    """The CPU's model, core count and widest vector unit (AVX-512 or AVX2: they round torch's
+    sums differently), and the GPU's name where this process already uses torch with CUDA
+    (nothing is imported to ask). `cpuinfo`: /proc/cpuinfo's text (default: read it)."""
     import os
 
-    cpu = platform.processor() or platform.machine()
+    cpu, isa = platform.processor() or platform.machine(), ""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+        lines = (Path("/proc/cpuinfo").read_text() if cpuinfo is None else cpuinfo).splitlines()
     except OSError:
-        pass
-    out = f"{cpu}, {os.cpu_count()} cores"
+        lines = []
+    model = next((ln for ln in lines if ln.startswith("model name")), None)
+    flags = next((ln for ln in lines if ln.startswith("flags")), None)
+    if model is not None:
+        cpu = model.split(":", 1)[1].strip()
+    if flags is not None:
+        have = set(flags.split(":", 1)[1].split())
+        isa = "AVX-512" if "avx512f" in have else "AVX2" if "avx2" in have else ""
+    out = f"{cpu}, {os.cpu_count()} cores" + (f", {isa}" if isa else "")
     torch = sys.modules.get("torch")
     if torch is not None and torch.cuda.is_available():
         out += f", {torch.cuda.get_device_name(0)}"

@@ -100,10 +100,21 @@ def test_a_run_records_its_experiment_and_resumes(run_dir, capsys):
         assert made["version"] == CURRENT
         assert set(made["packages"]) == set(experiment.PACKAGES) and made["packages"]["mujoco"]
         assert made["python"]
+        assert made["machine"] == experiment.machine()  # recorded, not enforced
     assert "experiment" in (run_dir / "config.yaml").read_text()
     capsys.readouterr()
     assert evolve.main([f"out={run_dir}", "resume=true", "progress=false"]) == 0
     assert "experiment version" not in capsys.readouterr().err
+
+
+def test_machine_names_the_cpu_and_its_vector_unit():
+    xeon = "model name\t: Intel(R) Xeon(R) Processor\nflags\t: fpu sse avx2 avx512f avx512bw\n"
+    epyc = "model name\t: AMD EPYC\nflags\t: fpu sse avx avx2\nmodel name\t: AMD EPYC\n"
+    assert experiment.machine(xeon).startswith("Intel(R) Xeon(R) Processor, ") and experiment.machine(xeon).endswith(
+        " cores, AVX-512"
+    )
+    assert experiment.machine(epyc).startswith("AMD EPYC, ") and experiment.machine(epyc).endswith(" cores, AVX2")
+    assert " cores" in experiment.machine("") and "AVX" not in experiment.machine("")
 
 
 def test_resume_of_another_version_is_refused_in_one_line(run_dir, capsys):
