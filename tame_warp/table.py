@@ -1,6 +1,6 @@
 """Results tables of a study in the paper's Table 1 layout, next to the paper's numbers.
 
-    python -m tame_warp.table <study dir> [out=<dir>]
+    python -m tame_warp.table <study dir> [out=<dir>] [beside=[<dir>,...]]
 
 Reads every run directory under `<study dir>/runs/` (or `<study dir>` itself), recognises each
 run's method and ablation from its own files (config.yaml of the evolution: algo, primitive,
@@ -10,6 +10,8 @@ config.yaml whose body is the cheetah or the reacher is the "Human" design), and
 `results.png` (Table 1 as bars per scenario, ours beside the paper's, each with its standard
 error). A cell is mean +- standard error over seeds (n = runs with a score); cells without runs are
 empty. results.md also ranks the evolved bodies' TAME fitness against their PPO scores (Spearman).
+`beside` adds "Table 1 by record": each cell of this study and of other studies or records (a CPU
+record and a GPU one, say) in a column of its own, with its hours a run and its devices.
 """
 
 from __future__ import annotations
@@ -54,9 +56,25 @@ class TableArgs:
         text="any",
         refine=_non_empty,
     )
+    beside: list[str] = key(
+        (),
+        "other study folders or records, each a column of results.md's 'Table 1 by record'",
+        shown="none",
+        text="any",
+        convert=lambda where, v: _folders(where, v),
+    )
 
 
 KEYS = specs(TableArgs)
+
+
+def _folders(where: str, value: Any) -> list[str]:
+    items = [] if value is None else [value] if isinstance(value, str) else list(value)
+    for v in items:
+        if not Path(str(v)).is_dir():
+            raise ConfigError(f"{where}: {str(v)!r} is not a directory (a study folder or a record)")
+    return [str(v) for v in items]
+
 
 ENVS = ("cheetah", "2d", "3d", "reach", "push")
 METHODS = ("tame", "tamr", "random", "nge", "nge_prune", "human")
@@ -528,15 +546,46 @@ def _hours(h: float | None) -> str:
     return f"{h:.2f}" if h >= 0.1 else f"{h:.3f}"
 
 
-def write(study: str | Path, out: str | Path | None = None) -> list[Path]:
-    """Write results.md, results.csv, runs.csv and results.png into `out` (default: the study folder)."""
+def by_record(studies: Sequence[Path]) -> str:
+    """Table 1 with a column per study or record: each cell mean ± s.e. (n), the hours of a run
+    (evolution + evaluation, each run's own wall time) and its devices, then the paper's."""
+    per = [{(c["env"], c["method"]): c for c in cells(collect(s)) if c["table"] == "table1"} for s in studies]
+    keys = [k for k in per[0] if any(p.get(k, {}).get("finished") for p in per)]
+    out = [
+        "| env | method | " + " | ".join(f"`{s}`" for s in studies) + " | paper |",
+        "|---|---|" + "---|" * (len(studies) + 1),
+    ]
+    for env, m in keys:
+        cols = []
+        for p in per:
+            c = p.get((env, m))
+            if not c or not c["finished"]:
+                cols.append("")
+                continue
+            hours = (c["evolve_hours"] or 0.0) + (c["eval_hours"] or 0.0)
+            cols.append(f"{_cell(c['mean'], c['se'], c['n'], c['finished'])}; {_hours(hours)} h; {c['devices']}")
+        out.append(f"| {env} | {_label(m)} | " + " | ".join(cols) + f" | {_paper(PAPER.get(env, {}).get(m))} |")
+    return "\n".join(out)
+
+
+def write(study: str | Path, out: str | Path | None = None, beside: Sequence[str | Path] = ()) -> list[Path]:
+    """Write results.md, results.csv, runs.csv and results.png into `out` (default: the study
+    folder); with `beside`, results.md ends with Table 1 by record (`by_record`)."""
     study = Path(study)
     out = Path(out) if out is not None else study
     out.mkdir(parents=True, exist_ok=True)
     runs = collect(study)
     rows = cells(runs)
     where = StudyDir(out)
-    atomic_write_text(where.results_md, markdown(study, runs, rows))
+    md = markdown(study, runs, rows)
+    if beside:
+        md = md.rstrip("\n") + (
+            "\n\n## Table 1 by record\n\nEach cell: mean ± standard error over seeds (n); hours a run "
+            "(evolution + evaluation, as each run timed itself); devices. Then the paper's.\n\n"
+            + by_record([study, *(Path(b) for b in beside)])
+            + "\n"
+        )
+    atomic_write_text(where.results_md, md)
     paths = [where.results_md]
     for path, data in ((where.results_csv, rows), (where.runs_csv, [_run_row(r) for r in runs])):
         atomic_write_text(path, _csv(data))
@@ -576,7 +625,7 @@ def _run(words: list[str]) -> int:
     a = parse_words(TableArgs, words, positional="study")
     if a.study is None or not Path(a.study).is_dir():
         raise ConfigError(f"study: {a.study!r} is not a directory (a study folder, e.g. studies/reduced)")
-    paths = write(Path(a.study), a.out)
+    paths = write(Path(a.study), a.out, a.beside)
     print("\n".join(str(p) for p in paths))
     return 0
 

@@ -1,8 +1,10 @@
-"""tame_warp.table's figure and its fitness-against-score rank correlation (issue 33)."""
+"""tame_warp.table's figure, its fitness-against-score rank correlation and Table 1 by record (issue 33)."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -86,3 +88,26 @@ def test_figure_has_a_panel_per_scenario_and_bars_for_ours_and_the_paper(monkeyp
     methods = len(table.METHODS)
     assert np.isnan(heights[:methods]).all()  # ours: nothing run
     assert heights[methods:] == pytest.approx([table.PAPER["reach"].get(m, (np.nan,))[0] for m in table.METHODS])
+
+
+def test_table_1_by_record_puts_each_record_in_a_column(tmp_path):
+    cpu, gpu = tmp_path / "cpu", tmp_path / "gpu"
+    for s, sc in enumerate([100.0, 300.0]):
+        _run(cpu, f"2d-tame-s{s}", "tame", "2d", s, 1.0, sc)
+    _run(gpu, "2d-tame-s0", "tame", "2d", 0, 1.0, 50.0)
+    _run(gpu, "cheetah-tame-s0", "tame", "cheetah", 0, 1.0, 7.0)
+    md = table.by_record([cpu, gpu])
+    rows = {tuple(c.strip() for c in ln.strip("|").split("|")[:2]): ln for ln in md.splitlines()[2:]}
+    assert set(rows) == {("cheetah", "TAME"), ("2d", "TAME")}  # cells no record has are left out
+    cells = [c.strip() for c in rows[("2d", "TAME")].strip("|").split("|")]
+    assert cells[2].startswith("200 ± 100 (2); ") and cells[3].startswith("50.0 (1); ") and cells[4] == "700 ± 43"
+    assert [c.strip() for c in rows[("cheetah", "TAME")].strip("|").split("|")][2] == ""
+    # from the command: beside= adds the section; a folder that is not there is refused in one line
+    assert table.main([str(cpu), f"beside=[{gpu}]", f"out={tmp_path / 'out'}"]) == 0
+    assert "## Table 1 by record" in (tmp_path / "out" / "results.md").read_text()
+    r = subprocess.run(
+        [sys.executable, "-m", "tame_warp.table", str(cpu), f"beside=[{tmp_path / 'nowhere'}]"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and r.stderr.strip().startswith("error: beside: "), r.stderr
