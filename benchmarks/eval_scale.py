@@ -146,7 +146,7 @@ def collect(a: argparse.Namespace) -> dict:
     return {
         "set": a.set,
         "scenario": scenario,
-        "machine": f"{platform.machine()}, {_cpu()}, one core (taskset -c 1), one torch thread",
+        "machine": f"{platform.machine()}, {_cpu()}, one core a run (taskset), one torch thread",
         "git_commit": _commit(),
         "cells": cells,
         "notes": notes,
