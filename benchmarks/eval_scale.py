@@ -285,7 +285,8 @@ def table(result: dict) -> str:
     def f(m: float | None, se: float | None) -> str:
         if m is None:
             return "-"
-        return f"{m:.0f}" if se is None else f"{m:.0f} ± {se:.0f}"
+        d = 0 if abs(m) >= 100 else 1  # reach's returns are tens, the cheetah's thousands
+        return f"{m:.{d}f}" if se is None else f"{m:.{d}f} ± {se:.{d}f}"
 
     for c in result["cells"]:
         seeds = ",".join(str(s) for s in c["score"]["seeds"]) or "-"
