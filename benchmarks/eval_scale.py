@@ -181,7 +181,7 @@ def _release_cell(cells: list, where: Path, evaluator: str, label: str, rel_body
                     "net_arch": r.get("net_arch"),
                 }
     if per_seed:
-        cells.append(_cell(evaluator, label, rel_body, scenario, per_seed, meta))
+        cells.append(make_cell(evaluator, label, rel_body, scenario, per_seed, meta))
 
 
 def _our_cell(cells: list, where: Path, evaluator: str, label: str, words, name: str, scenario: str) -> None:
@@ -210,7 +210,7 @@ def _our_cell(cells: list, where: Path, evaluator: str, label: str, words, name:
             if (d / "SOURCE.txt").is_file():  # made elsewhere or stopped early: what it is
                 meta[seed]["source"] = (d / "SOURCE.txt").read_text().strip()
     if per_seed:
-        cells.append(_cell(evaluator, label, words, scenario, per_seed, meta))
+        cells.append(make_cell(evaluator, label, words, scenario, per_seed, meta))
 
 
 def merge_cells(new: list[dict], old: list[dict], scenario: str) -> list[dict]:
@@ -235,10 +235,10 @@ def merge_cells(new: list[dict], old: list[dict], scenario: str) -> list[dict]:
                 for k, v in run.items():  # the run's own keys (ppo, experiment, source)
                     if k not in names:
                         meta.setdefault(s, {})[k] = v
-    return [_cell(ev, label, arg, scenario, ps, mt) for (ev, label), (arg, ps, mt) in merged.items()]
+    return [make_cell(ev, label, arg, scenario, ps, mt) for (ev, label), (arg, ps, mt) in merged.items()]
 
 
-def _cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, meta: dict) -> dict:
+def make_cell(evaluator: str, label: str, body: str, scenario: str, per_seed: dict, meta: dict) -> dict:
     names = [t for t, _ in TASKS[scenario]]
     complete = sorted(s for s, v in per_seed.items() if all(t in v for t in names))
     scores = {s: sum(per_seed[s][t] for t in names) / len(names) for s in complete}

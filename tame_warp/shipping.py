@@ -47,7 +47,7 @@ import tarfile
 import tempfile
 import time
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -517,47 +517,7 @@ def restore(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = (
     """Copy a record's finished cells into the out folder of the study `yaml_path` (+ overrides),
     where the study skips them; every copied cell must be planned by that study with the same
     spec. Returns the cells copied (a cell already finished there is kept as it is)."""
-    from .study import load_study, plan
-
-    src = Path(src)
-    if not StudyDir(src).runs.is_dir():
-        raise ShippingError(f"record_dir: {str(src)!r} is not a record (no {StudyDir.RUNS}/ folder)")
-    cfg = load_study(yaml_path, overrides)
-    specs = {s.id: s.to_dict() for s in plan(cfg)}
-    out = Path(cfg.out)
-    todo = []
-    for rd in (c.path for c in StudyDir(src).cells()):
-        if not is_finished(rd) or rd.name not in specs:
-            continue
-        spec = _spec(rd)
-        if spec is None or json.dumps(spec, sort_keys=True) != json.dumps(
-            json.loads(json.dumps(specs[rd.name])), sort_keys=True
-        ):
-            what = f"no {RunDir.CELL}" if spec is None else f"another {_first_difference(spec, specs[rd.name])!r}"
-            raise ShippingError(
-                f"record_dir: runs/{rd.name} was made with {what} than this study plans; "
-                "restore it into a study with the record's settings"
-            )
-        if not is_finished(StudyDir(out).cell(rd.name).path):
-            todo.append(rd)
-    for rd in todo:
-        target = StudyDir(out).cell(rd.name).path
-        tmp = StudyDir(out).runs / f".{rd.name}.restore"
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(rd, tmp)
-        if target.exists():  # an unfinished attempt there is superseded by the finished record
-            shutil.rmtree(target)
-        os.replace(tmp, target)
-    return [rd.name for rd in todo]
-
-
-def _evaluation_of(cell: Path):
-    """copytree's ignore for a cell: its evaluation folder and its spec, nothing below them."""
-
-    def ignore(where: str, names: list[str]) -> list[str]:
-        return [n for n in names if Path(where) == cell and n in (RunDir.EVAL, RunDir.CELL)]
-
-    return ignore
+    return _copy_cells(src, yaml_path, overrides, is_finished, "made", "settings")
 
 
 def restore_evolved(src: str | Path, yaml_path: str | Path, overrides: Sequence[str] = ()) -> list[str]:
@@ -565,36 +525,66 @@ def restore_evolved(src: str | Path, yaml_path: str | Path, overrides: Sequence[
     folder of the study `yaml_path` (+ overrides), which must plan each with the same spec apart
     from `eval`; the study evaluates them under its own `eval`. Returns the cells copied (a cell
     whose evolution finished there already is kept as it is)."""
+
+    def evolved(cell: Path) -> bool:
+        return RunDir(cell).evolved.is_file()
+
+    # the evaluation and the cell's spec are the study's to write
+    return _copy_cells(
+        src, yaml_path, overrides, evolved, "evolved", "evolution settings", ("eval",), (RunDir.EVAL, RunDir.CELL)
+    )
+
+
+def _copy_cells(
+    src: str | Path,
+    yaml_path: str | Path,
+    overrides: Sequence[str],
+    done: Callable[[Path], bool],
+    made: str,
+    settings: str,
+    free_keys: tuple[str, ...] = (),
+    left_out: tuple[str, ...] = (),
+) -> list[str]:
+    """The record's cells for which `done` holds, each checked against the study's plan (its spec
+    apart from `free_keys`; refused in one line otherwise), copied without the top-level files
+    `left_out` into the study's out folder wherever `done` does not hold there yet."""
     from .study import load_study, plan
 
     src = Path(src)
     if not StudyDir(src).runs.is_dir():
         raise ShippingError(f"record_dir: {str(src)!r} is not a record (no {StudyDir.RUNS}/ folder)")
     cfg = load_study(yaml_path, overrides)
-    specs = {s.id: json.loads(json.dumps(s.to_dict())) for s in plan(cfg)}
+
+    def fixed(spec: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in json.loads(json.dumps(spec)).items() if k not in free_keys}
+
+    specs = {s.id: fixed(s.to_dict()) for s in plan(cfg)}
     out = Path(cfg.out)
     todo = []
     for rd in (c.path for c in StudyDir(src).cells()):
-        if not RunDir(rd).evolved.is_file() or rd.name not in specs:
+        if not done(rd) or rd.name not in specs:
             continue
         spec = _spec(rd)
-        made = None if spec is None else {k: v for k, v in spec.items() if k != "eval"}
-        planned = {k: v for k, v in specs[rd.name].items() if k != "eval"}
-        if made is None or made != planned:
-            what = f"no {RunDir.CELL}" if made is None else f"another {_first_difference(made, planned)!r}"
-            raise ShippingError(
-                f"record_dir: runs/{rd.name} was evolved with {what} than this study plans; "
-                "restore it into a study with the record's evolution settings"
+        if spec is None or fixed(spec) != specs[rd.name]:
+            what = (
+                f"no {RunDir.CELL}" if spec is None else f"another {_first_difference(fixed(spec), specs[rd.name])!r}"
             )
-        if not RunDir(StudyDir(out).cell(rd.name).path).evolved.is_file():
+            raise ShippingError(
+                f"record_dir: runs/{rd.name} was {made} with {what} than this study plans; "
+                f"restore it into a study with the record's {settings}"
+            )
+        if not done(StudyDir(out).cell(rd.name).path):
             todo.append(rd)
     for rd in todo:
         target = StudyDir(out).cell(rd.name).path
         tmp = StudyDir(out).runs / f".{rd.name}.restore"
         shutil.rmtree(tmp, ignore_errors=True)
-        # the evaluation and the cell's spec are the study's to write
-        shutil.copytree(rd, tmp, ignore=_evaluation_of(rd))
-        if target.exists():  # an unfinished attempt there is superseded by the finished evolution
+
+        def ignore(where: str, names: list[str], top: Path = rd) -> list[str]:
+            return [n for n in names if Path(where) == top and n in left_out]
+
+        shutil.copytree(rd, tmp, ignore=ignore)
+        if target.exists():  # an unfinished attempt there is superseded by the record's
             shutil.rmtree(target)
         os.replace(tmp, target)
     return [rd.name for rd in todo]

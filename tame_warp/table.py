@@ -41,6 +41,15 @@ def _non_empty(name: str, value: str | None) -> None:
         raise ConfigError(f"{name}: a non-empty folder")
 
 
+def folder_list(where: str, value: Any) -> list[str]:
+    """`beside`'s value: one folder or a list of them, each an existing directory."""
+    items = [] if value is None else [value] if isinstance(value, str) else list(value)
+    for v in items:
+        if not Path(str(v)).is_dir():
+            raise ConfigError(f"{where}: {str(v)!r} is not a directory (a study folder or a record)")
+    return [str(v) for v in items]
+
+
 @dataclass
 class TableArgs:
     study: str | None = key(
@@ -61,19 +70,11 @@ class TableArgs:
         "other study folders or records, each a column of results.md's 'Table 1 by record'",
         shown="none",
         text="any",
-        convert=lambda where, v: _folders(where, v),
+        convert=folder_list,
     )
 
 
 KEYS = specs(TableArgs)
-
-
-def _folders(where: str, value: Any) -> list[str]:
-    items = [] if value is None else [value] if isinstance(value, str) else list(value)
-    for v in items:
-        if not Path(str(v)).is_dir():
-            raise ConfigError(f"{where}: {str(v)!r} is not a directory (a study folder or a record)")
-    return [str(v) for v in items]
 
 
 ENVS = ("cheetah", "2d", "3d", "reach", "push")

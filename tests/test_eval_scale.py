@@ -356,7 +356,7 @@ def test_eval_scale_merge_keeps_an_earlier_machines_seeds_and_lets_the_new_win()
 
     def cell(per_seed: dict) -> dict:
         meta = {s: {t: {"episodes": 1} for t in v} | {"ppo": "paper"} for s, v in per_seed.items()}
-        return es._cell("ours", "b", "body=b", "reach", per_seed, meta)
+        return es.make_cell("ours", "b", "body=b", "reach", per_seed, meta)
 
     old = [cell({0: {"reach": 10.0}, 1: {"reach": 20.0}})]
     new = [cell({1: {"reach": 30.0}, 2: {"reach": 50.0}})]

@@ -226,18 +226,13 @@ def test_restore_evolved_leaves_the_evaluation_to_the_study(tmp_path):
     want = {k: v for k, v in _files(rec / "runs" / DONE).items() if not k.startswith("eval/") and k != "study.json"}
     assert _files(cell) == want
     assert shipping.restore_evolved(rec, yaml2, [f"out={out2}", "eval.envs=1"]) == []  # evolved there: kept
-    # the study evaluates the copied body and evolves nothing
+    # the study goes straight to the evaluation (this hand-made cell's best.json holds no body,
+    # so the evaluation is where it stops: an evolution would have come first)
     cfg = study.load_study(yaml2, [f"out={out2}", "eval.envs=1"])
-    calls: list[str] = []
     spec = next(s for s in study.plan(cfg) if s.id == DONE)
-    orig_evolve, orig_eval = study._evolve, study._evaluate
-    try:
-        study._evolve = lambda *a, **k: calls.append("evolve")
-        study._evaluate = lambda *a, **k: calls.append("eval") or {"score": 1.0}
-        info = study.run_one(spec, str(cell), "cpu", 1, False)
-    finally:
-        study._evolve, study._evaluate = orig_evolve, orig_eval
-    assert info["ok"] and calls == ["eval"]
+    info = study.run_one(spec, str(cell), "cpu", 1, False)
+    assert info["stage"] == "eval" and not info["ok"]
+    assert "evolution finished earlier" in (cell / "study.log").read_text()
     # another evolution is refused in one line, and nothing is copied
     with pytest.raises(
         shipping.ShippingError, match=f"^record_dir: runs/{DONE} was evolved with another 'evolve_words'"

@@ -213,14 +213,15 @@ def construct_algorithm(env: BodyVecEnv, rsl: dict):
     return alg
 
 
-def sb3_minibatch_indices(n: int, size: int, epochs: int, generator=None) -> list:
+def sb3_minibatch_indices(n: int, size: int, epochs: int, generator=None, device=None) -> list:
     """SB3's minibatch order over a batch of `n` steps: per epoch a fresh permutation, cut into
-    minibatches of `size` and a last one of the rest. -> one index tensor per minibatch."""
+    minibatches of `size` and a last one of the rest. -> one index tensor per minibatch, on
+    `device` (drawn there: no host round trip per minibatch)."""
     import torch
 
     out = []
     for _ in range(epochs):
-        perm = torch.randperm(n, generator=generator)
+        perm = torch.randperm(n, generator=generator, device=device)
         out += list(torch.split(perm, size))
     return out
 
@@ -244,8 +245,7 @@ def sb3_minibatches(alg, size: int) -> None:
             "old_actions_log_prob": storage.actions_log_prob.flatten(0, 1),
         }
         params = tuple(p.flatten(0, 1) for p in storage.distribution_params)
-        for idx in sb3_minibatch_indices(n, size, num_epochs):
-            idx = idx.to(storage.device)
+        for idx in sb3_minibatch_indices(n, size, num_epochs, device=storage.device):
             yield Batch(
                 **{k: v[idx] for k, v in flat.items()},
                 old_distribution_params=tuple(p[idx] for p in params),
