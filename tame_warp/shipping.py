@@ -54,7 +54,7 @@ from typing import Any, BinaryIO
 
 from .atomic import atomic_write_text
 from .experiment import EXPERIMENT_VERSION
-from .runs import CHECKPOINT, CHECKPOINT_PREV, EvalDir, RunDir, StudyDir, is_finished
+from .runs import CHECKPOINT, CHECKPOINT_PREV, EvalDir, RunDir, StudyDir, is_finished, read_json
 from .scenarios import ConfigError
 from .schema import key, parse_words, specs, usage
 
@@ -484,6 +484,7 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
                 f"{_first_difference(old, new)!r}; record this study into another folder"
             )
     dest.mkdir(parents=True, exist_ok=True)  # a record before any cell finished holds the study's files
+    earlier = read_json(StudyDir(dest).status)
     for rd in cells:
         kept = StudyDir(dest).cell(rd.name).path
         for rel in RECORD_CELL_FILES:
@@ -493,20 +494,26 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
     for rel in RECORD_STUDY_FILES:
         if (study / rel).is_file():
             shutil.copy2(study / rel, dest / rel)
-    _mark_recorded_finished(dest)
+    _mark_recorded_finished(dest, earlier if isinstance(earlier, dict) else {})
     table.write(dest)
     return [rd.name for rd in cells]
 
 
-def _mark_recorded_finished(dest: Path) -> None:
+def _mark_recorded_finished(dest: Path, earlier: dict[str, Any]) -> None:
     """status.json of a record says finished for every cell the record holds finished (cells
-    recorded by an earlier session may be missing from this study folder's status)."""
+    recorded by an earlier session may be missing from this study folder's status), and a cell this
+    study skipped as finished keeps the entry of the call that ran it (`earlier`: the record's
+    status before this one replaced it), its attempts, score and seconds."""
     from .runs import write_json
 
     try:
         status = json.loads(StudyDir(dest).status.read_text())
     except (OSError, ValueError):
         return
+    for rid, v in status.items():
+        old = earlier.get(rid)
+        if isinstance(v, dict) and v.get("skipped") and isinstance(old, dict) and old.get("state") == "finished":
+            status[rid] = v = old
     for rid, v in status.items():
         if isinstance(v, dict) and is_finished(StudyDir(dest).cell(rid).path) and v.get("state") != "finished":
             v.update(state="finished", recorded=True)

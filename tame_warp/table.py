@@ -11,7 +11,10 @@ config.yaml whose body is the cheetah or the reacher is the "Human" design), and
 error). A cell is mean +- standard error over seeds (n = runs with a score); cells without runs are
 empty. results.md also ranks the evolved bodies' TAME fitness against their PPO scores (Spearman).
 `beside` adds "Table 1 by record": each cell of this study and of other studies or records (a CPU
-record and a GPU one, say) in a column of its own, with its hours a run and its devices.
+record and a GPU one, say) in a column of its own, with its hours a run and its devices; and "The
+same body in several records": the cells evaluated on the very same body with the same PPO settings
+in more than one of them (Random and Human cells, whose body does not depend on the device), which
+measures PPO's own spread on one body apart from the bodies' spread.
 """
 
 from __future__ import annotations
@@ -569,6 +572,78 @@ def by_record(studies: Sequence[Path]) -> str:
     return "\n".join(out)
 
 
+def evaluated_body(rd: Path) -> dict[str, Any] | None:
+    """What a finished cell's evaluation saw (settings.json): scenario, body, tasks, budgets, PPO
+    settings; None when the cell has no such record."""
+    st = read_json(RunDir(rd).eval.settings)
+    if not isinstance(st, dict) or "morphology" not in st:
+        return None
+    return {k: st.get(k) for k in ("scenario", "morphology", "tasks", "budgets", "ppo")}
+
+
+def same_evaluation(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """The same body, tasks and budgets, and PPO settings equal in every key both record (a record
+    made before a PPO key existed ran that key's default, which is still rsl-rl's setting)."""
+    if any(json.dumps(a.get(k), sort_keys=True) != json.dumps(b.get(k), sort_keys=True) for k in a if k != "ppo"):
+        return False
+    pa, pb = a.get("ppo") or {}, b.get("ppo") or {}
+    return all(pa[k] == pb[k] for k in set(pa) & set(pb))
+
+
+def same_body(studies: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The cells (same run id) finished in two or more of `studies` on the same evaluated body and
+    PPO settings: (rows: run, env, method, scores per study, spread max - min; per env: cells, PPO's
+    s.d. on one body = sqrt of the mean over cells of their scores' sample variance)."""
+    per = [{r.dir.name: r for r in collect(s) if r.finished and r.score is not None} for s in studies]
+    rows: list[dict[str, Any]] = []
+    for rid in sorted(set().union(*per)):
+        runs = [p.get(rid) for p in per]
+        seen = [(r, evaluated_body(r.dir)) for r in runs if r is not None]
+        if len(seen) < 2 or any(e is None for _, e in seen):
+            continue
+        first = seen[0][1]
+        if not all(same_evaluation(first, e) for _, e in seen[1:]):  # type: ignore[arg-type]
+            continue
+        scores = [r.score if r is not None else None for r in runs]
+        vals = [float(x) for x in scores if x is not None]
+        rows.append(
+            {
+                "run": rid,
+                "env": seen[0][0].scenario,
+                "method": seen[0][0].method,
+                "scores": scores,
+                "spread": max(vals) - min(vals),
+                "var": _sample_var(vals),
+            }
+        )
+    envs = []
+    for env in ENVS:
+        rs = [r for r in rows if r["env"] == env]
+        if rs:
+            envs.append({"env": env, "cells": len(rs), "sd": math.sqrt(sum(r["var"] for r in rs) / len(rs))})
+    return rows, envs
+
+
+def _sample_var(v: Sequence[float]) -> float:
+    m = sum(v) / len(v)
+    return sum((x - m) ** 2 for x in v) / (len(v) - 1)
+
+
+def same_body_markdown(studies: Sequence[Path]) -> str:
+    rows, envs = same_body(studies)
+    if not rows:
+        return "No cell was evaluated on the same body with the same PPO settings in two of these folders."
+    out = [
+        "| run | " + " | ".join(f"`{s}`" for s in studies) + " | spread |",
+        "|---|" + "---|" * (len(studies) + 1),
+    ]
+    for r in rows:
+        out.append(f"| {r['run']} | " + " | ".join(_fmt(x) for x in r["scores"]) + f" | {_fmt(r['spread'])} |")
+    out += ["", "| env | cells | PPO's s.d. on one body |", "|---|---|---|"]
+    out += [f"| {e['env']} | {e['cells']} | {_fmt(e['sd'])} |" for e in envs]
+    return "\n".join(out)
+
+
 def write(study: str | Path, out: str | Path | None = None, beside: Sequence[str | Path] = ()) -> list[Path]:
     """Write results.md, results.csv, runs.csv and results.png into `out` (default: the study
     folder); with `beside`, results.md ends with Table 1 by record (`by_record`)."""
@@ -584,7 +659,10 @@ def write(study: str | Path, out: str | Path | None = None, beside: Sequence[str
             "\n\n## Table 1 by record\n\nEach cell: mean ± standard error over seeds (n); hours a run "
             "(evolution + evaluation, as each run timed itself); devices. Then the paper's.\n\n"
             + by_record([study, *(Path(b) for b in beside)])
-            + "\n"
+            + "\n\n## The same body in several records\n\nCells evaluated on the very same body with the same "
+            "PPO settings and budgets in more than one folder (a Random or Human cell does not depend on the "
+            "device that made it): their spread is PPO's alone, the part of a cell's standard error that no "
+            "body explains.\n\n" + same_body_markdown([study, *(Path(b) for b in beside)]) + "\n"
         )
     atomic_write_text(where.results_md, md)
     paths = [where.results_md]

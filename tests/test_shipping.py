@@ -189,6 +189,23 @@ def test_record_holds_the_finished_cells_small_files_and_no_checkpoints(tmp_path
     assert shipping.record(src, tmp_path / "early") == [] and (tmp_path / "early" / "status.json").is_file()
 
 
+def test_record_keeps_the_status_of_the_call_that_ran_a_cell(tmp_path):
+    _, src = _make_study(tmp_path)
+    rec = tmp_path / "record" / "s"
+    ran = {"state": "finished", "attempts": 1, "skipped": False, "score": 12.5, "seconds": 3.0}
+    _write(src / "status.json", json.dumps({DONE: ran, EVOLVING: {"state": "running"}}))
+    shipping.record(src, rec)
+    # the next call skips DONE (restored) and finishes nothing new: DONE keeps the first call's entry
+    _write(src / "status.json", json.dumps({DONE: {"state": "finished", "attempts": 0, "skipped": True}}))
+    shipping.record(src, rec)
+    status = json.loads((rec / "status.json").read_text())
+    assert status[DONE] == ran
+    # an entry of a cell the earlier call had not finished is this call's
+    _write(src / "status.json", json.dumps({DONE: ran, EVOLVING: {"state": "running", "attempts": 2}}))
+    shipping.record(src, rec)
+    assert json.loads((rec / "status.json").read_text())[EVOLVING] == {"state": "running", "attempts": 2}
+
+
 def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
     _, src = _make_study(tmp_path)
     rec = tmp_path / "record"

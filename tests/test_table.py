@@ -111,3 +111,42 @@ def test_table_1_by_record_puts_each_record_in_a_column(tmp_path):
         text=True,
     )
     assert r.returncode == 2 and r.stderr.strip().startswith("error: beside: "), r.stderr
+
+
+def _settings(root, name, body, ppo):
+    (root / "runs" / name / "eval" / "settings.json").write_text(
+        json.dumps({"scenario": "reach", "morphology": body, "tasks": ["t"], "budgets": {"t": 10}, "ppo": ppo})
+    )
+
+
+def test_same_body_pairs_cells_evaluated_alike_and_pools_their_variance(tmp_path):
+    cpu, gpu = tmp_path / "cpu", tmp_path / "gpu"
+    arm, other = {"nodes": [1, 2]}, {"nodes": [1, 2, 3]}
+    rsl, rsl_newer, paper = {"lr": 1e-3, "envs": 64}, {"lr": 1e-3, "envs": 64, "ppo": "rsl"}, {"lr": 3e-4, "envs": 1}
+    # the same body and PPO (the newer record has one key more): paired, scores 10 and 16
+    _run(cpu, "reach-random-s0", "random", "reach", 0, None, 10.0)
+    _run(gpu, "reach-random-s0", "random", "reach", 0, None, 16.0)
+    _settings(cpu, "reach-random-s0", arm, rsl)
+    _settings(gpu, "reach-random-s0", arm, rsl_newer)
+    # the same body, another PPO: not paired
+    _run(cpu, "reach-random-s1", "random", "reach", 1, None, 1.0)
+    _run(gpu, "reach-random-s1", "random", "reach", 1, None, 99.0)
+    _settings(cpu, "reach-random-s1", arm, rsl)
+    _settings(gpu, "reach-random-s1", arm, paper)
+    # another body (an evolution on each device): not paired
+    _run(cpu, "reach-tame-s0", "tame", "reach", 0, 1.0, 5.0)
+    _run(gpu, "reach-tame-s0", "tame", "reach", 0, 1.0, 50.0)
+    _settings(cpu, "reach-tame-s0", arm, rsl)
+    _settings(gpu, "reach-tame-s0", other, rsl)
+    # a cell with no settings.json is never paired
+    _run(cpu, "reach-human-s0", "human", "reach", 0, None, 80.0)
+    _run(gpu, "reach-human-s0", "human", "reach", 0, None, 70.0)
+    rows, envs = table.same_body([cpu, gpu])
+    assert [r["run"] for r in rows] == ["reach-random-s0"]
+    assert rows[0]["scores"] == [10.0, 16.0] and rows[0]["spread"] == pytest.approx(6.0)
+    # one pair: sample variance (10 - 13)^2 + (16 - 13)^2 = 18, s.d. sqrt(18)
+    assert envs == [{"env": "reach", "cells": 1, "sd": pytest.approx(18**0.5)}]
+    assert table.main([str(cpu), f"beside=[{gpu}]", f"out={tmp_path / 'out'}"]) == 0
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "## The same body in several records" in md and "| reach-random-s0 | 10.0 | 16.0 | 6.0 |" in md
+    assert "| reach | 1 | 4.2 |" in md
