@@ -501,9 +501,9 @@ def record(study: str | Path, dest: str | Path) -> list[str]:
 
 def _mark_recorded_finished(dest: Path, earlier: dict[str, Any]) -> None:
     """status.json of a record says finished for every cell the record holds finished (cells
-    recorded by an earlier session may be missing from this study folder's status), and a cell this
-    study skipped as finished keeps the entry of the call that ran it (`earlier`: the record's
-    status before this one replaced it), its attempts, score and seconds."""
+    recorded by an earlier session may be missing from this study folder's status); a cell this
+    study skipped as finished keeps the entry of the call that ran it, and a cell this study's grid
+    lacks keeps its entry (`earlier`: the record's status before this one replaced it)."""
     from .runs import write_json
 
     try:
@@ -513,7 +513,8 @@ def _mark_recorded_finished(dest: Path, earlier: dict[str, Any]) -> None:
     for rid, v in status.items():
         old = earlier.get(rid)
         if isinstance(v, dict) and v.get("skipped") and isinstance(old, dict) and old.get("state") == "finished":
-            status[rid] = v = old
+            status[rid] = old
+    status = {**{k: v for k, v in earlier.items() if k not in status}, **status}  # a smaller grid's call
     for rid, v in status.items():
         if isinstance(v, dict) and is_finished(StudyDir(dest).cell(rid).path) and v.get("state") != "finished":
             v.update(state="finished", recorded=True)

@@ -204,6 +204,11 @@ def test_record_keeps_the_status_of_the_call_that_ran_a_cell(tmp_path):
     _write(src / "status.json", json.dumps({DONE: ran, EVOLVING: {"state": "running", "attempts": 2}}))
     shipping.record(src, rec)
     assert json.loads((rec / "status.json").read_text())[EVOLVING] == {"state": "running", "attempts": 2}
+    # a study of a smaller grid (one new cell) keeps every entry the record had
+    _write(src / "status.json", json.dumps({"2d-nge-s0": {"state": "running"}}))
+    shipping.record(src, rec)
+    status = json.loads((rec / "status.json").read_text())
+    assert status[DONE] == ran and set(status) == {DONE, EVOLVING, "2d-nge-s0"}
 
 
 def test_restore_puts_recorded_cells_where_the_study_skips_them(tmp_path):
