@@ -662,7 +662,9 @@ def write(study: str | Path, out: str | Path | None = None, beside: Sequence[str
             + "\n\n## The same body in several records\n\nCells evaluated on the very same body with the same "
             "PPO settings and budgets in more than one folder (a Random or Human body does not depend on the "
             "device that made it; a TAMR ranking may pick the same body on both): their spread is PPO's alone, "
-            "the part of a cell's standard error that no body explains.\n\n" + same_body_markdown([study, *(Path(b) for b in beside)]) + "\n"
+            "the part of a cell's standard error that no body explains.\n\n"
+            + same_body_markdown([study, *(Path(b) for b in beside)])
+            + "\n"
         )
     atomic_write_text(where.results_md, md)
     paths = [where.results_md]
