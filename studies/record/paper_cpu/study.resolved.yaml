@@ -2,13 +2,10 @@ config:
   out: studies/paper_cpu
   scenarios:
   - reach
-  - 2d
   algos:
-  - tamr
+  - nge
   seeds:
   - 0
-  - 1
-  - 2
   ablations: []
   ablation_scenarios: null
   evolve: {}
@@ -22,90 +19,20 @@ config:
   address: null
   num_cpus: 1
   num_gpus: null
-  object_store_mb: null
+  object_store_mb: 200
   video: false
   fresh_worker: true
 runs:
-- id: reach-tamr-s0
+- id: reach-nge-s0
   scenario: reach
-  method: tamr
-  algo: tamr
+  method: nge
+  algo: nge
   ablation: null
   seed: 0
   evolve_words:
   - scenario=reach
-  - algo=tamr
+  - algo=nge
   - seed=0
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: reach-tamr-s1
-  scenario: reach
-  method: tamr
-  algo: tamr
-  ablation: null
-  seed: 1
-  evolve_words:
-  - scenario=reach
-  - algo=tamr
-  - seed=1
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: reach-tamr-s2
-  scenario: reach
-  method: tamr
-  algo: tamr
-  ablation: null
-  seed: 2
-  evolve_words:
-  - scenario=reach
-  - algo=tamr
-  - seed=2
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: 2d-tamr-s0
-  scenario: 2d
-  method: tamr
-  algo: tamr
-  ablation: null
-  seed: 0
-  evolve_words:
-  - scenario=2d
-  - algo=tamr
-  - seed=0
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: 2d-tamr-s1
-  scenario: 2d
-  method: tamr
-  algo: tamr
-  ablation: null
-  seed: 1
-  evolve_words:
-  - scenario=2d
-  - algo=tamr
-  - seed=1
-  - progress=false
-  body: null
-  eval:
-    envs: 64
-- id: 2d-tamr-s2
-  scenario: 2d
-  method: tamr
-  algo: tamr
-  ablation: null
-  seed: 2
-  evolve_words:
-  - scenario=2d
-  - algo=tamr
-  - seed=2
   - progress=false
   body: null
   eval:
