@@ -13,8 +13,8 @@ empty. results.md also ranks the evolved bodies' TAME fitness against their PPO 
 `beside` adds "Table 1 by record": each cell of this study and of other studies or records (a CPU
 record and a GPU one, say) in a column of its own, with its hours a run and its devices; and "The
 same body in several records": the cells evaluated on the very same body with the same PPO settings
-in more than one of them (Random and Human cells, whose body does not depend on the device), which
-measures PPO's own spread on one body apart from the bodies' spread.
+in more than one of them (Random and Human bodies do not depend on the device; a TAMR ranking may
+pick the same body on both), which measures PPO's own spread on one body apart from the bodies'.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import csv
 import io
 import json
 import math
+import statistics
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -598,22 +599,22 @@ def same_body(studies: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[
     rows: list[dict[str, Any]] = []
     for rid in sorted(set().union(*per)):
         runs = [p.get(rid) for p in per]
-        seen = [(r, evaluated_body(r.dir)) for r in runs if r is not None]
-        if len(seen) < 2 or any(e is None for _, e in seen):
+        found = [r for r in runs if r is not None]
+        evals = [evaluated_body(r.dir) for r in found]
+        if len(found) < 2 or not all(evals):
             continue
-        first = seen[0][1]
-        if not all(same_evaluation(first, e) for _, e in seen[1:]):  # type: ignore[arg-type]
+        if not all(same_evaluation(evals[0], e) for e in evals[1:]):  # type: ignore[arg-type]
             continue
         scores = [r.score if r is not None else None for r in runs]
         vals = [float(x) for x in scores if x is not None]
         rows.append(
             {
                 "run": rid,
-                "env": seen[0][0].scenario,
-                "method": seen[0][0].method,
+                "env": found[0].scenario,
+                "method": found[0].method,
                 "scores": scores,
                 "spread": max(vals) - min(vals),
-                "var": _sample_var(vals),
+                "var": statistics.variance(vals),
             }
         )
     envs = []
@@ -622,11 +623,6 @@ def same_body(studies: Sequence[Path]) -> tuple[list[dict[str, Any]], list[dict[
         if rs:
             envs.append({"env": env, "cells": len(rs), "sd": math.sqrt(sum(r["var"] for r in rs) / len(rs))})
     return rows, envs
-
-
-def _sample_var(v: Sequence[float]) -> float:
-    m = sum(v) / len(v)
-    return sum((x - m) ** 2 for x in v) / (len(v) - 1)
 
 
 def same_body_markdown(studies: Sequence[Path]) -> str:
