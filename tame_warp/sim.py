@@ -46,6 +46,12 @@ def init_warp():
     return wp
 
 
+def warp_device_name(device: str | None = None) -> str:
+    """The Warp device a step runs on: `device`, or cuda:0 where there is one, else cpu."""
+    wp = init_warp()
+    return str(wp.get_device(device or ("cuda:0" if wp.is_cuda_available() else "cpu")))
+
+
 def round_up(n: int, q: int = 32) -> int:
     return int((n + q - 1) // q * q)
 

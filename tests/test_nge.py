@@ -206,6 +206,35 @@ def test_finetune_runs_ppo_and_its_fitness_is_the_mean_of_the_last_nine_episodes
     assert any(not torch.equal(state["actor"][k], state2["actor"][k]) for k in state["actor"])
 
 
+@pytest.mark.parametrize("scenario,body,smaller", [("2d", walker(), 3), ("reach", arm(), 3)])
+def test_padded_env_has_one_shape_per_scenario_and_the_same_dynamics(scenario, body, smaller):
+    """nge.fixed_sizes: a padded env (parked limbs and hinges, gear 0, no contacts) gives every
+    body of a scenario the same model sizes, and observes and moves the body as the unpadded one:
+    the same obs layout, the same first observation, the same states after 30 random actions up
+    to float32 rounding (no reset noise: its draws are keyed by the padded model's addresses)."""
+    cut = Work.from_body(body)
+    cut.remove({smaller})
+    small = cut.to_body()
+    padded, sc = _env(body, scenario, reset_noise=0.0, pad=True)
+    plain, _ = _env(body, scenario, reset_noise=0.0)
+    small_padded, _ = _env(small, scenario, reset_noise=0.0, pad=True)
+    assert padded.pm.sizes() == small_padded.pm.sizes() != plain.pm.sizes()
+    assert padded.pm.model.nv > plain.pm.model.nv
+    assert (padded.num_obs, padded.num_actions) == (plain.num_obs, plain.num_actions)
+    assert padded.obs_layout() == plain.obs_layout()
+    torch.testing.assert_close(padded.get_observations()["policy"], plain.get_observations()["policy"])
+    gen = torch.Generator().manual_seed(3)
+    for _ in range(30):
+        a = torch.rand(plain.num_envs, plain.num_actions, generator=gen) * 2 - 1
+        (o1, r1, d1, _), (o2, r2, d2, _) = padded.step(a), plain.step(a)
+        torch.testing.assert_close(o1["policy"], o2["policy"], rtol=1e-4, atol=1e-4)
+        torch.testing.assert_close(r1, r2, rtol=1e-4, atol=1e-4)
+        assert torch.equal(d1, d2)
+    assert padded.cfg["pad"] and not plain.cfg["pad"]
+    for e in (padded, plain, small_padded):
+        e.close()
+
+
 def test_population_split_and_rollout_length():
     assert nge.population_split(24) == (14, 5, 4, 1)
     assert sum(nge.population_split(8)) == 8
@@ -291,12 +320,15 @@ def _check(out: Path, scenario: str, algo: str):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario,algo,extra", [("2d", "nge", []), ("reach", "nge_prune", ["nge.prune_from=1"])])
+@pytest.mark.parametrize(
+    "scenario,algo,extra", [("2d", "nge", []), ("reach", "nge_prune", ["nge.prune_from=1", "nge.fixed_sizes=true"])]
+)
 def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra):
     out = tmp_path / algo
     p = _cli(f"scenario={scenario}", f"algo={algo}", f"out={out}", *SMOKE, *extra)
     assert p.returncode == 0, p.stderr[-3000:]
     gens, _ = _check(out, scenario, algo)
+    assert gens[0]["fixed_sizes"] is ("nge.fixed_sizes=true" in extra)  # null = off on the Warp CPU device
     if algo == "nge_prune":
         assert gens[1]["pruned"] and gens[1]["candidates"] == 4 * (gens[1]["children"] - 1)
         assert gens[1]["value_loss"] is not None
@@ -377,6 +409,7 @@ def test_tame_run_cannot_be_extended(tmp_path):
         (["algo=nge", "nge.envs=0"], "nge.envs"),
         (["algo=nge", "nge.steps=-5"], "nge.steps"),
         (["algo=nge_prune", "nge.candidates=x"], "nge.candidates"),
+        (["algo=nge", "nge.fixed_sizes=maybe"], "nge.fixed_sizes"),
         (["algo=nge2"], "nge_prune"),
     ],
 )

@@ -30,8 +30,8 @@ from ..kernels import env as K
 from ..kernels.seeds import SALT_ENV_RESET
 from ..morphology import Morphology
 from ..scenarios import Scenario
-from ..scene import body_model
-from ..sim import UNSTABLE_THRESHOLD, BufferSizes, WarpSim, init_warp
+from ..scene import body_model, build_population
+from ..sim import UNSTABLE_THRESHOLD, BufferSizes, WarpSim, init_warp, warp_device_name
 from .tasks import Task, table
 
 try:  # rsl-rl's abstract base; the env works without it (e.g. for the notebook)
@@ -56,7 +56,9 @@ class BodyVecEnv(_VecEnvBase):
 
     tasks: one task (the usual case) or several; worlds are spread round-robin over them, and
     with ``cycle=True`` each world moves to the next task at every reset (NGE's multi-task
-    env). ``onehot=True`` appends a one-hot task id to the observation.
+    env). ``onehot=True`` appends a one-hot task id to the observation. ``pad=True`` builds the
+    body padded to the scenario's largest sizes (`scene.build_population`'s parked limbs and
+    hinges): the same observations and actions, one model shape for every body of a scenario.
     """
 
     def __init__(
@@ -73,6 +75,7 @@ class BodyVecEnv(_VecEnvBase):
         onehot: bool = False,
         capture: bool = True,
         terrain: np.ndarray | None = None,
+        pad: bool = False,
     ):
         if not tasks:
             raise ValueError("tasks: need at least one task")
@@ -81,7 +84,7 @@ class BodyVecEnv(_VecEnvBase):
         if num_envs < 1:
             raise ValueError(f"envs: {num_envs} is out of range [1, 1000000]")
         wp = init_warp()
-        self.wp_device = wp.get_device(device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
+        self.wp_device = wp.get_device(warp_device_name(device))
         self.device = f"cuda:{self.wp_device.ordinal}" if self.wp_device.is_cuda else "cpu"
         self.body, self.scenario, self.tasks = body, sc, list(tasks)
         self.num_envs = int(num_envs)
@@ -95,14 +98,20 @@ class BodyVecEnv(_VecEnvBase):
             "cycle": cycle,
             "onehot": onehot,
             "reset_noise": reset_noise,
+            "pad": bool(pad),
         }
         self.stats = EnvStats()
         self._seed = stream_seed(seed, SALT_ENV_RESET)
         self._reset_noise = float(reset_noise)
         self._onehot = bool(onehot)
 
-        # evaluation is on flat ground (SPEC 6); NGE-like evolves on the body's terrain (SPEC 2)
-        pm = body_model(body, sc, terrain=terrain, flat=terrain is None)
+        # evaluation is on flat ground (SPEC 6); NGE-like evolves on the body's terrain (SPEC 2).
+        # pad: the scenario's largest body's sizes (parked limbs and hinges, as a population
+        # slot), so every body of a run shares one compiled mujoco_warp model (NGE on a GPU)
+        if pad:
+            pm = build_population([body], sc, terrains=[terrain], flat=terrain is None, pad=True)
+        else:
+            pm = body_model(body, sc, terrain=terrain, flat=terrain is None)
         self.pm, m = pm, pm.model
         self._layout = _layout(pm, body, sc)
         self.num_actions = len(self._layout["actuator"])

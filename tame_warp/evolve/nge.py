@@ -103,11 +103,13 @@ def finetune(
     device: str | None = None,
     mixed_precision: bool = False,
     on_terrain: bool = True,
+    pad: bool = False,
 ) -> tuple[dict, PPORun]:
     """PPO fine-tuning of one body's graph policy for at least `steps` env steps on the
     multi-task env. state: {"actor", "critic", "lr"} to start from (None: a fresh policy).
     mixed_precision: rsl-rl's bf16 autocast in the PPO updates (2.5x faster on this CPU's AMX).
     on_terrain: the body stands on a terrain of its own (flat ground for scenarios without one).
+    pad: the env's model padded to the scenario's largest body (`BodyVecEnv(pad=True)`).
     -> (the new state, the PPO run); the body's fitness is `run.tail_mean(LAST_EPISODES)`."""
     from ..evaluate.env import BodyVecEnv
     from ..evaluate.ppo import PPOConfig, run_ppo
@@ -120,7 +122,9 @@ def finetune(
     # NGE-like evolves on terrain, as the paper says every method did (SPEC 2 "Start height"): a
     # terrain per fine-tuning drawn from its seed, so the loop's random stream is unchanged
     terrain = sample_terrain(sc, np.random.default_rng([seed, 11])) if on_terrain else None
-    env = BodyVecEnv(body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi, terrain=terrain)
+    env = BodyVecEnv(
+        body, sc, tasks, envs, device=device, seed=seed, cycle=multi, onehot=multi, terrain=terrain, pad=pad
+    )
     ppo = replace(ppo or PPOConfig(), envs=envs, steps_per_env=steps_per_env)
     cfg = rsl_cfg(ppo, graph_spec(body, sc, env.obs_layout()), hidden=hidden)
     cfg["algorithm"]["use_mixed_precision"] = bool(mixed_precision)
@@ -275,6 +279,12 @@ class NGEKeys:
     hidden: int = key(192, "width of the graph policy's and the value network's GraphConv layers", lo=1, hi=4096)
     candidates: int = key(4, "NGE-Pruning: candidate mutations per child", lo=1, hi=1000)
     prune_from: int = key(2, "NGE-Pruning: first pruned generation", lo=1, hi=100000)
+    fixed_sizes: bool | None = key(
+        None,
+        "pad every body's env to the scenario's largest body, so the run compiles one mujoco_warp "
+        "model (a new model shape recompiles 14-24 s on a GPU); null = on CUDA only",
+        shown="null (on CUDA)",
+    )
 
 
 @register("nge")
@@ -299,6 +309,17 @@ class NGE(Strategy):
     def steps_per_generation(self) -> int:
         c, g = self.ctx.cfg, self.ctx.cfg.group("nge")
         return int(g.steps) if g.steps is not None else c.episodes * int(self.ctx.sc.rollout.steps)
+
+    def fixed_sizes(self) -> bool:
+        """Whether the bodies' envs are padded to one model shape (`nge.fixed_sizes`)."""
+        from ..sim import warp_device_name
+
+        g = self.ctx.cfg.group("nge")
+        return (
+            bool(g.fixed_sizes)
+            if g.fixed_sizes is not None
+            else warp_device_name(self.ctx.cfg.device).startswith("cuda")
+        )
 
     def rollout_length(self) -> int:
         g = self.ctx.cfg.group("nge")
@@ -436,6 +457,7 @@ class NGE(Strategy):
             row["steps_per_generation"] = self.steps_per_generation()
             row["ppo_steps_per_env"] = self.rollout_length()
             row["ppo_mixed_precision"] = self.mixed_precision
+            row["fixed_sizes"] = self.fixed_sizes()
             row["planned_env_steps"] = self.planned_env_steps()
             row["tame_env_steps"] = self.tame_env_steps()
         return row
@@ -461,6 +483,7 @@ class NGE(Strategy):
         else:
             kids, info = self._make_children(g)
         steps = 2 * B if g == 0 else B
+        pad = self.fixed_sizes()
         stats = []
         for i in self.population:
             rec = records.bodies[i]
@@ -476,6 +499,7 @@ class NGE(Strategy):
                 hidden=cfg.group("nge").hidden,
                 device=cfg.device,
                 mixed_precision=self.mixed_precision,
+                pad=pad,
             )
             self.policies[i] = state
             rec.fitness = st.tail_mean(LAST_EPISODES)
