@@ -2,8 +2,9 @@
 # What an NGE-like generation costs on one GPU (docs/benchmarks.md, "NGE on the GPU"): NGE runs of
 # a small population P for G generations (a generation's cost is P bodies' fine-tunings, each of
 # the paper's env steps, so per body it is the paper's run's): one reach run alone (it pays Warp's
-# compilation), K at once under CUDA MPS (half reach, half 2d, one CPU core each, as a study's
-# runs), then a reach and a 2d run alone. Every body's env is padded to one model shape
+# compilation); a reach and a 2d run of the paper's population 24 with WORKERS (12) fine-tuning
+# processes (nge.workers; WORKERS=1 skips them); K runs at once under CUDA MPS (half reach, half
+# 2d, one CPU core each, as a study's runs); then a reach and a 2d run alone. Every body's env is padded to one model shape
 # (nge.fixed_sizes, null = on CUDA).
 #
 #   OUT=<dir> bash benchmarks/nge_gpu.sh [K] [P] [G]        (defaults 16 4 3)
@@ -42,10 +43,12 @@ if command -v nvidia-smi >/dev/null; then
     nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv -l 5 > "$out/smi.csv" 2>/dev/null &
     smi=$!
 fi
-run() {  # run <name> <scenario> <seed> <core>
-    taskset -c "$4" "$py" -m tame_warp.evolve "scenario=$2" "seed=$3" algo=nge "population=$P" "generations=$G" \
-        "device=$dev" threads=1 progress=false "out=$out/$1" > "$out/$1.log" 2>&1
-    echo "$1 rc=$?" >> "$out/phases.txt"
+run() {  # run <name> <scenario> <seed> <cores> [key=value ...]: the run's keys after the defaults
+    local name=$1 scenario=$2 seed=$3 on=$4
+    shift 4
+    taskset -c "$on" "$py" -m tame_warp.evolve "scenario=$scenario" "seed=$seed" algo=nge "population=$P" \
+        "generations=$G" "device=$dev" threads=1 progress=false "out=$out/$name" "$@" > "$out/$name.log" 2>&1
+    echo "$name rc=$?" >> "$out/phases.txt"
 }
 phase() {  # phase <name> <t0>
     echo "$1 $(( $(date +%s) - $2 )) s" >> "$out/phases.txt"
@@ -54,9 +57,17 @@ phase() {  # phase <name> <t0>
 # probe of 2026-12-22 pinned all its packed runs to core 0 that way)
 cores=$(nproc --all)
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
-# the packed runs right after the first (which compiles), so a call cut short keeps them; the warm
-# runs alone after them give the packing factor
+# right after the first run (which compiles): one run of the paper's population whose 24 bodies
+# fine-tune in $WORKERS processes (nge.workers) on all cores, reach then 2d; then the packed runs;
+# a call cut short keeps what finished. The warm runs alone at the end give the packing factor.
 t=$(date +%s); run alone-reach-cold reach 0 0; phase "alone reach (cold)" "$t"
+W=${WORKERS:-12}
+if [ "$W" -gt 1 ]; then
+    for sc in reach 2d; do
+        t=$(date +%s); run "workers$W-$sc" "$sc" 0 "0-$((cores - 1))" population=24 "nge.workers=$W" "threads=$W"
+        phase "workers $W $sc (population 24)" "$t"
+    done
+fi
 t=$(date +%s)
 pids=()
 for i in $(seq 0 $((K - 1))); do  # half reach, half 2d, one core each

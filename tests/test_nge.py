@@ -235,6 +235,30 @@ def test_padded_env_has_one_shape_per_scenario_and_the_same_dynamics(scenario, b
         e.close()
 
 
+def test_worker_pool_fine_tunes_as_this_process_does():
+    """nge.workers: a spawned worker's fine-tuning of a job equals this process's, to the bit
+    (the job's seed fixes every draw), and the pool keeps the jobs' order."""
+    sc = load_scenario("reach")
+    base = dict(sc=sc, state=None, steps=200, envs=2, steps_per_env=20, hidden=16, device="cpu", mixed_precision=False)
+    jobs = [
+        nge.FinetuneJob(body=arm(), seed=3, pad=False, **base),
+        nge.FinetuneJob(body=arm(), seed=4, pad=True, **base),
+    ]
+    here = [nge.run_job(j) for j in jobs]
+    pool = nge.FinetunePool(2, 1)
+    try:
+        there = pool.map(jobs)
+    finally:
+        pool.close()
+    for (s1, r1), (s2, r2) in zip(here, there):
+        assert s1["actor"].keys() == s2["actor"].keys()
+        for part in ("actor", "critic"):
+            for k in s1[part]:
+                assert torch.equal(s1[part][k], s2[part][k]), (part, k)
+        assert np.array_equal(r1.returns, r2.returns) and r1.env_steps == r2.env_steps == 200
+    assert not np.array_equal(here[0][1].returns, here[1][1].returns)  # the seeds matter
+
+
 def test_population_split_and_rollout_length():
     assert nge.population_split(24) == (14, 5, 4, 1)
     assert sum(nge.population_split(8)) == 8
@@ -337,6 +361,30 @@ def test_smoke_run_writes_a_valid_run_directory(tmp_path, scenario, algo, extra)
 
 
 @pytest.mark.slow
+def test_workers_make_the_same_run(tmp_path):
+    """nge.workers=2 fine-tunes the bodies in two processes and makes the run of one process:
+    the same bodies, parents, fitness histories and generations' fitness."""
+    words = ["scenario=reach", "algo=nge", *SMOKE]
+    one, two = tmp_path / "one", tmp_path / "two"
+    p1 = _cli(*words, f"out={one}")
+    p2 = _cli(*words, "nge.workers=2", f"out={two}")
+    assert p1.returncode == 0 and p2.returncode == 0, (p1.stderr[-2000:], p2.stderr[-2000:])
+
+    def bodies(out):
+        rows = [json.loads(line) for line in (out / "bodies.jsonl").read_text().splitlines()]
+        return [(b["morphology"], b["parent_id"], b["fitness_history"]) for b in rows]
+
+    def gens(out):
+        rows = [json.loads(line) for line in (out / "generations.jsonl").read_text().splitlines()]
+        return [(r["best_fitness"], r["mean_fitness"], r["population"], r["env_steps"]) for r in rows], rows
+
+    assert bodies(one) == bodies(two)
+    (g1, r1), (g2, r2) = gens(one), gens(two)
+    assert g1 == g2
+    assert r1[0]["workers"] == 1 and r2[0]["workers"] == 2
+
+
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_same_bodies(tmp_path):
     words = [
         "scenario=reach",
@@ -410,6 +458,7 @@ def test_tame_run_cannot_be_extended(tmp_path):
         (["algo=nge", "nge.steps=-5"], "nge.steps"),
         (["algo=nge_prune", "nge.candidates=x"], "nge.candidates"),
         (["algo=nge", "nge.fixed_sizes=maybe"], "nge.fixed_sizes"),
+        (["algo=nge", "nge.workers=0"], "nge.workers"),
         (["algo=nge2"], "nge_prune"),
     ],
 )

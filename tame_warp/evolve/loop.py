@@ -71,22 +71,25 @@ class Evolution:
             if note:
                 self.log(note)
         s.prepare()
-        total = s.total_generations()
-        bar = progress_bar(total, self.next_generation, progress and s.reports_progress)
-        for g in range(self.next_generation, total):
-            t0 = time.perf_counter()
-            row = s.generation(g, t0)
-            self.records.generations.append(row)
-            self.next_generation = g + 1
-            self.write_outputs()
-            self.checkpoint()
+        try:
+            total = s.total_generations()
+            bar = progress_bar(total, self.next_generation, progress and s.reports_progress)
+            for g in range(self.next_generation, total):
+                t0 = time.perf_counter()
+                row = s.generation(g, t0)
+                self.records.generations.append(row)
+                self.next_generation = g + 1
+                self.write_outputs()
+                self.checkpoint()
+                if bar is not None:
+                    bar.set_postfix(**s.postfix(row))
+                    bar.update(1)
+                elif s.reports_progress:
+                    self.log(s.summary(row))
             if bar is not None:
-                bar.set_postfix(**s.postfix(row))
-                bar.update(1)
-            elif s.reports_progress:
-                self.log(s.summary(row))
-        if bar is not None:
-            bar.close()
+                bar.close()
+        finally:
+            s.close()
         self.records.close()
         return best_body(self.records.bodies)
 

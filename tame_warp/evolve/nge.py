@@ -17,6 +17,9 @@ NGE-like, per generation g (population P = 24):
   scenario's tasks at each reset; a one-hot task id in the observation where there are several);
 - fitness = mean return of the last 9 episodes finished in that fine-tuning.
 
+The fine-tunings of a generation are independent given their parents' policies and seeds, so
+``nge.workers`` processes may run them side by side (`FinetunePool`) with the same results.
+
 So a run of G generations takes P x nge.steps x (G + 1) environment steps, TAME's
 (2P + (G - 1) P) x episodes x rollout.steps for the same scenario: the paper's fairness rule.
 
@@ -163,6 +166,71 @@ def child_state(parent_state: dict, child: M.Morphology, origin: list[int]) -> d
     }
 
 
+@dataclass(frozen=True)
+class FinetuneJob:
+    """One body's fine-tuning in a generation: everything `finetune` needs, picklable, so that a
+    worker process runs it as the loop's own process would (its seed fixes every random draw)."""
+
+    body: M.Morphology
+    sc: Any  # the run's Scenario (its overrides included)
+    state: dict | None
+    steps: int
+    envs: int
+    steps_per_env: int
+    seed: int
+    hidden: int
+    device: str | None
+    mixed_precision: bool
+    pad: bool
+
+
+def run_job(job: FinetuneJob) -> tuple[dict, PPORun]:
+    """`finetune` of one job (in this process or a worker's)."""
+    return finetune(
+        job.body,
+        job.sc,
+        job.state,
+        job.steps,
+        envs=job.envs,
+        steps_per_env=job.steps_per_env,
+        seed=job.seed,
+        hidden=job.hidden,
+        device=job.device,
+        mixed_precision=job.mixed_precision,
+        pad=job.pad,
+    )
+
+
+def _init_worker(threads: int) -> None:
+    torch.set_num_threads(threads)
+
+
+class FinetunePool:
+    """`nge.workers` processes that fine-tune a generation's bodies side by side. The bodies'
+    fine-tunings are independent given their parents' policies and their seeds (drawn in the
+    population's order before any runs), so the results are those of one process, in order.
+    Spawned (CUDA cannot be forked), once per run; each worker pays its imports and Warp's module
+    loads once."""
+
+    def __init__(self, workers: int, threads: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.workers = workers
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(threads,),
+        )
+
+    def map(self, jobs: list[FinetuneJob]) -> list[tuple[dict, PPORun]]:
+        return list(self._pool.map(run_job, jobs))
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 # ---- NGE-Pruning's value network -------------------------------------------------------------
 class ValueNet(nn.Module):
     """Predicted (z-scored) fitness of a body from its line graph: 3 x GraphConv + ReLU +
@@ -279,6 +347,13 @@ class NGEKeys:
     hidden: int = key(192, "width of the graph policy's and the value network's GraphConv layers", lo=1, hi=4096)
     candidates: int = key(4, "NGE-Pruning: candidate mutations per child", lo=1, hi=1000)
     prune_from: int = key(2, "NGE-Pruning: first pruned generation", lo=1, hi=100000)
+    workers: int = key(
+        1,
+        "processes that fine-tune a generation's bodies side by side (one core, or one CUDA context, "
+        "each); the run is the same for any number",
+        lo=1,
+        hi=256,
+    )
     fixed_sizes: bool | None = key(
         None,
         "pad every body's env to the scenario's largest body, so the run compiles one mujoco_warp "
@@ -304,6 +379,7 @@ class NGE(Strategy):
         self.value_net: ValueNet | None = None  # NGE-Pruning's
         self.value_opt: torch.optim.Optimizer | None = None
         self.mixed_precision = False
+        self.pool: FinetunePool | None = None
 
     # ---- settings ----------------------------------------------------------------------------
     def steps_per_generation(self) -> int:
@@ -458,6 +534,7 @@ class NGE(Strategy):
             row["ppo_steps_per_env"] = self.rollout_length()
             row["ppo_mixed_precision"] = self.mixed_precision
             row["fixed_sizes"] = self.fixed_sizes()
+            row["workers"] = 1 if self.pool is None else self.pool.workers
             row["planned_env_steps"] = self.planned_env_steps()
             row["tame_env_steps"] = self.tame_env_steps()
         return row
@@ -472,6 +549,14 @@ class NGE(Strategy):
         generations = self.ctx.records.generations
         if generations:  # an extended run (resume with more generations) plans the new total
             generations[0].update(planned_env_steps=self.planned_env_steps(), tame_env_steps=self.tame_env_steps())
+        workers = min(cfg.group("nge").workers, cfg.population)
+        if workers > 1 and self.pool is None:  # the run's threads shared out among its workers
+            self.pool = FinetunePool(workers, max(1, (cfg.threads or 1) // workers))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
 
     def generation(self, g: int, t0: float) -> dict[str, Any]:
         cfg, sc, records = self.ctx.cfg, self.ctx.sc, self.ctx.records
@@ -483,24 +568,28 @@ class NGE(Strategy):
         else:
             kids, info = self._make_children(g)
         steps = 2 * B if g == 0 else B
-        pad = self.fixed_sizes()
-        stats = []
-        for i in self.population:
-            rec = records.bodies[i]
-            # device None: cuda:0 where there is one, else the Warp CPU device
-            state, st = finetune(
-                rec.morphology,
-                sc,
-                self.policies.get(i),
-                steps,
-                envs=cfg.group("nge").envs,
+        g_nge, pad = cfg.group("nge"), self.fixed_sizes()
+        # the seeds first, in the population's order: the same draws as one body after another
+        jobs = [
+            FinetuneJob(
+                body=records.bodies[i].morphology,
+                sc=sc,
+                state=self.policies.get(i),
+                steps=steps,
+                envs=g_nge.envs,
                 steps_per_env=self.rollout_length(),
                 seed=self._seed(),
-                hidden=cfg.group("nge").hidden,
-                device=cfg.device,
+                hidden=g_nge.hidden,
+                device=cfg.device,  # None: cuda:0 where there is one, else the Warp CPU device
                 mixed_precision=self.mixed_precision,
                 pad=pad,
             )
+            for i in self.population
+        ]
+        results = self.pool.map(jobs) if self.pool is not None else [run_job(j) for j in jobs]
+        stats = []
+        for i, (state, st) in zip(self.population, results):
+            rec = records.bodies[i]
             self.policies[i] = state
             rec.fitness = st.tail_mean(LAST_EPISODES)
             rec.fitness_history.append([g, rec.fitness])
@@ -542,6 +631,8 @@ def _num(v) -> str:
 
 __all__ = [
     "NGE",
+    "FinetuneJob",
+    "FinetunePool",
     "NGEPrune",
     "ValueNet",
     "child_state",
@@ -549,6 +640,7 @@ __all__ = [
     "graph_batch",
     "population_split",
     "rollout_length",
+    "run_job",
     "tasks_for",
     "train_value",
     "value_scores",

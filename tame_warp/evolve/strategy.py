@@ -80,6 +80,9 @@ class Strategy(ABC):
         """Ids of the bodies whose rollout episodes faults.json counts."""
         return []
 
+    def close(self) -> None:
+        """Release what `prepare` started (worker processes); the loop calls it when it ends."""
+
     def state_dict(self) -> dict[str, Any]:
         return {}
 
