@@ -43,9 +43,7 @@ def run_summary(run: Path) -> dict | None:
         "generation0_body_seconds": rows[0]["seconds"] / (2 * population),  # twice the steps, and the compile
         "body_seconds": per_body,
         "body_parts": parts,
-        "paper_run_hours": None
-        if per_body is None
-        else per_body * PAPER_POPULATION * (PAPER_GENERATIONS + 1) / 3600,
+        "paper_run_hours": None if per_body is None else per_body * PAPER_POPULATION * (PAPER_GENERATIONS + 1) / 3600,
     }
 
 
@@ -62,7 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"error: folder: {str(folder)!r} holds no run with a generation", file=sys.stderr)
         return 2
-    print("| run | scenario | P | generation seconds | s a body's generation (sim / policy / ppo / setup) | paper run, h |")
+    print(
+        "| run | scenario | P | generation seconds | s a body's generation (sim / policy / ppo / setup) | paper run, h |"
+    )
     print("|---|---|---|---|---|---|")
     for r in runs:
         p = r["body_parts"]
