@@ -57,6 +57,10 @@ phase() {  # phase <name> <t0>
 # probe of 2026-12-22 pinned all its packed runs to core 0 that way)
 cores=$(nproc --all)
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
+# the command line and the code's commit first (benchmarks/README.md)
+"$py" -c 'import json, sys; from tame_warp.experiment import provenance; print(json.dumps({"provenance": provenance(sys.argv[1:], "bash")}))' \
+    "$0" "$@" >> "$out/phases.txt"
+echo "cores $cores (packed run i on core i mod $cores), K $K, P $P, G $G, workers ${WORKERS:-12}" >> "$out/phases.txt"
 # right after the first run (which compiles): one run of the paper's population whose 24 bodies
 # fine-tune in $WORKERS processes (nge.workers) on all cores, reach then 2d; then the packed runs;
 # a call cut short keeps what finished. The warm runs alone at the end give the packing factor.

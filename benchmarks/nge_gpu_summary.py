@@ -60,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"error: folder: {str(folder)!r} holds no run with a generation", file=sys.stderr)
         return 2
+    from tame_warp.experiment import provenance, provenance_line
+
+    print(provenance_line(sys.argv))
     print(
         "| run | scenario | P | generation seconds | s a body's generation (sim / policy / ppo / setup) | paper run, h |"
     )
@@ -72,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         gens = ", ".join(f"{s:.0f}" for s in r["generation_seconds"])
         print(f"| {r['run']} | {r['scenario']} | {r['population']} | {gens} | {body} | {hours} |")
     if a.json:
-        Path(a.json).write_text(json.dumps(runs, indent=1) + "\n")
+        Path(a.json).write_text(json.dumps({"provenance": provenance(sys.argv), "runs": runs}, indent=1) + "\n")
     return 0
 
 
