@@ -3,7 +3,7 @@ config:
   scenarios:
   - reach
   algos:
-  - nge
+  - nge_prune
   seeds:
   - 0
   ablations: []
@@ -23,15 +23,15 @@ config:
   video: false
   fresh_worker: true
 runs:
-- id: reach-nge-s0
+- id: reach-nge_prune-s0
   scenario: reach
-  method: nge
-  algo: nge
+  method: nge_prune
+  algo: nge_prune
   ablation: null
   seed: 0
   evolve_words:
   - scenario=reach
-  - algo=nge
+  - algo=nge_prune
   - seed=0
   - progress=false
   body: null
