@@ -210,14 +210,14 @@ def test_finetune_runs_ppo_and_its_fitness_is_the_mean_of_the_last_nine_episodes
 def test_padded_env_has_one_shape_per_scenario_and_the_same_dynamics(scenario, body, smaller):
     """nge.fixed_sizes: a padded env (parked limbs and hinges, gear 0, no contacts) gives every
     body of a scenario the same model sizes, and observes and moves the body as the unpadded one:
-    the same obs layout, the same first observation, the same states after 30 random actions up
-    to float32 rounding (no reset noise: its draws are keyed by the padded model's addresses)."""
+    the same obs layout, the same first observation (reset noise included), the same states after
+    30 random actions up to float32 rounding."""
     cut = Work.from_body(body)
     cut.remove({smaller})
     small = cut.to_body()
-    padded, sc = _env(body, scenario, reset_noise=0.0, pad=True)
-    plain, _ = _env(body, scenario, reset_noise=0.0)
-    small_padded, _ = _env(small, scenario, reset_noise=0.0, pad=True)
+    padded, sc = _env(body, scenario, pad=True)
+    plain, _ = _env(body, scenario)
+    small_padded, _ = _env(small, scenario, pad=True)
     assert padded.pm.sizes() == small_padded.pm.sizes() != plain.pm.sizes()
     assert padded.pm.model.nv > plain.pm.model.nv
     assert (padded.num_obs, padded.num_actions) == (plain.num_obs, plain.num_actions)
