@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -51,6 +51,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .. import morphology as M
+from ..scenarios import Scenario
 from ..schema import key
 from .records import TB_KEYS, BodyRecord, generation_row
 from .strategy import Context, Strategy, register
@@ -172,7 +173,7 @@ class FinetuneJob:
     worker process runs it as the loop's own process would (its seed fixes every random draw)."""
 
     body: M.Morphology
-    sc: Any  # the run's Scenario (its overrides included)
+    sc: Scenario  # the run's, its overrides included
     state: dict | None
     steps: int
     envs: int
@@ -185,20 +186,8 @@ class FinetuneJob:
 
 
 def run_job(job: FinetuneJob) -> tuple[dict, PPORun]:
-    """`finetune` of one job (in this process or a worker's)."""
-    return finetune(
-        job.body,
-        job.sc,
-        job.state,
-        job.steps,
-        envs=job.envs,
-        steps_per_env=job.steps_per_env,
-        seed=job.seed,
-        hidden=job.hidden,
-        device=job.device,
-        mixed_precision=job.mixed_precision,
-        pad=job.pad,
-    )
+    """`finetune` of one job (in this process or a worker's); the job's fields are its arguments."""
+    return finetune(**{f.name: getattr(job, f.name) for f in fields(job)})
 
 
 def _init_worker(threads: int) -> None:
